@@ -1,0 +1,310 @@
+"""CGA operators of §4 as pure, vectorised functions.
+
+Every function takes whole arrays (a population is ``(N_p, M, N_k)``: N_p
+individuals, M joint curves, N_k knots) and, where it is random, an explicit
+``numpy.random.Generator``.  Knots are 0-based here: the paper's ``i`` is
+``i + 1``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+# --- initialisation (step 1) -------------------------------------------------
+def tanh_curves(theta_initial, theta_final, mu, sigma, n_knots: int) -> np.ndarray:
+    """Eq. 21: ``theta_i + (theta_f - theta_i) * 0.5 * (1 + tanh((i - mu) / sigma))``.
+
+    Arguments broadcast to ``(..., M)``; the result is ``(..., M, N_k)``.
+
+    >>> tanh_curves(0.0, 2.0, 1.0, 1.0, 3).round(6).tolist()
+    [0.238406, 1.0, 1.761594]
+    """
+    i = np.arange(n_knots)
+    th0, th1, mu, sigma = (np.asarray(v, dtype=float)[..., None] for v in
+                           (theta_initial, theta_final, mu, sigma))
+    return th0 + (th1 - th0) * 0.5 * (1.0 + np.tanh((i - mu) / sigma))
+
+
+def gaussian_curves(theta_initial, theta_final, amplitude, mu, sigma, n_knots: int) -> np.ndarray:
+    """Eq. 20: a straight line from ``theta_i`` to ``theta_f`` plus ``A exp(-(i - mu)^2 / 2 sigma^2)``.
+
+    >>> gaussian_curves(0.0, 2.0, 1.0, 1.0, 1.0, 3).round(6).tolist()
+    [0.606531, 2.0, 2.606531]
+    """
+    i = np.arange(n_knots)
+    th0, th1, amp, mu, sigma = (np.asarray(v, dtype=float)[..., None] for v in
+                                (theta_initial, theta_final, amplitude, mu, sigma))
+    return th0 + (th1 - th0) / (n_knots - 1) * i + amp * np.exp(-((i - mu) ** 2) / (2 * sigma**2))
+
+
+def random_curves(rng: np.random.Generator, n: int, limits: np.ndarray, n_knots: int,
+                  kind: str = "tanh", sigma_max: float | None = None) -> np.ndarray:
+    """``n`` random smooth individuals with free end points drawn uniformly within the limits.
+
+    Free end points (digest item 8) let one population sample several branches.
+    ``kind`` is ``tanh`` (eq. 21), ``gaussian`` (eq. 20) or ``mixed`` (half each).
+    """
+    m = limits.shape[0]
+    lo, hi = limits[:, 0], limits[:, 1]
+    sigma_max = max(1.0, n_knots / 6) if sigma_max is None else sigma_max
+    th0 = rng.uniform(lo, hi, size=(n, m))
+    th1 = rng.uniform(lo, hi, size=(n, m))
+    mu = rng.uniform(0, n_knots - 1, size=(n, m))
+    sigma = rng.uniform(1.0, sigma_max, size=(n, m))
+    if kind == "tanh":
+        return tanh_curves(th0, th1, mu, sigma, n_knots)
+    amp = rng.uniform(-3, 3, size=(n, m)) * np.abs(th1 - th0)  # A in [-3R(h), 3R(h)]
+    gauss = gaussian_curves(th0, th1, amp, mu, sigma, n_knots)
+    if kind == "gaussian":
+        return gauss
+    if kind == "mixed":
+        use_tanh = rng.random(n) < 0.5
+        tanh = tanh_curves(th0, th1, mu, sigma, n_knots)
+        return np.where(use_tanh[:, None, None], tanh, gauss)
+    raise ValueError(f"init: unknown initialisation {kind!r}")
+
+
+# --- selection (step 3) ------------------------------------------------------
+def rank_based_pool(order: np.ndarray, ratio: float) -> np.ndarray:
+    """Rank-based selection (§5): the best ``ratio`` share of ``order`` (indices, best first).
+
+    >>> rank_based_pool(np.array([4, 2, 0, 1, 3]), 0.5).tolist()
+    [4, 2, 0]
+    """
+    k = max(1, int(np.ceil(ratio * len(order))))
+    return order[:k]
+
+
+def sample_widths(rng: np.random.Generator, shape, sigma_min: float, sigma_max: float,
+                  log: bool = False) -> np.ndarray:
+    """Dispersion sigma of a bump or crossover curve: uniform in [sigma_min, sigma_max] as
+    printed, or log-uniform, which makes narrow bumps (fine, local corrections) common."""
+    if log and sigma_max > sigma_min:
+        return np.exp(rng.uniform(np.log(sigma_min), np.log(sigma_max), size=shape))
+    return rng.uniform(sigma_min, max(sigma_min, sigma_max), size=shape)
+
+
+# --- crossover (step 4) ------------------------------------------------------
+def tanh_weights(mu, sigma, n_knots: int) -> np.ndarray:
+    """Crossover weighting curve W(h, i) = 0.5 (1 + tanh((i - mu) / sigma)), eq. 24."""
+    i = np.arange(n_knots)
+    return 0.5 * (1.0 + np.tanh((i - np.asarray(mu)[..., None]) / np.asarray(sigma)[..., None]))
+
+
+def crossover(rng: np.random.Generator, pa: np.ndarray, pb: np.ndarray, p_ci: float, p_cj: float,
+              sigma_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 22–23 for pairs of parents ``pa[j]``, ``pb[j]`` (each ``(n, M, N_k)``).
+
+    A pair is crossed with probability ``p_ci``; within it, each joint curve with
+    probability ``p_cj``.  Uncrossed curves are copied.
+    """
+    n, m, n_k = pa.shape
+    mu = rng.uniform(0, n_k - 1, size=(n, m))
+    sigma = rng.uniform(1.0, sigma_max, size=(n, m))
+    cross = (rng.random(n) < p_ci)[:, None] & (rng.random((n, m)) < p_cj)
+    w = np.where(cross[..., None], tanh_weights(mu, sigma, n_k), 1.0)
+    return w * pa + (1.0 - w) * pb, (1.0 - w) * pa + w * pb
+
+
+def knot_gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Largest wrapped joint-angle difference at each knot, ``(..., N_k)`` from ``(..., M, N_k)``."""
+    return np.abs(wrapped_difference(a, b)).max(axis=-2)
+
+
+def knotwise_weights(dev_a: np.ndarray, dev_b: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Weights W(i) that take each knot from the parent with the lower deviation E(i).
+
+    Only knots where the parents are ``near`` (boolean, ``(n, N_k)``) are swapped,
+    so that a child never jumps between solution branches.  FK at knot i depends
+    only on that knot's angles, so with a hard choice the child's E(i) is exactly
+    ``min(E_a(i), E_b(i))``; a three-knot moving average softens each switch, and
+    for nearby parents a blend misses the path by about the blend of the misses.
+
+    >>> near = np.ones((1, 4), dtype=bool)
+    >>> knotwise_weights(np.array([[1.0, 1, 0, 0]]), np.array([[0.0, 0, 1, 1]]), near).tolist()
+    [[0.0, 0.25, 0.75, 1.0]]
+    """
+    w = ((dev_a <= dev_b) | ~near).astype(float)
+    padded = np.concatenate([w[..., :1], w, w[..., -1:]], axis=-1)
+    return 0.25 * padded[..., :-2] + 0.5 * padded[..., 1:-1] + 0.25 * padded[..., 2:]
+
+
+def knotwise_crossover(pa: np.ndarray, pb: np.ndarray, dev_a: np.ndarray, dev_b: np.ndarray,
+                       radius: float):
+    """Eq. 22–23 with the weights of :func:`knotwise_weights` (all joints share W)."""
+    w = knotwise_weights(dev_a, dev_b, knot_gap(pa, pb) <= radius)[:, None, :]
+    return w * pa + (1.0 - w) * pb, (1.0 - w) * pa + w * pb
+
+
+def knotwise_elite(pool: np.ndarray, dev: np.ndarray, clearance: np.ndarray,
+                   eps: float, radius: float) -> np.ndarray:
+    """One individual built knot by knot from a niche's pool ``(n, M, N_k)``, best first.
+
+    At each knot it takes, among the members within ``radius`` (largest joint
+    angle difference) of the niche's best there, the one with the least deviation
+    E(i) of those at least ``eps`` clear of every obstacle (or the clearest, if
+    none is).  The radius keeps it on the best member's branch.
+    E is a sum over knots and FK at a knot depends on that knot alone, so this
+    individual gathers every improvement the niche has found, wherever it was
+    found: in effect one selection per knot rather than one per individual.
+
+    >>> pool = np.array([[[0.0, 0.0]], [[1.0, 1.0]]])
+    >>> dev = np.array([[1.0, 0.0], [0.0, 1.0]])
+    >>> knotwise_elite(pool, dev, np.ones((2, 2)), 0.01, 2.0).tolist()
+    [[1.0, 0.0]]
+    >>> knotwise_elite(pool, dev, np.ones((2, 2)), 0.01, 0.5).tolist()
+    [[0.0, 0.0]]
+    """
+    score = dev + 1e6 * np.maximum(eps - clearance, 0.0)
+    score = np.where(knot_gap(pool, pool[:1]) <= radius, score, np.inf)
+    src = np.argmin(score, axis=0)
+    return pool[src, :, np.arange(pool.shape[2])].T
+
+
+# --- mutation (step 5) -------------------------------------------------------
+def gaussian_bumps(mu, sigma, n_knots: int) -> np.ndarray:
+    """Mutation function M(h, i) = exp(-(i - mu)^2 / 2 sigma^2), eq. 26."""
+    i = np.arange(n_knots)
+    mu = np.asarray(mu)[..., None]
+    sigma = np.asarray(sigma)[..., None]
+    return np.exp(-((i - mu) ** 2) / (2.0 * sigma**2))
+
+
+def sample_centres(rng: np.random.Generator, shape, n_knots: int, weights=None) -> np.ndarray:
+    """Bump centres mu: uniform on [0, N_k - 1], or at knots drawn with the given weights.
+
+    ``weights`` is ``(shape[0], N_k)`` (for example each child's deviation E(i)),
+    so mutations land where the path is missed most.
+    """
+    if weights is None:
+        return rng.uniform(0, n_knots - 1, size=shape)
+    w = np.asarray(weights, dtype=float) + 1e-300
+    cdf = np.cumsum(w, axis=1)
+    cdf /= cdf[:, -1:]
+    u = rng.random(shape)
+    u2 = u.reshape(shape[0], -1)
+    knots = np.empty(u2.shape, dtype=float)
+    for c in range(u2.shape[1]):
+        knots[:, c] = np.minimum((cdf < u2[:, c:c + 1]).sum(axis=1), n_knots - 1)
+    jitter = rng.uniform(-0.5, 0.5, size=u2.shape)
+    return np.clip(knots + jitter, 0, n_knots - 1).reshape(shape)
+
+
+def mutate(rng: np.random.Generator, children: np.ndarray, p_mi: float, p_mj: float,
+           widths: tuple[float, float, bool], amplitude: str = "range", min_amplitude: float = 1e-7,
+           centre_weights=None, coupled: bool = False, deviation=None,
+           reach: float = 1.0) -> np.ndarray:
+    """Eq. 25: ``C^m(h, i) = C(h, i) + d M(h, i)``, per child with ``p_mi``, per joint with ``p_mj``.
+
+    ``widths`` is ``(sigma_min, sigma_max, log)`` for :func:`sample_widths`.
+
+    ``amplitude`` picks how ``d`` is drawn:
+
+    - ``'range'`` (as printed): uniform in ``[-range(h), range(h)]``;
+    - ``'log-uniform'``: ``|d|`` log-uniform between ``min_amplitude`` and ``range(h)``,
+      so one population tries coarse and fine steps at once;
+    - ``'deviation'``: ``|d|`` log-uniform from a decade below to half a decade
+      above ``E(mu) / reach`` radians, where ``E`` is ``deviation`` (the
+      parent's deviation per knot, metres, ``(n, N_k)``) and ``reach`` the arm's length, so
+      steps shrink as the child closes on the path.
+
+    ``coupled=True`` gives all mutated joints of a child one bump (same ``mu``,
+    ``sigma`` and step size) with a random direction in joint space.  Independent
+    bumps are nearly coordinate moves, and coordinate moves stall on the ridges of
+    the L1 deviation (eq. 13) a few millimetres from the path.
+    """
+    n, m, n_k = children.shape
+    per = (n, 1) if coupled else (n, m)
+    mu = sample_centres(rng, per, n_k, centre_weights)
+    sigma = sample_widths(rng, per, *widths)
+    rng_h = children.max(axis=2) - children.min(axis=2)
+    if coupled:
+        rng_h = rng_h.max(axis=1, keepdims=True)
+    if amplitude == "range":
+        mag = rng.uniform(0.0, 1.0, size=per) * rng_h
+    elif amplitude == "log-uniform":
+        top = np.maximum(rng_h, min_amplitude)
+        mag = np.exp(rng.uniform(np.log(min_amplitude), np.log(top)))
+    elif amplitude == "deviation":
+        if deviation is None:
+            raise ValueError("mutation_amplitude: 'deviation' needs the deviation per knot")
+        e_mu = np.take_along_axis(np.asarray(deviation), np.rint(mu).astype(int), axis=1)
+        base = np.maximum(e_mu / reach, min_amplitude)
+        mag = base * 10.0 ** rng.uniform(-1.0, 0.5, size=per)
+    else:
+        raise ValueError(f"mutation_amplitude: unknown rule {amplitude!r}")
+    if coupled:
+        d = mag * rng.uniform(-1.0, 1.0, size=(n, m))
+    else:
+        d = np.where(rng.random((n, m)) < 0.5, -mag, mag)
+    hit = (rng.random(n) < p_mi)[:, None] & (rng.random((n, m)) < p_mj)
+    return children + np.where(hit, d, 0.0)[..., None] * gaussian_bumps(mu, sigma, n_k)
+
+
+def differential_bump(rng: np.random.Generator, children: np.ndarray, donors_a: np.ndarray,
+                      donors_b: np.ndarray, rate: float, widths: tuple[float, float, bool],
+                      centre_weights=None) -> np.ndarray:
+    """A coupled mutation: ``C + F (P_a - P_b) M(i)`` with one bump M for all joints.
+
+    The difference of two individuals of the same niche is a smooth curve whose
+    size shrinks as the niche converges and whose direction across joints follows
+    the niche's spread, so it keeps proposing steps of the right size and the
+    right joint ratio (differential evolution's self-scaling, in curve form).
+    Applied to each child with probability ``rate``.
+    """
+    n, m, n_k = children.shape
+    hit = rng.random(n) < rate
+    f = rng.uniform(0.0, 1.0, size=n) * hit
+    mu = sample_centres(rng, (n,), n_k, centre_weights)
+    sigma = sample_widths(rng, n, *widths)
+    bump = gaussian_bumps(mu, sigma, n_k)[:, None, :]
+    return children + f[:, None, None] * (donors_a - donors_b) * bump
+
+
+# --- keeping joints inside their limits -----------------------------------------
+def clip_to_limits(pop: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """Clip every angle into its joint's limits (cheap, but can put a kink in a curve)."""
+    return np.clip(pop, limits[None, :, 0, None], limits[None, :, 1, None])
+
+
+def rescale_to_limits(pop: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """Map each offending curve's [min, max] affinely onto its part inside the limits.
+
+    A curve that stays inside is untouched; one that leaves is squeezed, not cut,
+    so it stays as smooth as it was.
+
+    >>> rescale_to_limits(np.array([[[0.0, 1.0, 3.0]]]), np.array([[0.0, 2.0]])).tolist()
+    [[[0.0, 0.6666666666666666, 2.0]]]
+    """
+    lo = limits[None, :, 0, None]
+    hi = limits[None, :, 1, None]
+    cmin = pop.min(axis=2, keepdims=True)
+    cmax = pop.max(axis=2, keepdims=True)
+    bad = (cmin < lo) | (cmax > hi)
+    if not bad.any():
+        return pop
+    new_lo = np.minimum(np.maximum(cmin, lo), hi)
+    new_hi = np.maximum(np.minimum(cmax, hi), lo)
+    span = cmax - cmin
+    scale = np.divide(new_hi - new_lo, span, out=np.zeros_like(span), where=span > 0)
+    squeezed = new_lo + (pop - cmin) * scale
+    return np.clip(np.where(bad, squeezed, pop), lo, hi)
+
+
+REPAIRS = {"clip": clip_to_limits, "rescale": rescale_to_limits}
+
+
+# --- distances between individuals (for niching) --------------------------------
+def wrapped_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle difference in (-pi, pi]: theta and theta + 2 pi are the same pose."""
+    return np.mod(a - b + np.pi, 2 * np.pi) - np.pi
+
+
+def curve_distance(pop: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Mean absolute wrapped angle difference between each individual and each reference.
+
+    ``pop`` is ``(n, M, K)``, ``ref`` is ``(r, M, K)``; the result is ``(n, r)`` radians.
+    """
+    diff = wrapped_difference(pop[:, None], ref[None])
+    return np.abs(diff).mean(axis=(2, 3))

@@ -1,0 +1,122 @@
+"""The objective, eq. 13–19, plain numpy: the reference for the compiled kernel.
+
+All functions take whole populations of joint paths, shape ``(N_p, M, N_k)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import centre_distance
+from .kinematics import population_points
+from .problem import PenaltyWeights, Problem
+
+
+def point_deviation(desired_task: np.ndarray, generated_task: np.ndarray) -> np.ndarray:
+    """E(i) = sum_k |P_dc(k, i) - P_gc(k, i)|, eq. 13 (L1 over the tracked coordinates).
+
+    >>> point_deviation(np.array([[0.0, 0.0]]), np.array([[0.003, -0.004]])).round(12).tolist()
+    [0.007]
+    """
+    return np.sum(np.abs(desired_task - generated_task), axis=-1)
+
+
+def total_deviation(point_dev: np.ndarray) -> np.ndarray:
+    """E = sum_i E(i), eq. 14."""
+    return np.sum(point_dev, axis=-1)
+
+
+def penalty(dmin_all, n_col, n_knots: int, eps: float, w: PenaltyWeights = PenaltyWeights()):
+    """Penalty P of eq. 16–18 (digest item 4: eq. 18 divides by N_k).
+
+    Zero once ``D_minAll >= eps``; otherwise ``P_min + w_D (eps - D_minAll)/eps + w_NC N_col/N_k``.
+
+    >>> float(penalty(0.02, 0, 100, 0.01))
+    0.0
+    >>> float(penalty(0.005, 0, 100, 0.01))   # 0.2 + 0.3 * 0.5
+    0.35
+    >>> float(penalty(-0.01, 100, 100, 0.01))  # 0.2 + 0.3 * 2 + 0.5 * 1
+    1.3
+    """
+    dmin_all = np.asarray(dmin_all, dtype=float)
+    p = w.p_min + w.w_dmin * (eps - dmin_all) / eps + w.w_nc * np.asarray(n_col) / n_knots
+    return np.where(dmin_all >= eps, 0.0, p)
+
+
+def fitness(total_dev, pen):
+    """F = 1 / (1 + E + P), eq. 15.
+
+    >>> float(fitness(0.25, 0.75))
+    0.5
+    """
+    return 1.0 / (1.0 + np.asarray(total_dev) + np.asarray(pen))
+
+
+@dataclass
+class Evaluation:
+    """Per-individual objective values of a population (all arrays of length N_p)."""
+
+    fitness: np.ndarray
+    total_deviation: np.ndarray
+    max_deviation: np.ndarray
+    penalty: np.ndarray
+    dmin_all: np.ndarray
+    dmin_point: np.ndarray  # 0-based knot index of D_minAll
+    n_col: np.ndarray
+    dcentre_all: np.ndarray  # least zero-radius distance to an obstacle centre
+    dcentre_point: np.ndarray
+    point_deviation: np.ndarray  # (N_p, N_k)
+    knot_clearance: np.ndarray  # (N_p, N_k): least D_min over links and obstacles at each knot
+
+    def take(self, idx) -> "Evaluation":
+        return Evaluation(**{k: v[idx] for k, v in self.__dict__.items()})
+
+
+def clearance(problem: Problem, population: np.ndarray):
+    """D_min per individual, knot, link and obstacle (eq. 10), with the centre distances.
+
+    Returns ``(dmin, dm)``, each ``(N_p, N_k, L, O)``.
+    """
+    pts = population_points(problem.robot, population)
+    p1 = pts[:, :, :-1, None, :]
+    p2 = pts[:, :, 1:, None, :]
+    c = problem.obstacle_centres[None, None, None, :, :]
+    dm = centre_distance(p1, p2, c)
+    dmin = dm - (problem.link_radii[:, None] + problem.obstacle_radii[None, :])
+    return dmin, dm, pts
+
+
+def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:
+    """Evaluate a population ``(N_p, M, N_k)``: deviation, clearance, penalty and fitness."""
+    population = np.asarray(population, dtype=float)
+    n_p, _, n_k = population.shape
+    dmin, dm, pts = clearance(problem, population)
+    generated = pts[:, :, -1, :][:, :, list(problem.task)]
+    e_i = point_deviation(problem.desired_task[None], generated)
+    e = total_deviation(e_i)
+    if dmin.shape[-1] == 0 or dmin.shape[-2] == 0:
+        dmin_knot = np.full((n_p, n_k), np.inf)
+        dm_knot = np.full((n_p, n_k), np.inf)
+    else:
+        dmin_knot = dmin.reshape(n_p, n_k, -1).min(axis=-1)
+        dm_knot = dm.reshape(n_p, n_k, -1).min(axis=-1)
+    dmin_point = np.argmin(dmin_knot, axis=1)
+    dmin_all = dmin_knot[np.arange(n_p), dmin_point]
+    dc_point = np.argmin(dm_knot, axis=1)
+    n_col = np.sum(dmin_knot <= 0.0, axis=1)
+    pen = penalty(dmin_all, n_col, n_k, problem.safety_distance, problem.penalty)
+    return Evaluation(
+        fitness=fitness(e, pen),
+        total_deviation=e,
+        max_deviation=e_i.max(axis=1),
+        penalty=pen,
+        dmin_all=dmin_all,
+        dmin_point=dmin_point,
+        n_col=n_col,
+        dcentre_all=dm_knot[np.arange(n_p), dc_point],
+        dcentre_point=dc_point,
+        point_deviation=e_i,
+        knot_clearance=dmin_knot,
+    )
