@@ -7,6 +7,7 @@ numpy reference (:mod:`cgaplan.objective`) and the compiled kernel
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +38,7 @@ class Problem:
     tolerance: float = 0.001  # success threshold on the maximum deviation
     penalty: PenaltyWeights = field(default_factory=PenaltyWeights)
     update_rate_hz: float | None = None
+    max_joint_step: float = math.pi / 6  # radians per knot; a larger step is a jump
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "desired", np.ascontiguousarray(self.desired, dtype=float))

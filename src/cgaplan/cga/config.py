@@ -49,6 +49,8 @@ class CGAConfig(BaseModel):
     stall_threshold: float = Field(0.01, ge=0)
     target_fitness: float = Field(0.99, gt=0, le=1)
     early_stop: bool = True
+    stop_needs_clearance: bool = Field(True, description=(
+        "the tolerance criterion also asks for no collision (the paper's asks deviation only)"))
 
     @model_validator(mode="after")
     def _check(self) -> "CGAConfig":
@@ -59,7 +61,7 @@ class CGAConfig(BaseModel):
 
 PRESETS: dict[str, dict] = {
     # The paper's parameters and operators as printed (§5).
-    "paper": {},
+    "paper": {"stop_needs_clearance": False},
     # Ours: the same operators plus log-uniform step sizes, deviation-guided bump
     # centres, a differential bump, and niches that keep several branches alive.
     "default": {

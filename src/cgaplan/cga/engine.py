@@ -81,8 +81,7 @@ def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = Tru
 class CGA:
     def __init__(self, problem: Problem, config: CGAConfig, rng: np.random.Generator,
                  evaluate: Callable[[np.ndarray], Evaluation] | None = None,
-                 progress: Callable[[int, dict], None] | None = None,
-                 needs_clearance: bool = True):
+                 progress: Callable[[int, dict], None] | None = None):
         if evaluate is None:
             from ..kernel import FastEvaluator
             evaluate = FastEvaluator(problem)
@@ -91,7 +90,7 @@ class CGA:
         self.rng = rng
         self.evaluate = evaluate
         self.progress = progress
-        self.needs_clearance = needs_clearance
+        self.needs_clearance = config.stop_needs_clearance
         self.limits = problem.limits
         self.n_k = problem.n_knots
         self.sigma_max = max(1.0, config.sigma_max_fraction * self.n_k)

@@ -1,0 +1,235 @@
+"""The command line: ``cgaplan solve | branches | scenarios | export | bench | reproduce | batch``.
+
+Exit status: 0 success; 1 the run ended without a solution within tolerance,
+collision-free and within limits; 2 invalid input or usage (one line on
+stderr naming the field, no traceback).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from .io import atomic_write_text, trajectory_csv, write_json
+from .scenario import (BUILTIN_DESCRIPTIONS, BUILTIN_SCENARIOS, ScenarioError, dump_scenario,
+                       export_data, load_scenario)
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Collision-free Cartesian path planning with a continuous genetic algorithm.")
+err = Console(stderr=True, soft_wrap=True, width=None if sys.stderr.isatty() else 130)
+
+
+def out_console() -> Console:
+    return Console(soft_wrap=True, width=None if sys.stdout.isatty() else 130)
+
+
+class UsageError(Exception):
+    """Bad input: reported as one line, exit status 2."""
+
+
+def fail(message: str) -> None:
+    raise UsageError(message)
+
+
+def _load(ref: str):
+    scenario, base = load_scenario(ref)
+    return scenario, scenario.compile(base)
+
+
+class _Progress:
+    """A progress bar on stderr, only when stderr is a terminal."""
+
+    def __init__(self, total: int, label: str):
+        self.bar = None
+        if sys.stderr.isatty():
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(),
+                                TextColumn("gen {task.completed}/{task.total}"),
+                                TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
+                                console=err, transient=True)
+            self.task = self.bar.add_task(label, total=total, status="")
+
+    def __enter__(self):
+        if self.bar:
+            self.bar.start()
+        return self
+
+    def __exit__(self, *exc):
+        if self.bar:
+            self.bar.stop()
+
+    def __call__(self, gen: int, best: dict) -> None:
+        if self.bar:
+            self.bar.update(self.task, completed=gen,
+                            status=f"F {best['fitness']:.4f}  max dev {best['max_deviation'] * 1e3:.3f} mm")
+
+
+def _summary(result, console: Console) -> None:
+    j = result.selected
+    verdict = "success" if result.success else "FAILED: no solution within tolerance, collision-free and within limits"
+    console.print(f"[bold]{result.scenario}[/bold] seed {result.seed} preset {result.preset}: {verdict}")
+    console.print(f"  termination {result.run.termination} after {result.run.generations} generations, "
+                  f"{result.wall_time_s:.2f} s")
+    console.print(f"  fitness {j.fitness:.6f}  max deviation {j.max_deviation_m * 1e3:.6f} mm  "
+                  f"D_minAll {j.dmin_all_m:.4f} m at point {j.dmin_all_point} "
+                  f"(to centres {j.dmin_all_center_m:.4f} m)  collisions {j.collisions}")
+    if j.polish:
+        p = j.polish
+        state = "accepted" if p["accepted"] else f"rejected ({p['reason']})"
+        console.print(f"  polish {state}: max deviation {p['max_deviation_before_m'] * 1e3:.6f} -> "
+                      f"{p['max_deviation_after_m'] * 1e3:.6f} mm")
+    t = Table("", "fitness", "max dev mm", "D_minAll m", "point", "centre m", "collisions",
+              "in limits", "valid", title="distinct solutions")
+    for k, s in enumerate(result.solutions, start=1):
+        t.add_row(("* " if s.selected else "  ") + str(k), f"{s.fitness:.5f}",
+                  f"{s.max_deviation_m * 1e3:.4f}", f"{s.dmin_all_m:.4f}", str(s.dmin_all_point),
+                  f"{s.dmin_all_center_m:.4f}", str(s.collisions), "yes" if s.within_limits else "no",
+                  "yes" if s.valid else "no")
+    console.print(t)
+
+
+@app.command()
+def solve(
+    scenario: str = typer.Argument(..., help="scenario file (.yaml/.yml/.json/.toml) or built-in name"),
+    seed: int = typer.Option(0, help="random seed: the same seed gives the same result"),
+    json_out: Optional[str] = typer.Option(None, "--json", help="write the result as JSON to FILE, or - for stdout"),
+    preset: str = typer.Option("default", help="paper | default"),
+    max_generations: Optional[int] = typer.Option(None, help="override the preset's generation limit"),
+    no_early_stop: bool = typer.Option(False, "--no-early-stop", help="run exactly max-generations"),
+    polish: Optional[bool] = typer.Option(None, "--polish/--no-polish", help="DLS refinement after the CGA (default: on, off for paper)"),
+    threads: Optional[int] = typer.Option(None, help="kernel threads (default: NUMBA_NUM_THREADS or all cores)"),
+    csv_out: Optional[str] = typer.Option(None, "--csv", help="write the joint trajectory (time stamp per knot) to FILE"),
+    report: Optional[str] = typer.Option(None, help="write a self-contained HTML report to FILE"),
+    plots: Optional[str] = typer.Option(None, help="write the figures as PNG into DIR"),
+) -> None:
+    """Plan a collision-free path for SCENARIO and pick the safest distinct solution."""
+    from .kernel import set_threads
+    from .planner import solve as plan
+
+    if seed < 0:
+        fail("--seed: must be >= 0")
+    if max_generations is not None and max_generations < 1:
+        fail("--max-generations: must be >= 1")
+    if threads is not None and threads < 1:
+        fail("--threads: must be >= 1")
+    if preset not in ("paper", "default"):
+        fail(f"--preset: unknown preset {preset!r} (choose from paper, default)")
+    sc, problem = _load(scenario)
+    overrides = {}
+    if max_generations is not None:
+        overrides["max_generations"] = max_generations
+    if no_early_stop:
+        overrides["early_stop"] = False
+    config = sc.config(preset, **overrides)
+    set_threads(threads)
+    with _Progress(config.max_generations, problem.name) as progress:
+        result = plan(problem, config, seed=seed, polish=polish, preset=preset, progress=progress)
+    data = result.to_json()
+    if json_out is not None:
+        write_json(json_out, data)
+    if csv_out is not None:
+        names = [f"joint{h + 1}" for h in range(problem.n_joints)]
+        atomic_write_text(csv_out, trajectory_csv(result.selected.joint_path, problem.times(), names))
+    if plots is not None:
+        from .figures import write_run_figures
+        write_run_figures(result, Path(plots))
+    if report is not None:
+        from .report import write_run_report
+        write_run_report(result, Path(report))
+    _summary(result, err if json_out == "-" else out_console())
+    raise typer.Exit(0 if result.success else 1)
+
+
+@app.command()
+def branches(
+    scenario: str = typer.Argument(..., help="a scenario whose robot is a built-in (planar-2r, puma560)"),
+    json_out: Optional[str] = typer.Option(None, "--json", help="write the table as JSON to FILE, or - for stdout"),
+) -> None:
+    """The closed-form table of every IK branch along the path (analysis only, as Tables 1–5)."""
+    from .branches import branch_table
+
+    _, problem = _load(scenario)
+    if problem.robot.name not in ("planar-2r", "puma560"):
+        fail(f"robot: closed-form branches are built in only for planar-2r and puma560, not {problem.robot.name!r}")
+    rows = branch_table(problem)
+    if json_out is not None:
+        write_json(json_out, {"scenario": problem.name, "robot": problem.robot.name, "solutions": rows})
+    console = err if json_out == "-" else out_console()
+    t = Table("branch", "reachable", "limits", "collision-free", "D_minAll m", "point", "centre m",
+              "centre point", "safest", title=f"{problem.name}: closed-form branches")
+    fmt = lambda v, f="{:.4f}": "-" if v is None else f.format(v)  # noqa: E731
+    for r in rows:
+        t.add_row(r["label"], "yes" if r["reachable"] else "no",
+                  "feasible" if r["joint_limit_feasible"] else "not feasible",
+                  "-" if r["collision_free"] is None else ("yes" if r["collision_free"] else "no"),
+                  fmt(r["dmin_all_m"]), fmt(r["dmin_all_point"], "{}"), fmt(r["dmin_all_center_m"]),
+                  fmt(r["dmin_all_center_point"], "{}"), "*" if r["safest"] else "")
+    console.print(t)
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios (the paper's four cases)."""
+    for name in BUILTIN_SCENARIOS:
+        print(f"{name:12s} {BUILTIN_DESCRIPTIONS[name]}")
+
+
+@app.command()
+def export(
+    name: str = typer.Argument(..., help="built-in scenario name"),
+    file: str = typer.Argument(..., help="output .yaml/.yml/.json/.toml file"),
+) -> None:
+    """Write a built-in scenario as a file you can edit."""
+    if name not in BUILTIN_SCENARIOS:
+        fail(f"NAME: no built-in scenario {name!r} (built-ins: {', '.join(BUILTIN_SCENARIOS)})")
+    text = dump_scenario(export_data(name), Path(file))
+    atomic_write_text(file, text)
+    print(f"wrote {file}")
+
+
+def _register_optional() -> None:
+    """Commands that live in their own modules (benchmarks, reproduction, batches)."""
+    from . import commands
+    commands.register(app)
+
+
+_register_optional()
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        rc = app(args=argv, standalone_mode=False)
+        return rc if isinstance(rc, int) else 0
+    except typer.Exit as exc:
+        return exc.exit_code
+    except (UsageError, ScenarioError) as exc:
+        _error_line(str(exc))
+        return 2
+    except KeyboardInterrupt:
+        _error_line("interrupted")
+        return 130
+    except Exception as exc:
+        # click's usage errors (typer vendors click, so match by shape, not class)
+        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+            _error_line(exc.format_message())
+            return 2
+        if type(exc).__name__ == "Abort":
+            return 130
+        raise
+
+
+def _error_line(message: str) -> None:
+    text = " ".join(str(message).split())
+    if not text:  # e.g. no command given: click has already printed the usage
+        return
+    sys.stderr.write("error: " + text + "\n")
+    sys.stderr.flush()
+
+
+def entry() -> None:
+    sys.exit(main())

@@ -1,0 +1,247 @@
+"""Plan a path: run the CGA, gather the distinct solutions, polish, pick the safest.
+
+The safest solution (digest item 9) is the one with the largest D_minAll among
+those within tolerance, collision-free, within the joint limits and without
+jumps; eq. 15's fitness alone cannot tell two branches apart once both clear
+the safety distance.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .cga import CGA, CGAConfig, RunResult
+from .cga.operators import curve_distance, wrapped_difference
+from .objective import evaluate
+from .polish import polish_path
+from .problem import Problem
+
+POLISH_MAX_CLEARANCE_LOSS = 0.001  # metres: polish may not cost more D_minAll than this
+POLISH_MAX_CHANGE = 0.1  # radians per knot: a bigger change would mean another branch
+POLISH_ELIGIBLE_FACTOR = 50.0  # polish solutions within this many tolerances of the path
+
+
+@dataclass
+class Solution:
+    """One distinct solution with the criteria of the paper's Tables 1–5."""
+
+    joint_path: np.ndarray  # (M, N_k) radians
+    fitness: float
+    total_deviation_m: float
+    max_deviation_m: float
+    penalty: float
+    dmin_all_m: float
+    dmin_all_point: int  # 1-based
+    dmin_all_center_m: float
+    dmin_all_center_point: int  # 1-based
+    collisions: int
+    within_limits: bool
+    within_tolerance: bool
+    max_joint_step_rad: float
+    continuous: bool
+    found_generation: int = 0
+    selected: bool = False
+    polish: dict | None = None
+    cga: dict | None = None  # the CGA's own figures, before polish
+
+    @property
+    def collision_free(self) -> bool:
+        return self.collisions == 0
+
+    @property
+    def valid(self) -> bool:
+        return self.within_tolerance and self.collision_free and self.within_limits and self.continuous
+
+    def summary(self) -> dict:
+        return {
+            "fitness": self.fitness,
+            "total_deviation_m": self.total_deviation_m,
+            "max_deviation_m": self.max_deviation_m,
+            "penalty": self.penalty,
+            "dmin_all_m": self.dmin_all_m,
+            "dmin_all_point": self.dmin_all_point,
+            "dmin_all_center_m": self.dmin_all_center_m,
+            "dmin_all_center_point": self.dmin_all_center_point,
+            "collisions": self.collisions,
+            "collision_free": self.collision_free,
+            "within_limits": self.within_limits,
+            "within_tolerance": self.within_tolerance,
+            "max_joint_step_rad": self.max_joint_step_rad,
+            "continuous": self.continuous,
+        }
+
+    def to_json(self) -> dict:
+        out = {"selected": self.selected, **self.summary(), "found_generation": self.found_generation,
+               "joint_limit_feasible": self.within_limits, "polish": self.polish, "cga": self.cga,
+               "joint_path_rad": self.joint_path.T.tolist()}
+        return out
+
+
+def assess(problem: Problem, joint_path: np.ndarray, found_generation: int = 0) -> Solution:
+    """All criteria of one joint path ``(M, N_k)``, from the numpy reference objective."""
+    q = np.asarray(joint_path, dtype=float)
+    ev = evaluate(problem, q[None])
+    lim = problem.limits
+    inside = bool(np.all((q >= lim[:, :1] - 1e-12) & (q <= lim[:, 1:] + 1e-12)))
+    steps = np.abs(wrapped_difference(q[:, 1:], q[:, :-1]))
+    max_step = float(steps.max()) if steps.size else 0.0
+    return Solution(
+        joint_path=q.copy(),
+        fitness=float(ev.fitness[0]),
+        total_deviation_m=float(ev.total_deviation[0]),
+        max_deviation_m=float(ev.max_deviation[0]),
+        penalty=float(ev.penalty[0]),
+        dmin_all_m=float(ev.dmin_all[0]),
+        dmin_all_point=int(ev.dmin_point[0]) + 1,
+        dmin_all_center_m=float(ev.dcentre_all[0]),
+        dmin_all_center_point=int(ev.dcentre_point[0]) + 1,
+        collisions=int(ev.n_col[0]),
+        within_limits=inside,
+        within_tolerance=bool(ev.max_deviation[0] <= problem.tolerance),
+        max_joint_step_rad=max_step,
+        continuous=max_step <= problem.max_joint_step,
+        found_generation=found_generation,
+    )
+
+
+def distinct(curves: list[np.ndarray], radius: float) -> list[int]:
+    """Indices of the curves kept when each must be ``radius`` away from those kept before it."""
+    kept: list[int] = []
+    for i, c in enumerate(curves):
+        if kept and (curve_distance(c[None], np.stack([curves[k] for k in kept]))[0] < radius).any():
+            continue
+        kept.append(i)
+    return kept
+
+
+def try_polish(problem: Problem, sol: Solution) -> Solution:
+    """Polish one solution; keep the result only if it stays on its branch and as safe."""
+    t0 = time.perf_counter()
+    out = polish_path(problem, sol.joint_path)
+    new = assess(problem, out.joint_path, sol.found_generation)
+    reason = None
+    if out.max_change_rad > POLISH_MAX_CHANGE:
+        reason = "would leave its branch"
+    elif new.collisions > sol.collisions:
+        reason = "would touch an obstacle"
+    elif new.dmin_all_m < sol.dmin_all_m - POLISH_MAX_CLEARANCE_LOSS:
+        reason = "would lose more than 1 mm of clearance"
+    elif not new.within_limits:
+        reason = "would leave the joint limits"
+    elif new.max_deviation_m >= sol.max_deviation_m:
+        reason = "no improvement"
+    info = {
+        "ran": True,
+        "accepted": reason is None,
+        "reason": reason,
+        "iterations": out.iterations,
+        "max_change_rad": out.max_change_rad,
+        "max_deviation_before_m": sol.max_deviation_m,
+        "max_deviation_after_m": new.max_deviation_m,
+        "dmin_all_before_m": sol.dmin_all_m,
+        "dmin_all_after_m": new.dmin_all_m,
+        "wall_time_s": time.perf_counter() - t0,
+    }
+    chosen = new if reason is None else sol
+    chosen.polish = info
+    chosen.cga = sol.summary()
+    return chosen
+
+
+@dataclass
+class PlanResult:
+    scenario: str
+    seed: int
+    preset: str
+    config: CGAConfig
+    problem: Problem
+    run: RunResult
+    solutions: list[Solution]
+    selected: Solution
+    polish_enabled: bool
+    wall_time_s: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.selected.valid
+
+    def to_json(self, include_history: bool = True) -> dict:
+        s = self.selected
+        h = self.run.history
+        out = {
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "preset": self.preset,
+            "success": self.success,
+            "termination": self.run.termination,
+            "generations": self.run.generations,
+            "wall_time_s": self.wall_time_s,
+            "cga_wall_time_s": self.run.wall_time_s,
+            "fitness": s.fitness,
+            "total_deviation_m": s.total_deviation_m,
+            "max_deviation_m": s.max_deviation_m,
+            "dmin_all_m": s.dmin_all_m,
+            "dmin_all_point": s.dmin_all_point,
+            "dmin_all_center_m": s.dmin_all_center_m,
+            "dmin_all_center_point": s.dmin_all_center_point,
+            "collisions": s.collisions,
+            "within_limits": s.within_limits,
+            "continuous": s.continuous,
+            "max_joint_step_rad": s.max_joint_step_rad,
+            "polish": {"enabled": self.polish_enabled, **(s.polish or {"ran": False})},
+            "cga": s.cga or s.summary(),
+            "n_knots": self.problem.n_knots,
+            "n_joints": self.problem.n_joints,
+            "tolerance_m": self.problem.tolerance,
+            "safety_distance_m": self.problem.safety_distance,
+            "knot_times_s": None if self.problem.times() is None else self.problem.times().tolist(),
+            "joint_path_rad": s.joint_path.T.tolist(),
+            "solutions": [x.to_json() for x in self.solutions],
+            "config": self.config.model_dump(),
+        }
+        if include_history:
+            out["history"] = {
+                "best_fitness": h.best_fitness,
+                "best_max_deviation_m": h.best_max_deviation,
+                "best_dmin_all_m": h.best_dmin_all,
+                "niches": h.n_niches,
+                "knots": [k + 1 for k in h.knots],
+                "knot_angles_rad": [a.tolist() for a in h.knot_angles],
+            }
+        out.update(self.extra)
+        return out
+
+
+def solve(problem: Problem, config: CGAConfig, seed: int = 0, *, polish: bool | None = None,
+          preset: str = "default", progress: Callable[[int, dict], None] | None = None,
+          evaluator=None) -> PlanResult:
+    """Plan one scenario: the whole pipeline behind ``cgaplan solve``."""
+    t0 = time.perf_counter()
+    polish = (preset != "paper") if polish is None else polish
+    rng = np.random.default_rng(seed)
+    run = CGA(problem, config, rng, evaluate=evaluator, progress=progress).run()
+    cands = sorted(run.candidates, key=lambda c: -c.values["fitness"])
+    keep = distinct([c.joint_path for c in cands], config.niche_radius)
+    sols = [assess(problem, cands[k].joint_path, cands[k].found_generation) for k in keep]
+    if polish:
+        limit = POLISH_ELIGIBLE_FACTOR * problem.tolerance
+        sols = [try_polish(problem, s) if s.max_deviation_m <= limit and s.within_limits else s
+                for s in sols]
+    valid = [s for s in sols if s.valid]
+    if valid:
+        chosen = max(valid, key=lambda s: s.dmin_all_m)
+    else:
+        chosen = max(sols, key=lambda s: s.fitness)
+    chosen.selected = True
+    # most useful first: valid ones by clearance, then the rest by fitness
+    sols.sort(key=lambda s: (not s.valid, -s.dmin_all_m if s.valid else -s.fitness))
+    return PlanResult(
+        scenario=problem.name, seed=seed, preset=preset, config=config, problem=problem,
+        run=run, solutions=sols, selected=chosen, polish_enabled=polish,
+        wall_time_s=time.perf_counter() - t0,
+    )
