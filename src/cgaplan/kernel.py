@@ -1,10 +1,31 @@
-"""The fused compiled evaluation: FK, clearance, deviation, penalty and fitness in one pass.
+"""The fused compiled evaluation: FK (eq. 12), clearance (eq. 1–10), deviation,
+penalty and fitness (eq. 13–19) in one pass over the population.
 
 Same maths as :func:`cgaplan.objective.evaluate` (the reference it is tested
-against), written as a numba kernel that walks each individual's knots once,
-keeping the chain in a few scalars, so no ``(N_p, N_k, ...)`` temporaries are
-made.  Individuals are spread over threads; each individual is computed by one
-thread in a fixed order, so results do not depend on the thread count.
+against, to 1e-12), laid out for speed:
+
+* The D-H chain is compiled once, in Python, into *joint steps*.  Every revolute
+  row is ``P Rz(theta) Q`` with constant ``P`` and ``Q`` (standard: ``P = I``,
+  ``Q = Tz(d) Tx(a) Rx(alpha)``; modified: ``P = Rx(alpha) Tx(a)``, ``Q = Tz(d)``),
+  ``theta = q + offset``, and fixed rows are constants, so the whole chain is
+  ``base C_0 Rz(q_1) C_1 Rz(q_2) ... Rz(q_M) C_M`` with constant ``C_k``.  A joint
+  step is then one constant 3x4 product and a plane rotation, with no per-row
+  branching on the convention or on fixed rows; every chain point (frame
+  origin, tool point) is ``G_k v`` for the frame ``G_k`` just after joint ``k`` and
+  a constant ``v``, and points before the first joint are constants.
+* Each thread works on a block of individuals and, per individual, on tiles of
+  ``TILE`` knots held in small scratch rows (structure of arrays), so that every
+  stage is a straight loop over knots that LLVM turns into SIMD code.
+* sin and cos are a Cody–Waite reduction and the fdlibm minimax kernels, written
+  so they vectorise (libm's scalar calls cost as much as all the rest together);
+  they agree with libm to about one ulp.  Arguments beyond ``_TRIG_SAFE`` fall
+  back to libm.
+* No ``fastmath``: contraction or reassociation would move results away from the
+  reference.  The error model is numpy's, so a division carries no zero check
+  that would stop vectorisation.
+
+Each individual is computed by one thread in a fixed order, so results do not
+depend on the thread count.
 """
 
 from __future__ import annotations
@@ -18,132 +39,297 @@ from numba import njit, prange
 
 from .objective import Evaluation
 from .problem import Problem
+from .robot import Robot
+
+TILE = 128  # knots per scratch row: keeps a tile's working set in L1
+BLOCK = 8  # individuals per parallel work item (one scratch allocation each)
+
+# Cody–Waite split of pi/2 (fdlibm's pio2_1, pio2_1t): n * _PIO2_HI is exact for |n| < 2**20
+_TWO_OVER_PI = 6.36619772367581382433e-01
+_PIO2_HI = 1.57079632673412561417e+00
+_PIO2_LO = 6.07710050650619224932e-11
+_TRIG_SAFE = 1.0e5  # |x| beyond this: libm, where the two-part reduction loses bits
+# fdlibm __kernel_sin / __kernel_cos minimax coefficients on [-pi/4, pi/4]
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+_JIT = dict(cache=True, error_model="numpy", nogil=True)
 
 
-@njit(cache=True, parallel=True)
-def _evaluate(pop, dh, modified, is_link_frame, tool, has_tool, base, desired_task, task_idx,
-              centres, obs_r, link_r, eps, p_min, w_d, w_nc,
+@njit(**_JIT)
+def _trig(curve, off, i0, nt, trig, row):
+    """cos and sin of one joint's angles ``curve + off`` on one tile, into ``trig`` rows ``row``, ``row + 1``.
+
+    The offset is added first, as in the reference, so both round the same angle.
+    """
+    n_big = 0
+    for i in range(nt):
+        x = curve[i0 + i] + off
+        n_big += 0 if abs(x) <= _TRIG_SAFE else 1
+        n = np.floor(x * _TWO_OVER_PI + 0.5)
+        r = (x - n * _PIO2_HI) - n * _PIO2_LO
+        z = r * r
+        w = z * z
+        v = z * r
+        ps = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+        sr = r + v * (_S1 + z * ps)
+        pc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+        hz = 0.5 * z
+        w1 = 1.0 - hz
+        cr = w1 + (((1.0 - w1) - hz) + z * pc)
+        q = n - 4.0 * np.floor(n * 0.25)  # quadrant, 0..3, kept in floating point
+        odd = (q == 1.0) | (q == 3.0)
+        s = cr if odd else sr
+        c = sr if odd else cr
+        trig[row, i] = -c if (q == 1.0) | (q == 2.0) else c
+        trig[row + 1, i] = -s if q >= 2.0 else s
+    if n_big:
+        for i in range(nt):
+            x = curve[i0 + i] + off
+            trig[row, i] = math.cos(x)
+            trig[row + 1, i] = math.sin(x)
+
+
+# The running frame G lives in one flat scratch array with compile-time row offsets,
+# which is what lets LLVM prove its in-place update free of overlap and vectorise it.
+@njit(**_JIT)
+def _first_joint(nt, trig, g, K):
+    """G_1 = K Rz(q_1), K = base C_0 constant."""
+    for i in range(nt):
+        c = trig[0, i]
+        s = trig[1, i]
+        g[0 * TILE + i] = K[0] * c + K[1] * s
+        g[1 * TILE + i] = K[1] * c - K[0] * s
+        g[2 * TILE + i] = K[2]
+        g[3 * TILE + i] = K[3] * c + K[4] * s
+        g[4 * TILE + i] = K[4] * c - K[3] * s
+        g[5 * TILE + i] = K[5]
+        g[6 * TILE + i] = K[6] * c + K[7] * s
+        g[7 * TILE + i] = K[7] * c - K[6] * s
+        g[8 * TILE + i] = K[8]
+        g[9 * TILE + i] = K[9]
+        g[10 * TILE + i] = K[10]
+        g[11 * TILE + i] = K[11]
+
+
+@njit(**_JIT)
+def _next_joint(nt, trig, row, g, C):
+    """G_k = G_{k-1} C_{k-1} Rz(q_k), in place; ``g`` rows: R row-major, then p."""
+    for i in range(nt):
+        r00 = g[0 * TILE + i]; r01 = g[1 * TILE + i]; r02 = g[2 * TILE + i]
+        r10 = g[3 * TILE + i]; r11 = g[4 * TILE + i]; r12 = g[5 * TILE + i]
+        r20 = g[6 * TILE + i]; r21 = g[7 * TILE + i]; r22 = g[8 * TILE + i]
+        h00 = r00 * C[0] + r01 * C[3] + r02 * C[6]
+        h01 = r00 * C[1] + r01 * C[4] + r02 * C[7]
+        h10 = r10 * C[0] + r11 * C[3] + r12 * C[6]
+        h11 = r10 * C[1] + r11 * C[4] + r12 * C[7]
+        h20 = r20 * C[0] + r21 * C[3] + r22 * C[6]
+        h21 = r20 * C[1] + r21 * C[4] + r22 * C[7]
+        g[9 * TILE + i] = r00 * C[9] + r01 * C[10] + r02 * C[11] + g[9 * TILE + i]
+        g[10 * TILE + i] = r10 * C[9] + r11 * C[10] + r12 * C[11] + g[10 * TILE + i]
+        g[11 * TILE + i] = r20 * C[9] + r21 * C[10] + r22 * C[11] + g[11 * TILE + i]
+        g[2 * TILE + i] = r00 * C[2] + r01 * C[5] + r02 * C[8]
+        g[5 * TILE + i] = r10 * C[2] + r11 * C[5] + r12 * C[8]
+        g[8 * TILE + i] = r20 * C[2] + r21 * C[5] + r22 * C[8]
+        c = trig[row, i]
+        s = trig[row + 1, i]
+        g[0 * TILE + i] = h00 * c + h01 * s
+        g[1 * TILE + i] = h01 * c - h00 * s
+        g[3 * TILE + i] = h10 * c + h11 * s
+        g[4 * TILE + i] = h11 * c - h10 * s
+        g[6 * TILE + i] = h20 * c + h21 * s
+        g[7 * TILE + i] = h21 * c - h20 * s
+
+
+@njit(**_JIT)
+def _point(nt, g, v0, v1, v2, pts, n):
+    """Chain point ``n`` = G_k v on one tile, into ``pts`` rows ``3n .. 3n + 2``."""
+    a = 3 * n
+    for i in range(nt):
+        pts[a, i] = g[0 * TILE + i] * v0 + g[1 * TILE + i] * v1 + g[2 * TILE + i] * v2 + g[9 * TILE + i]
+        pts[a + 1, i] = g[3 * TILE + i] * v0 + g[4 * TILE + i] * v1 + g[5 * TILE + i] * v2 + g[10 * TILE + i]
+        pts[a + 2, i] = g[6 * TILE + i] * v0 + g[7 * TILE + i] * v1 + g[8 * TILE + i] * v2 + g[11 * TILE + i]
+
+
+@njit(**_JIT)
+def _deviation(nt, i0, des, task_idx, pts, last, e):
+    """E(i) of eq. 13 on one tile, into ``e``."""
+    for i in range(nt):
+        e[i] = 0.0
+    for t in range(task_idx.shape[0]):
+        a = 3 * last + task_idx[t]
+        for i in range(nt):
+            e[i] += abs(des[t, i0 + i] - pts[a, i])
+
+
+@njit(**_JIT)
+def _clearance(nt, pts, l, cx, cy, cz, rad, km, kd):
+    """Eq. 1–10 for link ``l`` and one obstacle: fold D_min and D_m into ``km``, ``kd``."""
+    a = 3 * l
+    b = a + 3
+    for i in range(nt):
+        x1 = pts[a, i]; y1 = pts[a + 1, i]; z1 = pts[a + 2, i]
+        ux = pts[b, i] - x1; uy = pts[b + 1, i] - y1; uz = pts[b + 2, i] - z1
+        den = ux * ux + uy * uy + uz * uz
+        num = -(ux * (x1 - cx) + uy * (y1 - cy) + uz * (z1 - cz))
+        t1 = num / den if den > 0.0 else 0.0
+        t1 = 0.0 if t1 < 0.0 else (1.0 if t1 > 1.0 else t1)
+        dx = x1 + ux * t1 - cx
+        dy = y1 + uy * t1 - cy
+        dz = z1 + uz * t1 - cz
+        dm = math.sqrt(dx * dx + dy * dy + dz * dz)
+        dmin = dm - rad
+        km[i] = dmin if dmin < km[i] else km[i]
+        kd[i] = dm if dm < kd[i] else kd[i]
+
+
+@njit(parallel=True, **_JIT)
+def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, centres, obs_r, link_r,
+              eps, p_min, w_d, w_nc,
               fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt):
-    n_p, _, n_k = pop.shape
-    n_rows = dh.shape[0]
-    n_task = task_idx.shape[0]
+    n_p, n_j, n_k = pop.shape
+    n_pts = pt_joint.shape[0]
     n_obs = centres.shape[0]
-    n_pts = 1 + has_tool
-    for j in range(n_rows):
-        if is_link_frame[j + 1]:
-            n_pts += 1
-    ca = np.cos(dh[:, 0])
-    sa = np.sin(dh[:, 0])
-    for p in prange(n_p):
-        pts = np.empty((n_pts, 3))
-        e_sum = 0.0
-        e_max = 0.0
-        dmin_best = np.inf
-        dmin_best_i = 0
-        dc_best = np.inf
-        dc_best_i = 0
-        n_col = 0
-        for i in range(n_k):
-            # R (row-major 3x3) and position of the running frame
-            r00 = 1.0; r01 = 0.0; r02 = 0.0
-            r10 = 0.0; r11 = 1.0; r12 = 0.0
-            r20 = 0.0; r21 = 0.0; r22 = 1.0
-            px = base[0]; py = base[1]; pz = base[2]
-            pts[0, 0] = px; pts[0, 1] = py; pts[0, 2] = pz
-            n = 1
-            for j in range(n_rows):
-                k = int(dh[j, 4])
-                theta = dh[j, 3] + (pop[p, k, i] if k >= 0 else 0.0)
-                ct = math.cos(theta)
-                st = math.sin(theta)
-                a = dh[j, 1]
-                d = dh[j, 2]
-                if modified:
-                    a00 = ct; a01 = -st; a02 = 0.0; a03 = a
-                    a10 = st * ca[j]; a11 = ct * ca[j]; a12 = -sa[j]; a13 = -sa[j] * d
-                    a20 = st * sa[j]; a21 = ct * sa[j]; a22 = ca[j]; a23 = ca[j] * d
-                else:
-                    a00 = ct; a01 = -st * ca[j]; a02 = st * sa[j]; a03 = a * ct
-                    a10 = st; a11 = ct * ca[j]; a12 = -ct * sa[j]; a13 = a * st
-                    a20 = 0.0; a21 = sa[j]; a22 = ca[j]; a23 = d
-                nx = r00 * a03 + r01 * a13 + r02 * a23 + px
-                ny = r10 * a03 + r11 * a13 + r12 * a23 + py
-                nz = r20 * a03 + r21 * a13 + r22 * a23 + pz
-                b00 = r00 * a00 + r01 * a10 + r02 * a20
-                b01 = r00 * a01 + r01 * a11 + r02 * a21
-                b02 = r00 * a02 + r01 * a12 + r02 * a22
-                b10 = r10 * a00 + r11 * a10 + r12 * a20
-                b11 = r10 * a01 + r11 * a11 + r12 * a21
-                b12 = r10 * a02 + r11 * a12 + r12 * a22
-                b20 = r20 * a00 + r21 * a10 + r22 * a20
-                b21 = r20 * a01 + r21 * a11 + r22 * a21
-                b22 = r20 * a02 + r21 * a12 + r22 * a22
-                r00 = b00; r01 = b01; r02 = b02
-                r10 = b10; r11 = b11; r12 = b12
-                r20 = b20; r21 = b21; r22 = b22
-                px = nx; py = ny; pz = nz
-                if is_link_frame[j + 1]:
-                    pts[n, 0] = px; pts[n, 1] = py; pts[n, 2] = pz
+    n_links = n_pts - 1
+    last = n_pts - 1
+    n_blocks = (n_p + BLOCK - 1) // BLOCK
+    for blk in prange(n_blocks):
+        trig = np.empty((2 * n_j, TILE))
+        g = np.empty(12 * TILE)
+        pts = np.empty((3 * n_pts, TILE))
+        e = np.empty(TILE)
+        km = np.empty(TILE)
+        kd = np.empty(TILE)
+        # points before the first joint do not move: written once per block
+        for n in range(n_pts):
+            if pt_joint[n] == 0:
+                for ax in range(3):
+                    for i in range(TILE):
+                        pts[3 * n + ax, i] = const_pts[n, ax]
+        for p in range(blk * BLOCK, min(n_p, (blk + 1) * BLOCK)):
+            e_sum = 0.0
+            e_max = 0.0
+            dmin_best = np.inf
+            dmin_best_i = 0
+            dc_best = np.inf
+            dc_best_i = 0
+            n_col = 0
+            for i0 in range(0, n_k, TILE):
+                nt = min(TILE, n_k - i0)
+                for k in range(n_j):
+                    _trig(pop[p, k], offsets[k], i0, nt, trig, 2 * k)
+                # FK (eq. 12) joint by joint, each chain point as soon as its frame is known
+                _first_joint(nt, trig, g, K)
+                n = 0
+                while n < n_pts and pt_joint[n] <= 1:
+                    if pt_joint[n] == 1:
+                        _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
                     n += 1
-            if has_tool:
-                pts[n, 0] = r00 * tool[0] + r01 * tool[1] + r02 * tool[2] + px
-                pts[n, 1] = r10 * tool[0] + r11 * tool[1] + r12 * tool[2] + py
-                pts[n, 2] = r20 * tool[0] + r21 * tool[1] + r22 * tool[2] + pz
-            # eq. 13
-            e = 0.0
-            for t in range(n_task):
-                e += abs(desired_task[i, t] - pts[n_pts - 1, task_idx[t]])
-            e_pt[p, i] = e
-            e_sum += e
-            if e > e_max:
-                e_max = e
-            # eq. 1-10 for every link and obstacle
-            knot_min = np.inf
-            knot_dc = np.inf
-            for l in range(n_pts - 1):
-                x1 = pts[l, 0]; y1 = pts[l, 1]; z1 = pts[l, 2]
-                ux = pts[l + 1, 0] - x1; uy = pts[l + 1, 1] - y1; uz = pts[l + 1, 2] - z1
-                den = ux * ux + uy * uy + uz * uz
-                for o in range(n_obs):
-                    num = -(ux * (x1 - centres[o, 0]) + uy * (y1 - centres[o, 1])
-                            + uz * (z1 - centres[o, 2]))
-                    t1 = num / den if den > 0.0 else 0.0
-                    if t1 < 0.0:
-                        t1 = 0.0
-                    elif t1 > 1.0:
-                        t1 = 1.0
-                    dx = x1 + ux * t1 - centres[o, 0]
-                    dy = y1 + uy * t1 - centres[o, 1]
-                    dz = z1 + uz * t1 - centres[o, 2]
-                    dm = math.sqrt(dx * dx + dy * dy + dz * dz)
-                    dmin = dm - (link_r[l] + obs_r[o])
-                    if dmin < knot_min:
-                        knot_min = dmin
-                    if dm < knot_dc:
-                        knot_dc = dm
-            c_pt[p, i] = knot_min
-            if knot_min < dmin_best:
-                dmin_best = knot_min
-                dmin_best_i = i
-            if knot_dc < dc_best:
-                dc_best = knot_dc
-                dc_best_i = i
-            if knot_min <= 0.0:
-                n_col += 1
-        # eq. 14-19
-        if dmin_best >= eps:
-            pp = 0.0
+                for k in range(1, n_j):
+                    _next_joint(nt, trig, 2 * k, g, C[k])
+                    while n < n_pts and pt_joint[n] == k + 1:
+                        _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
+                        n += 1
+                _deviation(nt, i0, des, task_idx, pts, last, e)
+                for i in range(nt):
+                    km[i] = np.inf
+                    kd[i] = np.inf
+                for l in range(n_links):
+                    for o in range(n_obs):
+                        _clearance(nt, pts, l, centres[o, 0], centres[o, 1], centres[o, 2],
+                                   link_r[l] + obs_r[o], km, kd)
+                # eq. 14 and the D_minAll / N_col statistics of eq. 16-18
+                for i in range(nt):
+                    ei = e[i]
+                    e_pt[p, i0 + i] = ei
+                    e_sum += ei
+                    if ei > e_max:
+                        e_max = ei
+                    m = km[i]
+                    c_pt[p, i0 + i] = m
+                    if m < dmin_best:
+                        dmin_best = m
+                        dmin_best_i = i0 + i
+                    if kd[i] < dc_best:
+                        dc_best = kd[i]
+                        dc_best_i = i0 + i
+                    if m <= 0.0:
+                        n_col += 1
+            # eq. 15-19
+            if dmin_best >= eps:
+                pp = 0.0
+            else:
+                pp = p_min + w_d * (eps - dmin_best) / eps + w_nc * n_col / n_k
+            tot[p] = e_sum
+            maxdev[p] = e_max
+            pen[p] = pp
+            fit[p] = 1.0 / (1.0 + e_sum + pp)
+            dmin_all[p] = dmin_best
+            dmin_pt[p] = dmin_best_i
+            ncol[p] = n_col
+            dc_all[p] = dc_best
+            dc_pt[p] = dc_best_i
+
+
+def _row_parts(robot: Robot, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(P, Q)`` with row ``j``'s transform ``P Rz(theta) Q``; a fixed row's angle is folded into ``P``."""
+    from .kinematics import dh_transform
+
+    row = robot.rows[j]
+    ca, sa = math.cos(row.alpha), math.sin(row.alpha)
+    angle = 0.0 if row.is_joint else row.fixed
+    rz = dh_transform(0.0, 0.0, 0.0, angle, "standard")
+    if robot.convention == "standard":
+        q = np.array([[1.0, 0.0, 0.0, row.a], [0.0, ca, -sa, 0.0], [0.0, sa, ca, row.d],
+                      [0.0, 0.0, 0.0, 1.0]])
+        return rz, q
+    pre = np.array([[1.0, 0.0, 0.0, row.a], [0.0, ca, -sa, 0.0], [0.0, sa, ca, 0.0],
+                    [0.0, 0.0, 0.0, 1.0]])
+    q = np.eye(4)
+    q[2, 3] = row.d
+    return pre @ rz, q
+
+
+def compile_chain(robot: Robot):
+    """The chain as joint steps: ``(K, C, pt_joint, pt_v, const_pts)``.
+
+    ``K`` (12,) is ``base C_0``; ``C[k]`` (M, 12) the constant between joints ``k``
+    and ``k + 1`` (``C[0]`` unused); each as R row-major then p.  Chain point ``n``
+    is ``G_{pt_joint[n]} pt_v[n]``, or ``const_pts[n]`` when ``pt_joint[n] == 0``.
+    """
+    def flat(t):
+        return np.concatenate([t[:3, :3].ravel(), t[:3, 3]])
+
+    frames = set(robot.link_frames)
+    acc = np.eye(4)
+    acc[:3, 3] = robot.base
+    k = 0
+    consts = []
+    pt_joint = [0]
+    pt_v = [np.zeros(3)]
+    const_pts = [np.asarray(robot.base, dtype=float)]
+    for j, row in enumerate(robot.rows, start=1):
+        pre, post = _row_parts(robot, j - 1)
+        if row.is_joint:
+            consts.append(acc @ pre)
+            acc = post
+            k += 1
         else:
-            pp = p_min + w_d * (eps - dmin_best) / eps + w_nc * n_col / n_k
-        tot[p] = e_sum
-        maxdev[p] = e_max
-        pen[p] = pp
-        fit[p] = 1.0 / (1.0 + e_sum + pp)
-        dmin_all[p] = dmin_best
-        dmin_pt[p] = dmin_best_i
-        ncol[p] = n_col
-        dc_all[p] = dc_best
-        dc_pt[p] = dc_best_i
+            acc = acc @ pre @ post
+        if j in frames:
+            pt_joint.append(k)
+            pt_v.append(acc[:3, 3].copy())
+            const_pts.append(acc[:3, 3].copy())
+    if robot.has_tool:
+        tip = acc[:3, :3] @ np.asarray(robot.tool, dtype=float) + acc[:3, 3]
+        pt_joint.append(k)
+        pt_v.append(tip)
+        const_pts.append(tip)
+    return (np.ascontiguousarray(flat(consts[0])), np.ascontiguousarray([flat(c) for c in consts]),
+            np.asarray(pt_joint, dtype=np.int64), np.ascontiguousarray(pt_v, dtype=float),
+            np.ascontiguousarray(const_pts, dtype=float))
 
 
 class FastEvaluator:
@@ -152,36 +338,36 @@ class FastEvaluator:
     def __init__(self, problem: Problem):
         robot = problem.robot
         self.problem = problem
-        self.dh = np.ascontiguousarray(robot.dh_table())
-        self.modified = robot.convention == "modified"
-        mask = np.zeros(robot.n_rows + 1, dtype=np.bool_)
-        mask[list(robot.link_frames)] = True
-        self.is_link_frame = mask
-        self.tool = np.asarray(robot.tool, dtype=float)
-        self.has_tool = 1 if robot.has_tool else 0
-        self.base = np.asarray(robot.base, dtype=float)
-        self.desired_task = np.ascontiguousarray(problem.desired_task)
-        self.task_idx = problem.task_index
-        self.link_r = problem.link_radii
+        self.K, self.C, self.pt_joint, self.pt_v, self.const_pts = compile_chain(robot)
+        self.offsets = np.array([robot.rows[j].offset for j in robot.joint_rows], dtype=float)
+        self.des = np.ascontiguousarray(problem.desired_task.T)
+        self.task_idx = np.ascontiguousarray(problem.task_index)
+        self.centres = np.ascontiguousarray(problem.obstacle_centres, dtype=float)
+        self.obs_r = np.ascontiguousarray(problem.obstacle_radii, dtype=float)
+        self.link_r = np.ascontiguousarray(problem.link_radii, dtype=float)
+        if self.link_r.shape[0] != self.pt_joint.shape[0] - 1:
+            raise ValueError("link_radius: one radius per link is needed")
         self.w = problem.penalty
+        self.n_joints = robot.n_joints
 
     def __call__(self, population: np.ndarray) -> Evaluation:
         pop = np.ascontiguousarray(population, dtype=float)
-        n_p, _, n_k = pop.shape
-        out = {k: np.empty(n_p) for k in ("fitness", "total_deviation", "max_deviation",
-                                           "penalty", "dmin_all", "dcentre_all")}
-        ints = {k: np.empty(n_p, dtype=np.int64) for k in ("dmin_point", "n_col", "dcentre_point")}
+        n_p, m, n_k = pop.shape
+        if m != self.n_joints or n_k != self.des.shape[1]:
+            raise ValueError(f"population: shape {pop.shape} does not match "
+                             f"(N_p, {self.n_joints}, {self.des.shape[1]})")
+        f = [np.empty(n_p) for _ in range(6)]
+        ints = [np.empty(n_p, dtype=np.int64) for _ in range(3)]
         e_pt = np.empty((n_p, n_k))
         c_pt = np.empty((n_p, n_k))
-        pr = self.problem
-        _evaluate(pop, self.dh, self.modified, self.is_link_frame, self.tool, self.has_tool,
-                  self.base, self.desired_task, self.task_idx, pr.obstacle_centres,
-                  pr.obstacle_radii, self.link_r, pr.safety_distance, self.w.p_min,
-                  self.w.w_dmin, self.w.w_nc,
-                  out["fitness"], out["total_deviation"], out["max_deviation"], out["penalty"],
-                  out["dmin_all"], ints["dmin_point"], ints["n_col"], out["dcentre_all"],
-                  ints["dcentre_point"], e_pt, c_pt)
-        return Evaluation(point_deviation=e_pt, knot_clearance=c_pt, **out, **ints)
+        pr, w = self.problem, self.w
+        _evaluate(pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v, self.const_pts, self.des,
+                  self.task_idx, self.centres, self.obs_r, self.link_r,
+                  float(pr.safety_distance), float(w.p_min), float(w.w_dmin), float(w.w_nc),
+                  f[0], f[1], f[2], f[3], f[4], ints[0], ints[1], f[5], ints[2], e_pt, c_pt)
+        return Evaluation(fitness=f[0], total_deviation=f[1], max_deviation=f[2], penalty=f[3],
+                          dmin_all=f[4], dmin_point=ints[0], n_col=ints[1], dcentre_all=f[5],
+                          dcentre_point=ints[2], point_deviation=e_pt, knot_clearance=c_pt)
 
 
 def set_threads(n: int | None) -> int:

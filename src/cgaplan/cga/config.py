@@ -37,6 +37,8 @@ class CGAConfig(BaseModel):
     repair: Literal["clip", "rescale"] = "rescale"
     niches: int = Field(1, ge=1, description="most distinct solution niches kept at once")
     niche_radius: float = Field(0.3, gt=0, description="radians, mean joint-angle distance")
+    converged_share: float = Field(1.0, gt=0, le=1, description=(
+        "share of the population a niche within tolerance keeps, relative to one still searching"))
     niche_patience: int = Field(0, ge=0,
                                 description="generations a niche may go without improving")
     watch_factor: float = Field(50.0, ge=0, description=(

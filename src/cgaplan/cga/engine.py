@@ -252,8 +252,7 @@ class CGA:
                             refill[s] = True
                     tracked = [t for t, r in zip(tracked, refill) if not r]
 
-                slots = np.full(len(leaders), n_p // len(leaders))
-                slots[: n_p - slots.sum()] += 1
+                slots = self._shares(ev, leaders, n_p)
                 new_pop, owner = self._offspring(pop, ev, order, labels, len(leaders), slots)
                 # extinction and immigration (§4): whole population, or stale niches only
                 w = cfg.immigration_window
@@ -282,6 +281,19 @@ class CGA:
         )
 
     # --- helpers -------------------------------------------------------------
+    def _shares(self, ev, leaders, n_p: int) -> np.ndarray:
+        """Population share of each niche: a niche already within tolerance needs only a
+        ``converged_share`` of a full one to stay alive; the rest goes to the search."""
+        tol = self.problem.tolerance
+        w = np.array([self.cfg.converged_share if within_tolerance(_values(ev, k), tol, self.needs_clearance)
+                      else 1.0 for k in leaders])
+        slots = np.floor(n_p * w / w.sum()).astype(int)
+        slots = np.maximum(slots, 2)
+        while slots.sum() > n_p:
+            slots[np.argmax(slots)] -= 1
+        slots[np.argsort(-w, kind="stable")[: n_p - slots.sum()]] += 1
+        return slots
+
     def _safer_pending(self, ev, leaders, best_dmin: float) -> bool:
         """Is a live niche close to the path, not yet within tolerance, but safer?"""
         tol = self.problem.tolerance

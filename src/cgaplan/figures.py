@@ -1,0 +1,341 @@
+"""The paper's figures (Figures 8–41) as PNG files, for one run or one closed-form branch.
+
+Every figure is ``FIGURE_SIZE_PX`` = 800 × 600 pixels (8 × 6 in at 100 dpi),
+whatever it shows, so reports and documents can lay them out without reading
+them first.  Matplotlib is used through its object API with the Agg canvas
+only: no pyplot, so importing this module changes no global backend.
+
+A run is read as plain data, the dictionary of ``PlanResult.to_json()`` with its
+history, so the same code draws a run done here and one that came back from a
+Dask worker (:mod:`cgaplan.reproduce`).
+
+=================  ==============================================  ==================
+file               what                                            paper
+=================  ==============================================  ==================
+solution-K.png     solution K drawn as the arm at a few path       Figures 8, 9, 15,
+                   points, with the obstacles and the desired path  16, 23–26, 32–35
+fitness.png        best-of-generation fitness vs generation         10, 17, 27, 36
+deviation.png      deviation E(i) (eq. 13) at each path point       11, 18, 28, 37
+cartesian.png      desired vs generated x, y (and z)                12, 19, 29, 38
+joints.png         each joint's path with its limits                13, 20, 30, 39
+knots.png          path points 1, 50, 100 of each joint vs gen.     14, 21, 31, 40
+dmin.png           D_minAll of the best individual vs generation    22, 41
+=================  ==============================================  ==================
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure as MplFigure
+from matplotlib.patches import Circle
+
+from .io import atomic_write_bytes
+from .kinematics import chain_points
+from .objective import evaluate
+from .problem import Problem
+
+FIGURE_DPI = 100
+FIGURE_SIZE_IN = (8.0, 6.0)
+FIGURE_SIZE_PX = (int(FIGURE_SIZE_IN[0] * FIGURE_DPI), int(FIGURE_SIZE_IN[1] * FIGURE_DPI))  # (800, 600)
+N_POSES = 7  # arm poses drawn along the path: enough to see the motion, few enough to read
+AXIS_NAMES = "xyz"
+MIN_SPAN_M = 0.01  # least y-range of a coordinate plot
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One rendered figure: its file name, what it shows, and the PNG bytes."""
+
+    name: str
+    kind: str  # solution | fitness | deviation | cartesian | joints | knots | dmin
+    caption: str
+    png: bytes
+
+
+def _canvas(nrows: int = 1, ncols: int = 1, projection: str | None = None, sharex: bool = False):
+    fig = MplFigure(figsize=FIGURE_SIZE_IN, dpi=FIGURE_DPI)
+    FigureCanvasAgg(fig)
+    if projection is not None:
+        return fig, fig.add_subplot(projection=projection)
+    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
+    return fig, axes.ravel()
+
+
+def _png(fig) -> bytes:
+    # no bbox_inches="tight": it would change the pixel size from figure to figure
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=FIGURE_DPI)
+    return buf.getvalue()
+
+
+def joint_path_of(solution: dict) -> np.ndarray:
+    """A solution's joint path as ``(M, N_k)`` radians (JSON stores it knot by knot)."""
+    return np.asarray(solution["joint_path_rad"], dtype=float).T
+
+
+# --- the arm (Figures 8, 9, 15, 16, 23–26, 32–35) ---------------------------------
+def _is_planar(problem: Problem, points: np.ndarray) -> bool:
+    """Drawn in 2D when the arm, the path and the obstacles all lie in z = 0 and z is not tracked."""
+    zs = np.concatenate([points[..., 2].ravel(), problem.desired[:, 2], problem.obstacle_centres[:, 2]])
+    return 2 not in problem.task and bool(np.all(np.abs(zs) < 1e-9))
+
+
+def _pose_knots(n_k: int, n_poses: int = N_POSES) -> np.ndarray:
+    return np.unique(np.linspace(0, n_k - 1, min(n_poses, n_k)).round().astype(int))
+
+
+def _sphere(ax, centre, radius, color="tab:red"):
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+    ax.plot_surface(centre[0] + radius * np.cos(u) * np.sin(v), centre[1] + radius * np.sin(u) * np.sin(v),
+                    centre[2] + radius * np.cos(v), color=color, alpha=0.45, linewidth=0, shade=True)
+
+
+def arm_figure(problem: Problem, joint_path: np.ndarray, title: str, name: str = "solution.png",
+               caption: str = "") -> Figure:
+    """The arm at a few path points, the obstacles, the desired and the traced path.
+
+    Planar arms are drawn in the plane, others as a 3D projection.
+    """
+    q = np.asarray(joint_path, dtype=float)
+    pts = chain_points(problem.robot, q.T)  # (N_k, n_points, 3)
+    traced = pts[:, -1]
+    knots = _pose_knots(problem.n_knots)
+    colors = [(0.1, 0.3 + 0.5 * t, 0.9 - 0.6 * t) for t in np.linspace(0, 1, len(knots))]
+    planar = _is_planar(problem, pts)
+    if planar:
+        fig, (ax,) = _canvas()
+        for c, r in zip(problem.obstacle_centres, problem.obstacle_radii):
+            ax.add_patch(Circle(c[:2], r, color="tab:red", alpha=0.45, lw=0))
+            ax.add_patch(Circle(c[:2], r + problem.safety_distance, fill=False, ls=":", color="tab:red"))
+        for k, col in zip(knots, colors):
+            ax.plot(pts[k, :, 0], pts[k, :, 1], "-o", color=col, lw=2.5, ms=4, label=f"point {k + 1}")
+        ax.plot(problem.desired[:, 0], problem.desired[:, 1], "k--", lw=1.2, label="desired path")
+        ax.plot(traced[:, 0], traced[:, 1], "-", color="tab:orange", lw=1.0, label="traced path")
+        ax.plot([problem.robot.base[0]], [problem.robot.base[1]], "ks", ms=8)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.grid(True, alpha=0.3)
+    else:
+        fig, ax = _canvas(projection="3d")
+        for c, r in zip(problem.obstacle_centres, problem.obstacle_radii):
+            _sphere(ax, c, r)
+        for k, col in zip(knots, colors):
+            ax.plot(pts[k, :, 0], pts[k, :, 1], pts[k, :, 2], "-o", color=col, lw=2.5, ms=3,
+                    label=f"point {k + 1}")
+        ax.plot(*problem.desired.T, "k--", lw=1.2, label="desired path")
+        ax.plot(*traced.T, "-", color="tab:orange", lw=1.0, label="traced path")
+        every = np.concatenate([pts.reshape(-1, 3), problem.desired,
+                                (problem.obstacle_centres + problem.obstacle_radii[:, None]).reshape(-1, 3),
+                                (problem.obstacle_centres - problem.obstacle_radii[:, None]).reshape(-1, 3)])
+        lo, hi = every.min(axis=0), every.max(axis=0)
+        mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-3)
+        # one scale on every axis, so the spheres look round and lengths compare
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+        ax.set_zlim(mid[2] - half, mid[2] + half)
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=25, azim=-60)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, loc="best" if planar else "upper left", ncol=2)
+    return Figure(name, "solution", caption or title, _png(fig))
+
+
+def describe(solution: dict) -> str:
+    """One line of a solution's criteria (the rows of Tables 1–5)."""
+    free = "collision-free" if solution.get("collision_free", solution.get("collisions") == 0) else "collides"
+    feas = "feasible" if solution.get("joint_limit_feasible", solution.get("within_limits")) else "not feasible"
+    d = solution.get("dmin_all_m")
+    dtxt = "" if d is None else f", D_minAll {d:.4f} m at point {solution.get('dmin_all_point')}"
+    return f"{free}, {feas}{dtxt}"
+
+
+# --- the run (Figures 10–14, 17–22, 27–31, 36–41) ---------------------------------
+def first_generation(history: dict, problem: Problem) -> tuple[int | None, int | None]:
+    """Generations at which the best individual reached F = 0.8 and tolerance (collision-free)."""
+    f = np.asarray(history["best_fitness"], dtype=float)
+    dev = np.asarray(history["best_max_deviation_m"], dtype=float)
+    dmin = np.asarray([np.inf if v is None else v for v in history["best_dmin_all_m"]], dtype=float)
+    g08 = np.flatnonzero(f >= 0.8)
+    ok = np.flatnonzero((dev <= problem.tolerance) & (dmin > 0))
+    return (int(g08[0]) if g08.size else None), (int(ok[0]) if ok.size else None)
+
+
+def fitness_figure(problem: Problem, record: dict) -> Figure:
+    h = record["history"]
+    f = np.asarray(h["best_fitness"], dtype=float)
+    g = np.arange(len(f))
+    g08, gok = first_generation(h, problem)
+    fig, (ax,) = _canvas()
+    ax.plot(g, f, color="tab:blue", lw=1.5, label="best of generation")
+    if g08 is not None:
+        ax.axvline(g08, color="tab:green", ls="--", lw=1, label=f"F = 0.8 at generation {g08}")
+    if gok is not None:
+        ax.axvline(gok, color="tab:red", ls="--", lw=1, label=f"within tolerance at generation {gok}")
+    final = record.get("fitness")
+    if final is not None:
+        ax.axhline(final, color="0.5", ls=":", lw=1, label=f"selected solution F = {final:.6f}")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness F (eq. 15)")
+    ax.set_ylim(0, 1.03)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(f"{problem.name}: evolutionary progress of the best-of-generation individual", fontsize=10)
+    return Figure("fitness.png", "fitness", "Best-of-generation fitness vs generation, with the generations "
+                  "to F = 0.8 and to a solution within tolerance (as Figures 10, 17, 27, 36).", _png(fig))
+
+
+def deviation_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
+    e_i = evaluate(problem, np.asarray(joint_path, dtype=float)[None]).point_deviation[0]
+    i = np.arange(1, problem.n_knots + 1)
+    fig, (ax,) = _canvas()
+    # deviations span many decades (polished runs reach micrometres): a log axis shows them all
+    ax.semilogy(i, np.maximum(e_i * 1e3, 1e-9), "-o", ms=2.5, color="tab:blue", label="E(i), eq. 13")
+    ax.axhline(problem.tolerance * 1e3, color="tab:red", ls="--", lw=1,
+               label=f"tolerance {problem.tolerance * 1e3:g} mm")
+    ax.set_xlabel("path point i")
+    ax.set_ylabel("deviation (mm, L1 over the tracked coordinates)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"{problem.name}: path point deviation, max {e_i.max() * 1e3:.3g} mm", fontsize=10)
+    return Figure("deviation.png", "deviation", "Deviation E(i) at each path point, log scale "
+                  "(as Figures 11, 18, 28, 37).", _png(fig))
+
+
+def cartesian_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
+    gen = chain_points(problem.robot, np.asarray(joint_path, dtype=float).T)[:, -1]
+    i = np.arange(1, problem.n_knots + 1)
+    axes_idx = sorted(problem.task)
+    fig, axes = _canvas(len(axes_idx), 1, sharex=True)
+    for ax, k in zip(axes, axes_idx):
+        ax.plot(i, problem.desired[:, k], "k--", lw=1.5, label="desired")
+        ax.plot(i, gen[:, k], "-", color="tab:blue", lw=1, label="generated")
+        ax.set_ylabel(f"{AXIS_NAMES[k]} (m)")
+        # a coordinate held constant would otherwise be drawn as noise at 1e-10 m
+        both = np.concatenate([problem.desired[:, k], gen[:, k]])
+        mid, span = (both.max() + both.min()) / 2, both.max() - both.min()
+        if span < MIN_SPAN_M:
+            ax.set_ylim(mid - MIN_SPAN_M / 2, mid + MIN_SPAN_M / 2)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("path point i")
+    axes[0].set_title(f"{problem.name}: desired and generated Cartesian path", fontsize=10)
+    return Figure("cartesian.png", "cartesian", "Desired vs generated Cartesian coordinates of the tracked point "
+                  "(as Figures 12, 19, 29, 38).", _png(fig))
+
+
+def joints_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
+    q = np.rad2deg(np.asarray(joint_path, dtype=float))
+    lim = np.rad2deg(problem.limits)
+    i = np.arange(1, problem.n_knots + 1)
+    fig, axes = _canvas(q.shape[0], 1, sharex=True)
+    for h, ax in enumerate(axes):
+        ax.plot(i, q[h], color="tab:blue", lw=1.5)
+        for v in lim[h]:
+            ax.axhline(v, color="tab:red", ls="--", lw=1)
+        ax.set_ylabel(f"θ{h + 1} (deg)")
+        ax.set_title(f"joint {h + 1}: range [{q[h].min():.0f}°, {q[h].max():.0f}°], "
+                     f"limits [{lim[h, 0]:.0f}°, {lim[h, 1]:.0f}°]", fontsize=9)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("path point i")
+    fig.tight_layout()
+    return Figure("joints.png", "joints", "Each joint's path with its limits (dashed) "
+                  "(as Figures 13, 20, 30, 39).", _png(fig))
+
+
+def knots_figure(problem: Problem, record: dict) -> Figure:
+    h = record["history"]
+    a = np.rad2deg(np.asarray(h["knot_angles_rad"], dtype=float))  # (G, 3 knots, M)
+    knots = h["knots"]
+    g = np.arange(a.shape[0])
+    fig, axes = _canvas(a.shape[2], 1, sharex=True)
+    for j, ax in enumerate(axes):
+        for k, knot in enumerate(knots):
+            ax.plot(g, a[:, k, j], lw=1.2, label=f"path point {knot}")
+        ax.set_ylabel(f"θ{j + 1} (deg)")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=len(knots))
+    axes[-1].set_xlabel("generation")
+    axes[0].set_title(f"{problem.name}: evolution of path points {', '.join(map(str, knots))} "
+                      "of the best individual", fontsize=10)
+    return Figure("knots.png", "knots", "Evolution of path points 1, 50 and 100 of each joint "
+                  "(as Figures 14, 21, 31, 40).", _png(fig))
+
+
+def dmin_figure(problem: Problem, record: dict) -> Figure:
+    h = record["history"]
+    d = np.asarray([np.nan if v is None else v for v in h["best_dmin_all_m"]], dtype=float)
+    fig, (ax,) = _canvas()
+    ax.plot(np.arange(len(d)), d, color="tab:blue", lw=1.5, label="D_minAll of the best individual (eq. 10)")
+    ax.axhline(problem.safety_distance, color="tab:red", ls="--", lw=1,
+               label=f"safety distance ε = {problem.safety_distance:g} m")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("minimum distance (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"{problem.name}: evolution of the minimum distance", fontsize=10)
+    return Figure("dmin.png", "dmin", "Minimum distance D_minAll of the best individual vs generation "
+                  "(as Figures 22, 41).", _png(fig))
+
+
+def run_figures(problem: Problem, record: dict, solutions: bool = True) -> list[Figure]:
+    """Every figure of one run (record = ``PlanResult.to_json()`` with history)."""
+    figs = []
+    if solutions:
+        for k, s in enumerate(record["solutions"], start=1):
+            mark = "selected" if s.get("selected") else "not selected"
+            label = f" ({s['branch']})" if s.get("branch") else ""
+            figs.append(arm_figure(problem, joint_path_of(s), f"{problem.name}: solution {k}{label}, {mark}: "
+                                   f"{describe(s)}", name=f"solution-{k}.png",
+                                   caption=f"Solution {k}{label} ({mark}) drawn at {len(_pose_knots(problem.n_knots))} "
+                                   "path points (as Figures 8, 9, 15, 16, 23–26, 32–35)."))
+    q = np.asarray(record["joint_path_rad"], dtype=float).T
+    figs += [fitness_figure(problem, record), deviation_figure(problem, q), cartesian_figure(problem, q),
+             joints_figure(problem, q), knots_figure(problem, record), dmin_figure(problem, record)]
+    return figs
+
+
+def branch_figures(problem: Problem, rows: list[dict], numbers: dict[str, str] | None = None) -> list[Figure]:
+    """Closed-form IK branches (``branch_table`` rows) drawn as the arm, as Figures 8, 9, 15, 16, 23–26, 32–35."""
+    figs = []
+    for r in rows:
+        if r.get("joint_path_rad") is None:
+            continue
+        label = r["label"]
+        head = (numbers or {}).get(label, label)
+        desc = describe({"collision_free": r["collision_free"], "joint_limit_feasible": r["joint_limit_feasible"],
+                         "dmin_all_m": r["dmin_all_m"], "dmin_all_point": r["dmin_all_point"]})
+        safe = label.replace("/", "-")
+        figs.append(arm_figure(problem, joint_path_of(r), f"{problem.name}: {head}: {desc}",
+                               name=f"branch-{safe}.png",
+                               caption=f"{head}, from closed-form IK: {desc}."))
+    return figs
+
+
+def save_figures(figs: list[Figure], directory: Path) -> list[Path]:
+    """Write each figure whole or not at all."""
+    directory = Path(directory)
+    paths = []
+    for f in figs:
+        p = directory / f.name
+        atomic_write_bytes(p, f.png)
+        paths.append(p)
+    return paths
+
+
+def write_run_figures(result, directory: Path) -> list[Path]:
+    """``cgaplan solve --plots DIR``: every figure of one run as an 800 × 600 PNG in ``directory``."""
+    return save_figures(run_figures(result.problem, result.to_json(include_history=True)), Path(directory))
+
+
+def with_caption(fig: Figure, caption: str) -> Figure:
+    return replace(fig, caption=caption)

@@ -1,0 +1,198 @@
+"""The fused kernel against the numpy reference (eq. 1–19) on random chains, paths and obstacles.
+
+Floats must agree to 1e-12 (relative where values are large), integers exactly,
+and the kernel must give bit-identical results whatever the thread count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from cgaplan import kernel
+from cgaplan.kernel import FastEvaluator, set_threads
+from cgaplan.kinematics import population_points
+from cgaplan.objective import evaluate
+from cgaplan.problem import PenaltyWeights, Problem
+from cgaplan.robot import DHRow, Robot, planar_2r, puma560
+
+FLOAT_FIELDS = ("fitness", "total_deviation", "max_deviation", "penalty", "dmin_all",
+                "dcentre_all", "point_deviation", "knot_clearance")
+INT_FIELDS = ("dmin_point", "n_col", "dcentre_point")
+
+
+def random_robot(rng: np.random.Generator) -> Robot:
+    """Any chain the scenario format allows: either convention, fixed rows, offsets, tool, base."""
+    n_rows = int(rng.integers(1, 8))
+    rows = []
+    for _ in range(n_rows):
+        a = 0.0 if rng.random() < 0.3 else float(rng.uniform(-0.5, 0.5))
+        d = 0.0 if rng.random() < 0.4 else float(rng.uniform(-0.4, 0.4))
+        alpha = float(rng.choice([0.0, np.pi / 2, -np.pi / 2, rng.uniform(-np.pi, np.pi)]))
+        if rng.random() < 0.25:
+            rows.append(DHRow(alpha=alpha, a=a, d=d, fixed=float(rng.uniform(-np.pi, np.pi))))
+        else:
+            lo = float(rng.uniform(-3.5, 0.0))
+            rows.append(DHRow(alpha=alpha, a=a, d=d, offset=float(rng.uniform(-np.pi, np.pi)),
+                              limits=(lo, lo + float(rng.uniform(0.5, 6.0)))))
+    if all(not r.is_joint for r in rows):
+        rows[int(rng.integers(n_rows))] = DHRow(alpha=0.3, a=0.2, d=0.1)
+    tool = tuple(rng.uniform(-0.2, 0.2, 3)) if rng.random() < 0.5 else (0.0, 0.0, 0.0)
+    base = tuple(rng.uniform(-0.3, 0.3, 3)) if rng.random() < 0.5 else (0.0, 0.0, 0.0)
+    probe = Robot("probe", tuple(rows), str(rng.choice(["standard", "modified"])), tool=tool, base=base)
+    radius = (tuple(rng.uniform(0.0, 0.05, probe.n_links)) if rng.random() < 0.5
+              else (float(rng.uniform(0.0, 0.05)),))
+    return Robot("random", probe.rows, probe.convention, link_radius=radius, tool=tool, base=base)
+
+
+def random_case(rng: np.random.Generator, robot: Robot | None = None, n_obs: int | None = None,
+                n_k: int | None = None, n_p: int | None = None):
+    """A random problem and population; obstacles sit on the chain so some knots collide."""
+    robot = random_robot(rng) if robot is None else robot
+    m = robot.n_joints
+    n_k = int(rng.choice([1, 2, 7, 100, 129, 300])) if n_k is None else n_k
+    n_p = int(rng.integers(1, 23)) if n_p is None else n_p
+    pop = rng.uniform(-4.0, 4.0, (n_p, m, 1)) + np.cumsum(rng.normal(0, 0.05, (n_p, m, n_k)), axis=2)
+    n_obs = int(rng.integers(0, 5)) if n_obs is None else n_obs
+    pts = population_points(robot, pop).reshape(-1, 3)
+    centres = pts[rng.integers(0, len(pts), n_obs)] + rng.normal(0, 0.05, (n_obs, 3))
+    radii = rng.uniform(0.0, 0.15, n_obs)
+    task = tuple(sorted(rng.choice(3, size=int(rng.integers(1, 4)), replace=False).tolist()))
+    desired = pts[rng.integers(0, len(pts), n_k)] + rng.normal(0, 0.1, (n_k, 3))
+    problem = Problem("random", robot, desired, task, centres, radii,
+                      safety_distance=float(rng.uniform(0.001, 0.05)),
+                      penalty=PenaltyWeights(*rng.uniform(0.1, 1.0, 3)))
+    return problem, pop
+
+
+def assert_matches(a, b):
+    for f in FLOAT_FIELDS:
+        np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=1e-12, atol=1e-12, err_msg=f)
+    for f in INT_FIELDS:
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_random_chains_match_reference(seed):
+    rng = np.random.default_rng(seed)
+    problem, pop = random_case(rng)
+    assert_matches(FastEvaluator(problem)(pop), evaluate(problem, pop))
+
+
+def test_collisions_occur_and_match():
+    rng = np.random.default_rng(99)
+    total = 0
+    for _ in range(10):
+        problem, pop = random_case(rng, n_obs=3, n_k=100, n_p=16)
+        ev = FastEvaluator(problem)(pop)
+        assert_matches(ev, evaluate(problem, pop))
+        total += int(ev.n_col.sum())
+        assert np.all(ev.fitness > 0) and np.all(ev.fitness <= 1)
+    assert total > 0  # the obstacles really overlap links somewhere
+
+
+@pytest.mark.parametrize("make", [planar_2r, puma560])
+def test_builtins_with_radii_match(make, seed_problems):
+    rng = np.random.default_rng(7)
+    robot = make(link_radius=0.03)
+    problem, pop = random_case(rng, robot=robot, n_obs=2, n_k=100, n_p=40)
+    assert_matches(FastEvaluator(problem)(pop), evaluate(problem, pop))
+    for name, prob in seed_problems.items():
+        q = rng.uniform(prob.limits[:, :1], prob.limits[:, 1:], (30, prob.n_joints, prob.n_knots))
+        assert_matches(FastEvaluator(prob)(q), evaluate(prob, q))
+
+
+def test_no_obstacles():
+    rng = np.random.default_rng(3)
+    problem, pop = random_case(rng, n_obs=0)
+    ev = FastEvaluator(problem)(pop)
+    assert_matches(ev, evaluate(problem, pop))
+    assert np.all(np.isinf(ev.dmin_all)) and np.all(ev.penalty == 0.0) and np.all(ev.n_col == 0)
+
+
+def test_chain_without_links():
+    # every row has a = d = 0 and there is no tool: one chain point, no links, nothing to hit
+    robot = Robot("point", (DHRow(alpha=0.4), DHRow(alpha=-1.0, fixed=0.3)), "modified",
+                  base=(0.1, 0.2, 0.3))
+    rng = np.random.default_rng(4)
+    problem, pop = random_case(rng, robot=robot, n_obs=2, n_k=5, n_p=3)
+    assert_matches(FastEvaluator(problem)(pop), evaluate(problem, pop))
+
+
+def test_large_angles_use_the_exact_fallback():
+    # beyond the kernel's own reduction range the angles go to libm; offsets zero so both
+    # sides round the same angle
+    rng = np.random.default_rng(5)
+    rows = (DHRow(a=0.4, alpha=0.3, limits=(-1e7, 1e7)), DHRow(a=0.3, d=0.1, limits=(-1e7, 1e7)))
+    robot = Robot("wide", rows, "standard")
+    problem, pop = random_case(rng, robot=robot, n_obs=1, n_k=50, n_p=5)
+    pop = pop + rng.choice([0.0, 3e5, -2e6], size=pop.shape)
+    assert_matches(FastEvaluator(problem)(pop), evaluate(problem, pop))
+
+
+def test_trig_agrees_with_libm():
+    rng = np.random.default_rng(6)
+    x = np.concatenate([rng.uniform(-10, 10, 4000), rng.uniform(-1e5, 1e5, 4000),
+                        np.arange(-64, 65) * (np.pi / 4), [0.0, -0.0, 1e-300, np.pi / 2]])
+    out = np.empty((2, kernel.TILE))
+    for i0 in range(0, len(x), kernel.TILE):
+        nt = min(kernel.TILE, len(x) - i0)
+        kernel._trig(x, 0.0, i0, nt, out, 0)
+        np.testing.assert_allclose(out[0, :nt], np.cos(x[i0:i0 + nt]), rtol=0, atol=4e-16)
+        np.testing.assert_allclose(out[1, :nt], np.sin(x[i0:i0 + nt]), rtol=0, atol=4e-16)
+
+
+def test_thread_count_does_not_change_results():
+    rng = np.random.default_rng(11)
+    problem, pop = random_case(rng, robot=puma560(0.02), n_obs=3, n_k=150, n_p=101)
+    fe = FastEvaluator(problem)
+    before = numba.get_num_threads()
+    try:
+        set_threads(1)
+        one = fe(pop)
+        set_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        two = fe(pop)
+    finally:
+        numba.set_num_threads(before)
+    for f in FLOAT_FIELDS + INT_FIELDS:
+        assert np.array_equal(getattr(one, f), getattr(two, f)), f
+
+
+def test_input_layout_and_shape_checks():
+    rng = np.random.default_rng(12)
+    problem, pop = random_case(rng, robot=planar_2r(), n_obs=2, n_k=40, n_p=9)
+    fe = FastEvaluator(problem)
+    swapped = np.asfortranarray(pop)  # any memory layout is accepted
+    assert_matches(fe(swapped), evaluate(problem, pop))
+    with pytest.raises(ValueError, match="population"):
+        fe(pop[:, :, :-1])
+
+
+def test_compiled_chain_reproduces_fk():
+    # the joint-step form base C_0 Rz C_1 ... is the same chain as the D-H rows
+    rng = np.random.default_rng(13)
+    for _ in range(20):
+        robot = random_robot(rng)
+        k_, c_, pt_joint, pt_v, const = kernel.compile_chain(robot)
+        q = rng.uniform(-3, 3, robot.n_joints)
+        offs = [robot.rows[j].offset for j in robot.joint_rows]
+        frames = [np.eye(4)]
+        frames[0][:3, 3] = robot.base
+        g = frames[0]
+        for k in range(robot.n_joints):
+            cst = np.eye(4)
+            src = k_ if k == 0 else c_[k]
+            cst[:3, :3] = src[:9].reshape(3, 3)
+            cst[:3, 3] = src[9:]
+            rz = np.eye(4)
+            t = q[k] + offs[k]
+            rz[:2, :2] = [[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]]
+            g = (cst if k == 0 else g @ cst) @ rz
+            frames.append(g)
+        pts = [const[n] if pt_joint[n] == 0 else frames[pt_joint[n]][:3, :3] @ pt_v[n]
+               + frames[pt_joint[n]][:3, 3] for n in range(len(pt_joint))]
+        from cgaplan.kinematics import chain_points
+        np.testing.assert_allclose(np.array(pts), chain_points(robot, q), atol=1e-13)
