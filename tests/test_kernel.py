@@ -140,7 +140,7 @@ def test_trig_agrees_with_libm():
     out = np.empty((2, kernel.TILE))
     for i0 in range(0, len(x), kernel.TILE):
         nt = min(kernel.TILE, len(x) - i0)
-        kernel._trig(x, 0.0, i0, nt, out, 0)
+        kernel._trig(x[i0:i0 + nt], 0.0, nt, out, 0)
         np.testing.assert_allclose(out[0, :nt], np.cos(x[i0:i0 + nt]), rtol=0, atol=4e-16)
         np.testing.assert_allclose(out[1, :nt], np.sin(x[i0:i0 + nt]), rtol=0, atol=4e-16)
 

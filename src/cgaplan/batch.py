@@ -16,6 +16,7 @@ and never stops the others.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
@@ -25,7 +26,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator
 
+import numpy as np
+
 from .io import _default, finite_or_none
+
+
+CONNECT_TIMEOUT_S = 10  # how long to try reaching a --scheduler address
 
 
 class SchedulerError(Exception):
@@ -81,6 +87,17 @@ def plan_specs(refs: Iterable[str], seeds: Iterable[int], preset: str = "default
     return specs
 
 
+def writable(problem):
+    """The same problem with arrays of its own.
+
+    Dask hands arrays over as read-only views of the message; the compiled kernel
+    would see a new argument type (readonly array) and compile again, for 15 s.
+    """
+    return dataclasses.replace(problem, desired=np.array(problem.desired),
+                               obstacle_centres=np.array(problem.obstacle_centres),
+                               obstacle_radii=np.array(problem.obstacle_radii))
+
+
 def run_one(spec: RunSpec) -> dict:
     """Runs on a worker: one plan, returned as plain data (the run summary of ``cgaplan solve --json``)."""
     from .kernel import set_threads
@@ -90,7 +107,8 @@ def run_one(spec: RunSpec) -> dict:
         return failure(spec, spec.error)
     try:
         set_threads(1)  # one Dask thread per core already: more kernel threads would only contend
-        result = solve(spec.problem, spec.config, seed=spec.seed, polish=spec.polish, preset=spec.preset)
+        result = solve(writable(spec.problem), spec.config, seed=spec.seed, polish=spec.polish,
+                       preset=spec.preset)
         data = result.to_json(include_history=spec.with_history)
     except Exception as exc:  # noqa: BLE001 - a failed run must never stop the others
         return failure(spec, one_line(exc))
@@ -116,7 +134,7 @@ def dask_client(scheduler: str | None = None):
 
     if scheduler:
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise SchedulerError(f"--scheduler: cannot connect to {scheduler!r}: {one_line(exc)}") from None
         try:

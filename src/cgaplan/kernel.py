@@ -33,13 +33,20 @@ from __future__ import annotations
 import math
 import os
 
-import numba
-import numpy as np
-from numba import njit, prange
+# GNU OpenMP's default is to spin after a parallel region.  Between two evaluations
+# the CGA spends milliseconds in numpy operators, so the spin buys nothing, and on a
+# loaded machine it turned a 1.2 ms evaluation into 8 ms (measured on 2 cores, see
+# benchmarks/README.md).  Set before numba loads its OpenMP pool; a user's own
+# setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from .objective import Evaluation
-from .problem import Problem
-from .robot import Robot
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+from numba import njit, prange  # noqa: E402
+
+from .objective import Evaluation  # noqa: E402
+from .problem import Problem  # noqa: E402
+from .robot import Robot  # noqa: E402
 
 TILE = 128  # knots per scratch row: keeps a tile's working set in L1
 BLOCK = 8  # individuals per parallel work item (one scratch allocation each)
@@ -59,14 +66,16 @@ _JIT = dict(cache=True, error_model="numpy", nogil=True)
 
 
 @njit(**_JIT)
-def _trig(curve, off, i0, nt, trig, row):
+def _trig(curve, off, nt, trig, row):
     """cos and sin of one joint's angles ``curve + off`` on one tile, into ``trig`` rows ``row``, ``row + 1``.
 
-    The offset is added first, as in the reference, so both round the same angle.
+    The offset is added first, as in the reference, so both round the same angle.  ``curve``
+    is the tile's own view, indexed from 0: an index that LLVM cannot prove non-negative
+    keeps numba's wraparound and turns the load into a gather.
     """
     n_big = 0
     for i in range(nt):
-        x = curve[i0 + i] + off
+        x = curve[i] + off
         n_big += 0 if abs(x) <= _TRIG_SAFE else 1
         n = np.floor(x * _TWO_OVER_PI + 0.5)
         r = (x - n * _PIO2_HI) - n * _PIO2_LO
@@ -87,7 +96,7 @@ def _trig(curve, off, i0, nt, trig, row):
         trig[row + 1, i] = -s if q >= 2.0 else s
     if n_big:
         for i in range(nt):
-            x = curve[i0 + i] + off
+            x = curve[i] + off
             trig[row, i] = math.cos(x)
             trig[row + 1, i] = math.sin(x)
 
@@ -154,27 +163,41 @@ def _point(nt, g, v0, v1, v2, pts, n):
 
 
 @njit(**_JIT)
-def _deviation(nt, i0, des, task_idx, pts, last, e):
-    """E(i) of eq. 13 on one tile, into ``e``."""
+def _deviation(nt, d, pts, row, e):
+    """Add one tracked coordinate's share of E(i) (eq. 13) on one tile: ``e += |d - pts[row]|``."""
     for i in range(nt):
-        e[i] = 0.0
-    for t in range(task_idx.shape[0]):
-        a = 3 * last + task_idx[t]
-        for i in range(nt):
-            e[i] += abs(des[t, i0 + i] - pts[a, i])
+        e[i] += abs(d[i] - pts[row, i])
 
 
 @njit(**_JIT)
-def _clearance(nt, pts, l, cx, cy, cz, rad, km, kd):
-    """Eq. 1–10 for link ``l`` and one obstacle: fold D_min and D_m into ``km``, ``kd``."""
+def _link(nt, pts, l, lk):
+    """Link ``l``'s direction P2 - P1 and 1 / |P2 - P1|^2 (eq. 5), shared by every obstacle."""
     a = 3 * l
     b = a + 3
     for i in range(nt):
-        x1 = pts[a, i]; y1 = pts[a + 1, i]; z1 = pts[a + 2, i]
-        ux = pts[b, i] - x1; uy = pts[b + 1, i] - y1; uz = pts[b + 2, i] - z1
+        ux = pts[b, i] - pts[a, i]
+        uy = pts[b + 1, i] - pts[a + 1, i]
+        uz = pts[b + 2, i] - pts[a + 2, i]
         den = ux * ux + uy * uy + uz * uz
+        lk[0, i] = ux
+        lk[1, i] = uy
+        lk[2, i] = uz
+        lk[3, i] = 1.0 / den if den > 0.0 else 0.0  # degenerate link: t = 0, as the reference
+
+
+@njit(**_JIT)
+def _clearance(nt, pts, l, lk, cx, cy, cz, rad, km, kd):
+    """Eq. 5–10 for link ``l`` and one obstacle: fold D_min and D_m into ``km``, ``kd``."""
+    a = 3 * l
+    for i in range(nt):
+        x1 = pts[a, i]
+        y1 = pts[a + 1, i]
+        z1 = pts[a + 2, i]
+        ux = lk[0, i]
+        uy = lk[1, i]
+        uz = lk[2, i]
         num = -(ux * (x1 - cx) + uy * (y1 - cy) + uz * (z1 - cz))
-        t1 = num / den if den > 0.0 else 0.0
+        t1 = num * lk[3, i]
         t1 = 0.0 if t1 < 0.0 else (1.0 if t1 > 1.0 else t1)
         dx = x1 + ux * t1 - cx
         dy = y1 + uy * t1 - cy
@@ -193,14 +216,14 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, cent
     n_pts = pt_joint.shape[0]
     n_obs = centres.shape[0]
     n_links = n_pts - 1
+    n_task = task_idx.shape[0]
     last = n_pts - 1
     n_blocks = (n_p + BLOCK - 1) // BLOCK
     for blk in prange(n_blocks):
         trig = np.empty((2 * n_j, TILE))
         g = np.empty(12 * TILE)
         pts = np.empty((3 * n_pts, TILE))
-        e = np.empty(TILE)
-        km = np.empty(TILE)
+        lk = np.empty((4, TILE))
         kd = np.empty(TILE)
         # points before the first joint do not move: written once per block
         for n in range(n_pts):
@@ -219,7 +242,7 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, cent
             for i0 in range(0, n_k, TILE):
                 nt = min(TILE, n_k - i0)
                 for k in range(n_j):
-                    _trig(pop[p, k], offsets[k], i0, nt, trig, 2 * k)
+                    _trig(pop[p, k, i0:i0 + nt], offsets[k], nt, trig, 2 * k)
                 # FK (eq. 12) joint by joint, each chain point as soon as its frame is known
                 _first_joint(nt, trig, g, K)
                 n = 0
@@ -232,23 +255,27 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, cent
                     while n < n_pts and pt_joint[n] == k + 1:
                         _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
                         n += 1
-                _deviation(nt, i0, des, task_idx, pts, last, e)
+                # E(i) and the per-knot clearance go straight into the output rows
+                e = e_pt[p, i0:i0 + nt]
+                km = c_pt[p, i0:i0 + nt]
                 for i in range(nt):
+                    e[i] = 0.0
                     km[i] = np.inf
                     kd[i] = np.inf
+                for t in range(n_task):
+                    _deviation(nt, des[t, i0:i0 + nt], pts, 3 * last + task_idx[t], e)
                 for l in range(n_links):
+                    _link(nt, pts, l, lk)
                     for o in range(n_obs):
-                        _clearance(nt, pts, l, centres[o, 0], centres[o, 1], centres[o, 2],
+                        _clearance(nt, pts, l, lk, centres[o, 0], centres[o, 1], centres[o, 2],
                                    link_r[l] + obs_r[o], km, kd)
                 # eq. 14 and the D_minAll / N_col statistics of eq. 16-18
                 for i in range(nt):
                     ei = e[i]
-                    e_pt[p, i0 + i] = ei
                     e_sum += ei
                     if ei > e_max:
                         e_max = ei
                     m = km[i]
-                    c_pt[p, i0 + i] = m
                     if m < dmin_best:
                         dmin_best = m
                         dmin_best_i = i0 + i

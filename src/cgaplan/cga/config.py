@@ -35,15 +35,15 @@ class CGAConfig(BaseModel):
     differential_rate: float = Field(0.0, ge=0, le=1,
                                      description="share of children given a differential bump")
     repair: Literal["clip", "rescale"] = "rescale"
-    niches: int = Field(1, ge=1, description="most distinct solution niches kept at once")
+    niches: int = Field(1, ge=1, description="islands searching at once (1: one population, as printed)")
     niche_radius: float = Field(0.3, gt=0, description="radians, mean joint-angle distance")
-    converged_share: float = Field(1.0, gt=0, le=1, description=(
-        "share of the population a niche within tolerance keeps, relative to one still searching"))
     niche_patience: int = Field(0, ge=0,
                                 description="generations a niche may go without improving")
     watch_factor: float = Field(50.0, ge=0, description=(
         "a niche within this many tolerances of the path that is safer than the best "
         "solution keeps the run going"))
+    jump_penalty: float = Field(0.0, ge=0, description=(
+        "added to P for each knot step above the scenario's max_joint_step (0: eq. 15 as printed)"))
     immigration_window: int = Field(400, ge=1)
     immigration_threshold: float = Field(0.01, ge=0)
     max_generations: int = Field(10000, ge=1)
@@ -76,6 +76,7 @@ PRESETS: dict[str, dict] = {
         "knotwise_rate": 0.5,
         "knotwise_elite": True,
         "niches": 4,
+        "jump_penalty": 0.5,
         "niche_patience": 40,
         "immigration_window": 100,
         "stall_window": 300,

@@ -1,16 +1,21 @@
-"""The CGA loop (§4 steps 1–7), with niches that keep several solution branches alive.
+"""The CGA loop (§4 steps 1–7), run as islands so that it finds several solution branches.
 
-A *niche* is the set of individuals nearest to one *leader*.  Leaders are
-picked greedily in fitness order, each at least ``niche_radius`` (mean joint
-angle distance) from the better ones, at most ``niches`` of them.  Each niche
-gets an equal share of the population, keeps its elites and mates only within
-itself, so a safer branch is not crowded out by a branch that happens to be
-fitter early on.  With ``niches = 1`` this is exactly the paper's generational
-CGA with elitism.
+With ``niches = 1`` this is the paper's generational CGA with elitism and
+extinction/immigration.  With more, the population is split into *islands*:
+fixed shares that each run that same CGA on their own individuals.
 
-A niche that has gone ``niche_patience`` generations without improving is
-archived (its leader is one distinct solution) and its share is refilled with
-immigrants, so the search keeps looking for other branches.
+- Each island starts around an *anchor*: end points picked, among a few random
+  candidates, as far as possible (in joint space) from every solution and
+  island known so far, so that fresh islands cover the branches systematically
+  rather than in proportion to how easy each branch is to fall into.
+- An island whose leader comes within ``niche_radius`` of a better island or of
+  a solution already found is recycled (a new anchor, new individuals).
+- An island that makes no progress for ``niche_patience`` generations is
+  archived (its leader is reported) and recycled; so is one that has been
+  within tolerance that long (its solution is kept).
+- The run ends, once it has a solution, when a full round of fresh islands
+  (``niches`` of them) has found nothing new and no island close to the path
+  could still turn out safer.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ from . import operators as op
 from .config import CGAConfig
 
 HISTORY_KNOTS = (0.0, 0.5, 1.0)  # path points 1, 50 and 100 of 100 (figures 14, 21, 31, 40)
+ANCHOR_CANDIDATES = 16
+ANCHOR_SPREAD = 0.15  # share of each joint's range that an island's end points scatter by
 
 
 @dataclass
@@ -36,7 +43,7 @@ class Candidate:
     joint_path: np.ndarray  # (M, N_k)
     values: dict
     found_generation: int
-    origin: str  # "niche" (alive at the end) or "archive"
+    origin: str  # "island" (alive at the end), "solution" or "archive"
 
 
 @dataclass
@@ -57,6 +64,17 @@ class RunResult:
     candidates: list
     history: History
     population_best: Candidate
+
+
+@dataclass
+class Island:
+    start: int
+    stop: int
+    born: int
+    best_cost: float = np.inf
+    last_progress: int = 0
+    within_since: int | None = None
+    solution: int | None = None  # index into the solutions it found
 
 
 def _values(ev: Evaluation, k: int) -> dict:
@@ -85,10 +103,10 @@ class CGA:
         if evaluate is None:
             from ..kernel import FastEvaluator
             evaluate = FastEvaluator(problem)
+        self._evaluate = evaluate
         self.problem = problem
         self.cfg = config
         self.rng = rng
-        self.evaluate = evaluate
         self.progress = progress
         self.needs_clearance = config.stop_needs_clearance
         self.limits = problem.limits
@@ -98,47 +116,71 @@ class CGA:
         self.repair = op.REPAIRS[config.repair]
         rows = problem.robot.rows
         self.reach = float(sum(np.hypot(r.a, r.d) for r in rows) + np.linalg.norm(problem.robot.tool))
-        # niche distances on a subsample of knots: branches differ everywhere
+        # distances between curves on a subsample of knots: branches differ everywhere
         self.sub = np.unique(np.linspace(0, self.n_k - 1, min(self.n_k, 16)).round().astype(int))
+        n = min(config.niches, config.population // 2) if config.niches > 1 else 1
+        bounds = np.linspace(0, config.population, n + 1).round().astype(int)
+        self.islands = [Island(int(a), int(b), 0) for a, b in zip(bounds[:-1], bounds[1:])]
 
-    # --- pieces -------------------------------------------------------------
+    def evaluate(self, pop: np.ndarray) -> Evaluation:
+        """Eq. 13–19 for the population, plus the continuity term when ``jump_penalty`` > 0.
+
+        The L1 deviation alone rewards sharpening a smooth passage between two
+        branches into a jump (every knot then lies on some branch), which no joint
+        can follow; the term makes such a path lose to one that stays on a branch.
+        """
+        ev = self._evaluate(pop)
+        if self.cfg.jump_penalty > 0:
+            jumps = op.jump_counts(pop, self.problem.max_joint_step)
+            if jumps.any():
+                ev.penalty = ev.penalty + self.cfg.jump_penalty * jumps
+                ev.fitness = 1.0 / (1.0 + ev.total_deviation + ev.penalty)
+        return ev
+
+    # --- making individuals -----------------------------------------------------
     def _immigrants(self, n: int) -> np.ndarray:
         return self.repair(op.random_curves(self.rng, n, self.limits, self.n_k, self.cfg.init,
                                             self.sigma_max), self.limits)
 
-    def _leaders(self, pop: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Greedy leaders in fitness order and the nearest-leader label of every individual."""
-        x = pop[:, :, self.sub]
-        leaders = [order[0]]
-        dist = op.curve_distance(x, x[order[0]][None])
-        while len(leaders) < self.cfg.niches:
-            far = dist.min(axis=1)[order] > self.cfg.niche_radius
-            if not far.any():
-                break
-            nxt = order[np.argmax(far)]
-            leaders.append(nxt)
-            dist = np.concatenate([dist, op.curve_distance(x, x[nxt][None])], axis=1)
-        return np.array(leaders), np.argmin(dist, axis=1)
+    def _anchored(self, n: int, known: list[np.ndarray]) -> np.ndarray:
+        """``n`` smooth individuals around an anchor far from every ``known`` curve."""
+        lo, hi = self.limits[:, 0], self.limits[:, 1]
+        m = len(lo)
+        th0 = self.rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
+        th1 = self.rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
+        pick = 0
+        if known:
+            cand = op.tanh_curves(th0, th1, self.n_k / 2, self.sigma_max, self.n_k)[:, :, self.sub]
+            d = op.curve_distance(cand, np.stack([k[:, self.sub] for k in known])).min(axis=1)
+            pick = int(np.argmax(d))
+        spread = ANCHOR_SPREAD * (hi - lo)
+        a0 = th0[pick] + self.rng.normal(size=(n, m)) * spread
+        a1 = th1[pick] + self.rng.normal(size=(n, m)) * spread
+        mu = self.rng.uniform(0, self.n_k - 1, size=(n, m))
+        sigma = self.rng.uniform(1.0, self.sigma_max, size=(n, m))
+        return self.repair(op.tanh_curves(a0, a1, mu, sigma, self.n_k), self.limits)
 
-    def _offspring(self, pop, ev, order, labels, n_leaders, slots):
-        """Elites and children of every niche, crossover and mutation done in one batch.
+    # --- one generation of one batch of islands --------------------------------------
+    def _offspring(self, pop, ev, blocks):
+        """Elites and children of every island in ``blocks``; one batch of crossover and mutation.
 
-        Returns the new population and, for each new individual, its niche.
+        Returns the new individuals of those blocks, in block order.
         """
         cfg = self.cfg
         rng = self.rng
-        elites, owner_e, owner_c = [], [], []
-        pa, pb, take, da, db, composites = [], [], [], [], [], []
+        elites, pa, pb, take, da, db, composites, ends = [], [], [], [], [], [], [], []
         n_pairs_total = 0
-        for s in range(n_leaders):
-            members = order[labels[order] == s]
-            n_e = min(len(members), max(1, int(round(cfg.elite_fraction * slots[s]))))
+        n_kids = 0
+        for isl in blocks:
+            idx = np.arange(isl.start, isl.stop)
+            members = idx[np.argsort(-ev.fitness[idx], kind="stable")]
+            size = len(members)
+            n_e = min(size, max(1, int(round(cfg.elite_fraction * size))))
             elites.append(members[:n_e])
-            owner_e.append(np.full(n_e, s))
-            n_c = int(slots[s] - n_e)
+            n_c = size - n_e
             if n_c <= 0:
+                ends.append(None)
                 continue
-            owner_c.append(np.full(n_c, s))
             pool = op.rank_based_pool(members, cfg.selection_ratio)
             n_pairs = (n_c + 1) // 2
             pa.append(rng.choice(pool, size=n_pairs))
@@ -148,85 +190,103 @@ class CGA:
             n_pairs_total += n_pairs
             da.append(rng.choice(pool, size=n_c))
             db.append(rng.choice(pool, size=n_c))
+            n_kids += n_c
+            ends.append(n_kids - 1)
             if cfg.knotwise_elite:
                 composites.append(op.knotwise_elite(pop[pool], ev.point_deviation[pool],
                                                     ev.knot_clearance[pool],
                                                     self.problem.safety_distance,
                                                     cfg.knotwise_radius))
-        elites = np.concatenate(elites)
-        owner = np.concatenate(owner_e + owner_c)
-        if not pa:
-            return pop[elites].copy(), owner
-        pa, pb, take, da, db = (np.concatenate(v) for v in (pa, pb, take, da, db))
-        c1, c2 = op.crossover(rng, pop[pa], pop[pb], cfg.p_ci, cfg.p_cj, self.sigma_max)
-        if cfg.knotwise_rate > 0:
-            kw = rng.random(len(pa)) < cfg.knotwise_rate
+        kids = None
+        if pa:
+            pa, pb, take, da, db = (np.concatenate(v) for v in (pa, pb, take, da, db))
+            c1, c2 = op.crossover(rng, pop[pa], pop[pb], cfg.p_ci, cfg.p_cj, self.sigma_max)
             dev = ev.point_deviation
-            k1, k2 = op.knotwise_crossover(pop[pa[kw]], pop[pb[kw]], dev[pa[kw]], dev[pb[kw]],
-                                           cfg.knotwise_radius)
-            c1[kw], c2[kw] = k1, k2
-        # children L and L+1 of pair j sit at j and -1 - j of [c1, reversed c2]
-        both = np.concatenate([c1, c2[::-1]])
-        kids = both[take]
-        dev = ev.point_deviation
-        dev = np.concatenate([dev[pa], dev[pb][::-1]])[take]  # each child's first parent's E(i)
-        weights = dev if cfg.mutation_centre == "deviation" else None
-        kids = op.mutate(rng, kids, cfg.p_mi, cfg.p_mj, self.widths, cfg.mutation_amplitude,
-                         cfg.mutation_min_amplitude, weights, cfg.mutation_coupled, dev,
-                         self.reach)
-        if cfg.differential_rate > 0:
-            kids = op.differential_bump(rng, kids, pop[da], pop[db], cfg.differential_rate,
-                                        self.widths, weights)
-        kids = self.repair(kids, self.limits)
-        if composites:
-            # each niche's composite replaces its last child (children are in niche order)
-            ends = np.cumsum([len(o) for o in owner_c]) - 1
-            kids[ends] = np.stack(composites)
-        return np.concatenate([pop[elites], kids]), owner
+            if cfg.knotwise_rate > 0:
+                kw = rng.random(len(pa)) < cfg.knotwise_rate
+                k1, k2 = op.knotwise_crossover(pop[pa[kw]], pop[pb[kw]], dev[pa[kw]], dev[pb[kw]],
+                                               cfg.knotwise_radius)
+                c1[kw], c2[kw] = k1, k2
+            # children L and L+1 of pair j sit at j and -1 - j of [c1, reversed c2]
+            kids = np.concatenate([c1, c2[::-1]])[take]
+            kid_dev = np.concatenate([dev[pa], dev[pb][::-1]])[take]  # first parent's E(i)
+            weights = kid_dev if cfg.mutation_centre == "deviation" else None
+            kids = op.mutate(rng, kids, cfg.p_mi, cfg.p_mj, self.widths, cfg.mutation_amplitude,
+                             cfg.mutation_min_amplitude, weights, cfg.mutation_coupled, kid_dev,
+                             self.reach)
+            if cfg.differential_rate > 0:
+                kids = op.differential_bump(rng, kids, pop[da], pop[db], cfg.differential_rate,
+                                            self.widths, weights)
+            kids = self.repair(kids, self.limits)
+            if composites:
+                kids[[e for e in ends if e is not None]] = np.stack(composites)
+        out, k = [], 0
+        for isl, el, end in zip(blocks, elites, ends):
+            out.append(pop[el])
+            if end is not None:
+                n_c = (isl.stop - isl.start) - len(el)
+                out.append(kids[k:k + n_c])
+                k += n_c
+        return np.concatenate(out)
 
     # --- the loop -----------------------------------------------------------
     def run(self) -> RunResult:
         cfg, prob = self.cfg, self.problem
         t0 = time.perf_counter()
         n_p = cfg.population
-        pop = self._immigrants(n_p)
+        islands = self.islands
+        multi = len(islands) > 1
+        if multi:
+            pop = np.empty((n_p, self.problem.n_joints, self.n_k))
+            for isl in islands:
+                known = [pop[o.start] for o in islands if o.stop <= isl.start]
+                pop[isl.start:isl.stop] = self._anchored(isl.stop - isl.start, known)
+        else:
+            pop = self._immigrants(n_p)
         ev = self.evaluate(pop)
         hist = History(knots=tuple(int(round(f * (self.n_k - 1))) for f in HISTORY_KNOTS))
         archive: list[Candidate] = []
+        solutions: list[Candidate] = []
         best_trace: list[float] = []
-        tracked: list = []  # per live niche: (leader curve, best cost, generation of last progress)
-        last_new_success = None
-        successes: list[tuple[np.ndarray, float]] = []
+        last_new = None
+        fresh_done = 0  # islands born after the last new solution that have since retired
         termination = "max-generations"
         gen = 0
         try:
             while True:
-                order = np.argsort(-ev.fitness, kind="stable")
-                leaders, labels = self._leaders(pop, order)
-                best = order[0]
+                leaders = np.array([isl.start + int(np.argmax(ev.fitness[isl.start:isl.stop]))
+                                    for isl in islands])
+                best = int(leaders[np.argmax(ev.fitness[leaders])])
                 bv = _values(ev, best)
                 best_trace.append(bv["fitness"])
                 hist.best_fitness.append(bv["fitness"])
                 hist.best_max_deviation.append(bv["max_deviation"])
                 hist.best_dmin_all.append(bv["dmin_all"])
-                hist.n_niches.append(len(leaders))
+                hist.n_niches.append(len(islands))
                 hist.knot_angles.append(pop[best][:, list(hist.knots)].T.copy())
                 if self.progress is not None:
                     self.progress(gen, bv)
 
-                # distinct solutions within tolerance seen so far
-                for k in leaders:
+                # solutions within tolerance: a new one, or the finder's better copy
+                for isl, k in zip(islands, leaders):
                     v = _values(ev, k)
-                    if within_tolerance(v, prob.tolerance, self.needs_clearance) and \
-                            not self._near_any(pop[k], [c for c, _ in successes]):
-                        successes.append((pop[k].copy(), v["dmin_all"]))
-                        last_new_success = gen
+                    if not within_tolerance(v, prob.tolerance, self.needs_clearance):
+                        isl.within_since = None
+                        continue
+                    if isl.within_since is None:
+                        isl.within_since = gen
+                    if isl.solution is not None:
+                        solutions[isl.solution] = Candidate(pop[k].copy(), v, solutions[isl.solution].found_generation, "solution")
+                    elif not self._near(pop[k], [s.joint_path for s in solutions]):
+                        solutions.append(Candidate(pop[k].copy(), v, gen, "solution"))
+                        isl.solution = len(solutions) - 1
+                        last_new = gen
+                        fresh_done = 0
 
-                # termination (§5), checked on the state just evaluated; a run that has
-                # a solution goes on while a niche near the path that could be safer
-                # still improves (a stale one is archived after niche_patience)
-                if successes and cfg.early_stop and gen - last_new_success >= cfg.niche_patience \
-                        and not self._safer_pending(ev, leaders, max(d for _, d in successes)):
+                # termination (§5), checked on the state just evaluated
+                explored = (not multi) or fresh_done >= len(islands)
+                if solutions and cfg.early_stop and explored and \
+                        not self._safer_pending(ev, leaders, max(s.values["dmin_all"] for s in solutions)):
                     termination = "tolerance"
                     break
                 if cfg.early_stop and bv["fitness"] >= cfg.target_fitness:
@@ -240,62 +300,88 @@ class CGA:
                     termination = "stall"
                     break
 
-                # niches that stopped improving are archived and refilled with immigrants
-                refill = np.zeros(len(leaders), dtype=bool)
-                if cfg.niche_patience > 0 and cfg.niches > 1:
-                    tracked = self._track(pop, ev, leaders, tracked, gen)
-                    for s, k in enumerate(leaders):
-                        v = _values(ev, k)
-                        if gen - tracked[s][2] >= cfg.niche_patience and \
-                                not within_tolerance(v, prob.tolerance, self.needs_clearance):
-                            archive.append(Candidate(pop[k].copy(), v, gen, "archive"))
-                            refill[s] = True
-                    tracked = [t for t, r in zip(tracked, refill) if not r]
+                # islands to recycle: merged, stale, or done
+                retire = self._to_retire(pop, ev, leaders, solutions, archive, gen) if multi else []
+                for i in retire:
+                    if islands[i].born > (last_new if last_new is not None else -1):
+                        fresh_done += 1
 
-                slots = self._shares(ev, leaders, n_p)
-                new_pop, owner = self._offspring(pop, ev, order, labels, len(leaders), slots)
-                # extinction and immigration (§4): whole population, or stale niches only
+                keep = [isl for i, isl in enumerate(islands) if i not in retire]
+                new_pop = pop.copy()
+                if keep:
+                    fresh = self._offspring(pop, ev, keep)
+                    k = 0
+                    for isl in keep:
+                        size = isl.stop - isl.start
+                        new_pop[isl.start:isl.stop] = fresh[k:k + size]
+                        k += size
+                known = [pop[k] for i, k in enumerate(leaders) if i not in retire] + \
+                    [s.joint_path for s in solutions] + [a.joint_path for a in archive]
+                for i in retire:
+                    isl = islands[i]
+                    new_pop[isl.start:isl.stop] = self._anchored(isl.stop - isl.start, known)
+                    known.append(new_pop[isl.start])
+                    islands[i] = Island(isl.start, isl.stop, gen + 1, last_progress=gen + 1)
+                # the paper's extinction and immigration, for a single population
                 w = cfg.immigration_window
-                if gen >= w and best_trace[-1] - best_trace[-1 - w] < cfg.immigration_threshold \
-                        and (gen % w == 0):
-                    new_pop = self._extinction(pop, ev, leaders, n_p)
-                elif refill.any():
-                    stale = refill[owner]
-                    new_pop[stale] = self._immigrants(int(stale.sum()))
+                if not multi and gen >= w and gen % w == 0 and \
+                        best_trace[-1] - best_trace[-1 - w] < cfg.immigration_threshold:
+                    new_pop = self._extinction(pop, ev, best, n_p)
                 pop = new_pop
                 ev = self.evaluate(pop)
                 gen += 1
         except KeyboardInterrupt:
             termination = "interrupted"
 
-        order = np.argsort(-ev.fitness, kind="stable")
-        leaders, _ = self._leaders(pop, order)
-        alive = [Candidate(pop[k].copy(), _values(ev, k), gen, "niche") for k in leaders]
+        leaders = [isl.start + int(np.argmax(ev.fitness[isl.start:isl.stop])) for isl in islands]
+        alive = [Candidate(pop[k].copy(), _values(ev, k), gen, "island") for k in leaders]
+        alive.sort(key=lambda c: -c.values["fitness"])
         return RunResult(
             termination=termination,
             generations=gen,
             wall_time_s=time.perf_counter() - t0,
-            candidates=alive + archive,
+            candidates=solutions + alive + archive,
             history=hist,
             population_best=alive[0],
         )
 
     # --- helpers -------------------------------------------------------------
-    def _shares(self, ev, leaders, n_p: int) -> np.ndarray:
-        """Population share of each niche: a niche already within tolerance needs only a
-        ``converged_share`` of a full one to stay alive; the rest goes to the search."""
+    def _near(self, curve: np.ndarray, others: list) -> bool:
+        if not others:
+            return False
+        d = op.curve_distance(curve[None][:, :, self.sub], np.stack(others)[:, :, self.sub])
+        return bool((d < self.cfg.niche_radius).any())
+
+    def _to_retire(self, pop, ev, leaders, solutions, archive, gen) -> list[int]:
+        """Indices of the islands to recycle this generation (archiving what they found)."""
+        cfg = self.cfg
         tol = self.problem.tolerance
-        w = np.array([self.cfg.converged_share if within_tolerance(_values(ev, k), tol, self.needs_clearance)
-                      else 1.0 for k in leaders])
-        slots = np.floor(n_p * w / w.sum()).astype(int)
-        slots = np.maximum(slots, 2)
-        while slots.sum() > n_p:
-            slots[np.argmax(slots)] -= 1
-        slots[np.argsort(-w, kind="stable")[: n_p - slots.sum()]] += 1
-        return slots
+        order = np.argsort(-ev.fitness[leaders], kind="stable")
+        retire: list[int] = []
+        kept: list[np.ndarray] = []
+        for i in order:
+            isl = self.islands[i]
+            k = leaders[i]
+            v = _values(ev, k)
+            cost = 1.0 / v["fitness"] - 1.0
+            if cost < isl.best_cost * 0.99:  # progress: cost E + P down by 1 %
+                isl.best_cost, isl.last_progress = cost, gen
+            others = kept + [s.joint_path for j, s in enumerate(solutions) if j != isl.solution]
+            if self._near(pop[k], others):
+                retire.append(i)  # duplicate of a better island or a known solution
+                continue
+            if isl.within_since is not None and gen - isl.within_since >= cfg.niche_patience:
+                retire.append(i)  # done: its solution is kept
+                continue
+            if isl.within_since is None and gen - isl.last_progress >= cfg.niche_patience:
+                archive.append(Candidate(pop[k].copy(), v, gen, "archive"))
+                retire.append(i)  # stuck (another branch's limits, an obstacle, ...)
+                continue
+            kept.append(pop[k])
+        return retire
 
     def _safer_pending(self, ev, leaders, best_dmin: float) -> bool:
-        """Is a live niche close to the path, not yet within tolerance, but safer?"""
+        """Is an island close to the path, not yet within tolerance, but safer?"""
         tol = self.problem.tolerance
         watch = self.cfg.watch_factor * tol
         for k in leaders:
@@ -305,46 +391,15 @@ class CGA:
                 return True
         return False
 
-    def _near_any(self, curve: np.ndarray, others: list) -> bool:
-        if not others:
-            return False
-        d = op.curve_distance(curve[None][:, :, self.sub], np.stack(others)[:, :, self.sub])
-        return bool((d < self.cfg.niche_radius).any())
-
-    def _track(self, pop, ev, leaders, tracked, gen):
-        """Follow niches across generations: (leader curve, best cost, last progress), per leader.
-
-        Progress is a drop of the cost E + P = 1/F - 1 by more than 1 %: fitness
-        itself moves too little near convergence to tell progress from noise.
-        """
-        out = []
-        for k in leaders:
-            cost = 1.0 / float(ev.fitness[k]) - 1.0
-            curve = pop[k][:, self.sub]
-            match = None
-            if tracked:
-                d = op.curve_distance(curve[None], np.stack([t[0] for t in tracked]))[0]
-                j = int(np.argmin(d))
-                if d[j] < self.cfg.niche_radius:
-                    match = tracked[j]
-            if match is None:
-                out.append((curve, cost, gen))
-            elif cost < match[1] * 0.99:
-                out.append((curve, cost, gen))
-            else:
-                out.append((curve, match[1], match[2]))
-        return out
-
-    def _extinction(self, pop, ev, leaders, n_p):
-        """Keep the leaders; refill half with immigrants, half with mutated leaders."""
+    def _extinction(self, pop, ev, best, n_p):
+        """Keep the best; refill half with immigrants, half with mutated copies of it (§4)."""
         cfg = self.cfg
-        keep = pop[leaders]
-        n_new = n_p - len(keep)
+        n_new = n_p - 1
         n_imm = n_new // 2
-        pick = leaders[self.rng.integers(0, len(keep), size=n_new - n_imm)]
-        dev = ev.point_deviation[pick]
-        mutated = op.mutate(self.rng, pop[pick], 1.0, cfg.p_mj, self.widths,
-                            cfg.mutation_amplitude, cfg.mutation_min_amplitude,
+        src = np.repeat(pop[best][None], n_new - n_imm, axis=0)
+        dev = np.repeat(ev.point_deviation[best][None], n_new - n_imm, axis=0)
+        mutated = op.mutate(self.rng, src, 1.0, cfg.p_mj, self.widths, cfg.mutation_amplitude,
+                            cfg.mutation_min_amplitude,
                             dev if cfg.mutation_centre == "deviation" else None,
                             cfg.mutation_coupled, dev, self.reach)
-        return np.concatenate([keep, self._immigrants(n_imm), self.repair(mutated, self.limits)])
+        return np.concatenate([pop[best][None], self._immigrants(n_imm), self.repair(mutated, self.limits)])

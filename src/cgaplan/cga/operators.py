@@ -309,6 +309,18 @@ def wrapped_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return d
 
 
+def jump_counts(pop: np.ndarray, max_step: float) -> np.ndarray:
+    """Number of knot-to-knot steps in which some joint moves more than ``max_step``.
+
+    A joint cannot jump: such a step is a switch between branches.
+
+    >>> jump_counts(np.array([[[0.0, 0.1, 2.0, 2.1]]]), 0.5).tolist()
+    [1]
+    """
+    steps = np.abs(wrapped_difference(pop[:, :, 1:], pop[:, :, :-1])).max(axis=1)
+    return (steps > max_step).sum(axis=1)
+
+
 def curve_distance(pop: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Mean absolute wrapped angle difference between each individual and each reference.
 

@@ -1,0 +1,537 @@
+"""The benchmark behind ``cgaplan bench`` and ``benchmarks/run.py``.
+
+Everything is measured in one run on the current machine, and every ratio is
+against a baseline measured in the same run:
+
+(a) one evaluation of a population (eq. 12–19): numpy reference vs fused kernel;
+(b) one whole CGA generation (§4 steps 2–7 plus the evaluation);
+(c) time to success per seed case (the paper's 12 seeds, §5), in-process and as a
+    whole ``python -m cgaplan solve`` process;
+(d) the baseline a user would reach for: roboticstoolbox ``ikine_LM``, waypoint by
+    waypoint, on the two PUMA paths;
+(e) scaling of the generation time with N_p, N_k, M and the number of obstacles;
+(f) peak resident memory of a PUMA solve.
+
+No number here is asserted anywhere; the results are written as Markdown, JSON and
+a log-log plot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+SCENARIOS = ("2r-path1", "2r-path2", "puma-path1", "puma-path2")
+EVAL_CASES = (("2R", "2r-path1"), ("PUMA", "puma-path1"))
+N_P, N_K = 500, 100
+RTB_Q0 = (0.0, -np.pi / 4, np.pi / 2)  # fixed start of the ikine_LM baseline, radians
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """How much to measure: the full run, or ``--quick``."""
+
+    seeds: int
+    eval_reps: int
+    ref_reps: int
+    generations: int
+    scale_generations: int
+    sweep_np: tuple
+    sweep_nk: tuple
+    sweep_m: tuple
+    sweep_obs: tuple
+
+
+FULL = Plan(seeds=12, eval_reps=300, ref_reps=7, generations=200, scale_generations=30,
+            sweep_np=(125, 250, 500, 1000, 2000), sweep_nk=(25, 50, 100, 200, 400),
+            sweep_m=(2, 3, 4, 5, 6, 7, 8), sweep_obs=(1, 2, 4, 8, 16))
+QUICK = Plan(seeds=3, eval_reps=50, ref_reps=2, generations=30, scale_generations=8,
+             sweep_np=(250, 500, 1000), sweep_nk=(50, 100, 200), sweep_m=(2, 4, 8),
+             sweep_obs=(1, 4, 16))
+
+
+# --- helpers -------------------------------------------------------------------
+def _load(name: str):
+    from .scenario import load_scenario
+
+    sc, base = load_scenario(name)
+    return sc, sc.compile(base)
+
+
+def _timeit(fn: Callable[[], object], reps: int) -> dict:
+    """Median and minimum wall time of ``reps`` calls, in ms (after one untimed call)."""
+    fn()
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return {"median_ms": 1e3 * statistics.median(ts), "min_ms": 1e3 * min(ts), "reps": reps}
+
+
+def _population(problem, n_p: int, seed: int = 0) -> np.ndarray:
+    from .cga import operators as op
+
+    rng = np.random.default_rng(seed)
+    return op.random_curves(rng, n_p, problem.limits, problem.n_knots, "tanh",
+                            max(1.0, problem.n_knots / 6))
+
+
+def _slope(x, y) -> float:
+    """Observed exponent: least-squares slope of log y on log x."""
+    return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
+
+
+def machine_info(threads: int) -> dict:
+    import numba
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = os.cpu_count()
+    return {
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "usable_cores": usable,
+        "kernel_threads": threads,
+        "threading_layer": _threading_layer(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "platform": platform.platform(),
+        "load_average_start": list(os.getloadavg()),
+    }
+
+
+def _threading_layer() -> str:
+    import numba
+
+    try:
+        return numba.threading_layer()
+    except ValueError:  # no parallel kernel has run yet
+        return "not initialised"
+
+
+# --- (a) one evaluation ------------------------------------------------------------
+def bench_evaluation(plan: Plan, threads: int) -> list[dict]:
+    """ms per evaluation of N_p = 500 individuals x N_k = 100 knots, two obstacles."""
+    from .kernel import FastEvaluator, set_threads
+    from .objective import evaluate
+
+    rows = []
+    for label, name in EVAL_CASES:
+        _, problem = _load(name)
+        pop = _population(problem, N_P)
+        fast = FastEvaluator(problem)
+        ref = _timeit(lambda: evaluate(problem, pop), plan.ref_reps)
+        set_threads(1)
+        one = _timeit(lambda: fast(pop), plan.eval_reps)
+        set_threads(threads)
+        many = _timeit(lambda: fast(pop), plan.eval_reps)
+        rows.append({"robot": label, "scenario": name, "n_p": N_P, "n_k": problem.n_knots,
+                     "obstacles": len(problem.obstacle_radii), "numpy_ms": ref["median_ms"],
+                     "kernel_1thread_ms": one["median_ms"], "kernel_ms": many["median_ms"],
+                     "kernel_min_ms": many["min_ms"], "threads": threads,
+                     "speedup": ref["median_ms"] / many["median_ms"]})
+    return rows
+
+
+# --- (b) one generation --------------------------------------------------------------
+def time_generations(problem, n_p: int, generations: int) -> dict:
+    """Wall time of a CGA run of exactly ``generations`` generations, divided by them.
+
+    Nothing is subtracted: the initial population, its evaluation and the final
+    leader search are inside the figure.  The evaluation share is the kernel's
+    own time for one population, times the generations, over the whole.
+    """
+    from .cga import CGA, make_config
+    from .kernel import FastEvaluator
+
+    config = make_config("default", population=n_p, max_generations=generations, early_stop=False)
+    fast = FastEvaluator(problem)
+    t0 = time.perf_counter()
+    run = CGA(problem, config, np.random.default_rng(0), evaluate=fast).run()
+    wall = time.perf_counter() - t0
+    pop = _population(problem, n_p, seed=1)
+    ev = _timeit(lambda: fast(pop), 20)["median_ms"]
+    per_gen = 1e3 * wall / run.generations
+    return {"generations": run.generations, "ms_per_generation": per_gen,
+            "eval_ms": ev, "eval_share": min(1.0, ev * (run.generations + 1) / (1e3 * wall))}
+
+
+def bench_generation(plan: Plan) -> list[dict]:
+    rows = []
+    for label, name in EVAL_CASES:
+        _, problem = _load(name)
+        time_generations(problem, N_P, 3)  # warm: first-call costs are not a generation's
+        r = time_generations(problem, N_P, plan.generations)
+        rows.append({"robot": label, "scenario": name, "n_p": N_P, "n_k": problem.n_knots, **r})
+    return rows
+
+
+# --- (c) time to success -----------------------------------------------------------------
+def _solve_cmd(name: str, seed: int, threads: int | None = None) -> list[str]:
+    cmd = [sys.executable, "-m", "cgaplan", "solve", name, "--seed", str(seed)]
+    return cmd + (["--threads", str(threads)] if threads else [])
+
+
+def bench_success(plan: Plan, threads: int | None = None) -> list[dict]:
+    """Per scenario and seed: in-process ``solve`` wall time, then a whole fresh process."""
+    from .planner import solve
+
+    rows = []
+    for name in SCENARIOS:
+        sc, problem = _load(name)
+        config = sc.config("default")
+        runs = []
+        for seed in range(plan.seeds):
+            t0 = time.perf_counter()
+            res = solve(problem, config, seed=seed)
+            wall = time.perf_counter() - t0
+            runs.append({"seed": seed, "success": bool(res.success), "wall_s": wall,
+                         "generations": res.run.generations, "termination": res.run.termination,
+                         "max_deviation_m": res.selected.max_deviation_m,
+                         "dmin_all_m": res.selected.dmin_all_m})
+        rows.append({"scenario": name, "runs": runs})
+    # whole processes: interpreter start, imports, numba cache load, solve, output
+    subprocess.run(_solve_cmd(SCENARIOS[0], 0, threads), stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, check=False)  # the cache is warm after this
+    for row in rows:
+        for r in row["runs"]:
+            t0 = time.perf_counter()
+            proc = subprocess.run(_solve_cmd(row["scenario"], r["seed"], threads), stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, check=False)
+            r["process_s"] = time.perf_counter() - t0
+            r["process_rc"] = proc.returncode
+            if proc.returncode not in (0, 1):
+                r["process_error"] = proc.stderr.decode(errors="replace").strip()[-500:]
+    for row in rows:
+        ok = [r for r in row["runs"] if r["success"]]
+        wall = [r["wall_s"] for r in row["runs"]]
+        proc = [r["process_s"] for r in row["runs"]]
+        row.update({"seeds": len(row["runs"]), "successes": len(ok),
+                    "median_s": statistics.median(wall), "worst_s": max(wall),
+                    "process_median_s": statistics.median(proc), "process_worst_s": max(proc),
+                    "median_generations": statistics.median(r["generations"] for r in row["runs"])})
+    return rows
+
+
+# --- (d) the roboticstoolbox baseline ---------------------------------------------------
+def _rtb_robot(robot):
+    """The 3-joint PUMA as a roboticstoolbox chain; the fixed row 4 becomes its tool."""
+    import roboticstoolbox as rtb
+    from spatialmath import SE3
+
+    from .kinematics import dh_transform
+
+    if robot.convention != "modified" or not robot.rows[-1].fixed == 0.0:
+        raise ValueError("robot: the baseline expects the built-in PUMA 560")
+    joints = [r for r in robot.rows if r.is_joint]
+    fixed = robot.rows[-1]
+    links = [rtb.RevoluteMDH(a=r.a, alpha=r.alpha, d=r.d, offset=r.offset, qlim=list(r.limits))
+             for r in joints]
+    tool = dh_transform(fixed.alpha, fixed.a, fixed.d, fixed.fixed, "modified")
+    return rtb.DHRobot(links, tool=SE3(tool, check=False), name="puma560-wrist")
+
+
+def bench_rtb(names=("puma-path1", "puma-path2"), seed: int = 0) -> list[dict]:
+    """ikine_LM per waypoint (position only, warm start) vs ``cgaplan`` on the same path."""
+    from .planner import assess, solve
+
+    try:
+        import roboticstoolbox  # noqa: F401
+        from spatialmath import SE3
+    except ImportError as exc:
+        return [{"scenario": n, "error": f"roboticstoolbox not installed ({exc})"} for n in names]
+    rows = []
+    for name in names:
+        sc, problem = _load(name)
+        robot = _rtb_robot(problem.robot)
+        q = np.array(RTB_Q0, dtype=float)
+        path, failed = [], 0
+        t0 = time.perf_counter()
+        for p in problem.desired:
+            sol = robot.ikine_LM(SE3(*p), q0=q, mask=[1, 1, 1, 0, 0, 0], seed=seed)
+            failed += 0 if sol.success else 1
+            q = np.asarray(sol.q, dtype=float)
+            path.append(q)
+        rtb_s = time.perf_counter() - t0
+        base = assess(problem, np.array(path).T)
+        t0 = time.perf_counter()
+        ours = solve(problem, sc.config("default"), seed=seed)
+        ours_s = time.perf_counter() - t0
+        s = ours.selected
+
+        def summary(sol, wall):
+            return {"time_s": wall, "max_deviation_m": sol.max_deviation_m,
+                    "dmin_all_m": sol.dmin_all_m, "collides": sol.collisions > 0,
+                    "collisions": sol.collisions, "within_limits": sol.within_limits,
+                    "max_joint_step_rad": sol.max_joint_step_rad, "valid": sol.valid}
+
+        rows.append({"scenario": name, "q0_rad": list(RTB_Q0), "rtb_failed_waypoints": failed,
+                     "rtb": summary(base, rtb_s), "cgaplan": summary(s, ours_s), "seed": seed})
+    return rows
+
+
+# --- (e) scaling ---------------------------------------------------------------------------
+def random_chain_problem(m: int, n_k: int = N_K, n_obs: int = 2, seed: int = 0):
+    """A random M-joint standard D-H chain tracking a reachable smooth path, with obstacles."""
+    from .kinematics import population_points
+    from .problem import Problem
+    from .robot import DHRow, Robot
+
+    rng = np.random.default_rng(seed + 1000 * m)
+    rows = tuple(DHRow(alpha=float(rng.choice([0.0, np.pi / 2, -np.pi / 2])),
+                       a=float(rng.uniform(0.1, 0.3)), d=float(rng.uniform(0.0, 0.2)),
+                       limits=(-np.pi, np.pi)) for _ in range(m))
+    robot = Robot(f"random-{m}", rows, "standard")
+    q0, q1 = rng.uniform(-1.5, 1.5, (2, m))
+    path_q = q0[:, None] + (q1 - q0)[:, None] * np.linspace(0, 1, n_k)[None]
+    pts = population_points(robot, path_q[None])[0]  # (N_k, points, 3)
+    others = population_points(robot, rng.uniform(-np.pi, np.pi, (n_obs, m, 1)))[:, 0, -1]
+    return Problem(f"random-{m}", robot, pts[:, -1], (0, 1, 2), others, np.full(n_obs, 0.05))
+
+
+def _with_obstacles(problem, n_obs: int, seed: int = 0):
+    """The problem with ``n_obs`` obstacles: its own first, then random spheres well away."""
+    rng = np.random.default_rng(seed)
+    c, r = problem.obstacle_centres, problem.obstacle_radii
+    extra = max(0, n_obs - len(r))
+    centres = np.vstack([c[:n_obs], rng.uniform(-1.5, 1.5, (extra, 3)) + [0, 0, 2.0]])
+    radii = np.concatenate([r[:n_obs], np.full(extra, 0.05)])
+    return dataclasses.replace(problem, obstacle_centres=centres, obstacle_radii=radii)
+
+
+def bench_scaling(plan: Plan) -> dict:
+    from .paths import seed_path_1
+
+    _, puma = _load("puma-path1")
+    g = plan.scale_generations
+    sweeps = {}
+
+    def sweep(key, values, make, n_p_of=lambda v: N_P):
+        pts = []
+        for v in values:
+            prob = make(v)
+            r = time_generations(prob, n_p_of(v), g)
+            pts.append({"value": v, **r})
+        sweeps[key] = {"points": pts,
+                       "exponent_generation": _slope(values, [p["ms_per_generation"] for p in pts]),
+                       "exponent_evaluation": _slope(values, [p["eval_ms"] for p in pts])}
+
+    time_generations(puma, N_P, 3)
+    sweep("N_p", plan.sweep_np, lambda v: puma, n_p_of=lambda v: v)
+    sweep("N_k", plan.sweep_nk, lambda v: dataclasses.replace(puma, desired=seed_path_1(v)))
+    sweep("M", plan.sweep_m, lambda v: random_chain_problem(v))
+    sweep("obstacles", plan.sweep_obs, lambda v: _with_obstacles(puma, v))
+    return {"base": {"scenario": "puma-path1", "n_p": N_P, "n_k": N_K, "obstacles": 2,
+                     "M": "random chains, 2 obstacles", "generations": g}, "sweeps": sweeps}
+
+
+def plot_scaling(scaling: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = {"N_p": "population N_p", "N_k": "knots N_k", "M": "joints M (random chains)",
+              "obstacles": "obstacles"}
+    fig, axes = plt.subplots(1, 4, figsize=(16, 4), constrained_layout=True)
+    for ax, (key, s) in zip(axes, scaling["sweeps"].items()):
+        x = [p["value"] for p in s["points"]]
+        ax.loglog(x, [p["ms_per_generation"] for p in s["points"]], "o-",
+                  label=f"generation, slope {s['exponent_generation']:.2f}")
+        ax.loglog(x, [p["eval_ms"] for p in s["points"]], "s--",
+                  label=f"evaluation, slope {s['exponent_evaluation']:.2f}")
+        ax.set_xlabel(labels.get(key, key))
+        ax.set_ylabel("ms")
+        ax.set_xticks(x)
+        ax.set_xticklabels([str(v) for v in x])
+        ax.minorticks_off()
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("cgaplan: time per CGA generation and per evaluation (log-log)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# --- (f) memory ---------------------------------------------------------------------------
+def bench_memory(name: str = "puma-path1", threads: int | None = None) -> dict:
+    """Peak RSS of a whole ``cgaplan solve`` process at the default size.
+
+    A fresh wrapper process runs the solve as its only child, so RUSAGE_CHILDREN
+    sees that one process and nothing this benchmark ran before.
+    """
+    code = ("import resource, subprocess, sys\n"
+            f"rc = subprocess.run({_solve_cmd(name, 0, threads)!r}, stdout=subprocess.DEVNULL).returncode\n"
+            "print(rc, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    rc, kb = out.stdout.split()
+    return {"scenario": name, "peak_rss_mb": int(kb) / 1024, "rc": int(rc)}
+
+
+# --- the whole run ---------------------------------------------------------------------------
+def run(quick: bool = False, threads: int | None = None,
+        log: Callable[[str], None] = lambda s: None) -> dict:
+    from .kernel import set_threads
+
+    plan = QUICK if quick else FULL
+    threads = set_threads(threads)
+    t0 = time.perf_counter()
+    out = {"quick": quick, "machine": machine_info(threads)}
+    log("(a) evaluation: numpy reference vs fused kernel")
+    out["evaluation"] = bench_evaluation(plan, threads)
+    out["machine"]["threading_layer"] = _threading_layer()
+    log("(b) whole generation")
+    out["generation"] = bench_generation(plan)
+    log(f"(c) time to success, {plan.seeds} seeds per case, in-process and whole process")
+    out["success"] = bench_success(plan, threads)
+    log("(d) roboticstoolbox ikine_LM baseline")
+    out["rtb"] = bench_rtb()
+    log("(e) scaling")
+    out["scaling"] = bench_scaling(plan)
+    log("(f) peak memory")
+    out["memory"] = bench_memory(threads=threads)
+    out["machine"]["load_average_end"] = list(os.getloadavg())
+    out["bench_wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def _f(v, fmt="{:.2f}") -> str:
+    return "-" if v is None else fmt.format(v)
+
+
+def markdown(res: dict) -> str:
+    m = res["machine"]
+    la0 = ", ".join(f"{x:.2f}" for x in m["load_average_start"])
+    la1 = ", ".join(f"{x:.2f}" for x in m.get("load_average_end", []))
+    lines = [
+        f"# cgaplan benchmark{' (quick)' if res['quick'] else ''}",
+        "",
+        f"{m['date']} · {m['cpu']} · {m['cores']} cores ({m['usable_cores']} usable) · "
+        f"kernel threads {m['kernel_threads']} ({m['threading_layer']}) · Python {m['python']} · "
+        f"numpy {m['numpy']} · numba {m['numba']} · load average {la0} at start, {la1} at end",
+        "",
+        "## (a) One evaluation (eq. 12–19), N_p = 500, N_k = 100, two obstacles",
+        "",
+        "| robot | numpy reference ms | kernel ms, 1 thread | kernel ms, "
+        f"{m['kernel_threads']} threads | speed-up |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for r in res["evaluation"]:
+        lines.append(f"| {r['robot']} | {r['numpy_ms']:.1f} | {r['kernel_1thread_ms']:.3f} | "
+                     f"{r['kernel_ms']:.3f} | {r['speedup']:.0f}x |")
+    lines += ["", "## (b) One whole CGA generation, N_p = 500, N_k = 100 (default preset)", "",
+              "| robot | generations timed | ms per generation | of which evaluation |",
+              "|---|---:|---:|---:|"]
+    for r in res["generation"]:
+        lines.append(f"| {r['robot']} | {r['generations']} | {r['ms_per_generation']:.2f} | "
+                     f"{100 * r['eval_share']:.0f} % |")
+    n = res["success"][0]["seeds"] if res["success"] else 0
+    lines += ["", f"## (c) Time to success over {n} seeds (default preset)", "",
+              "| scenario | successes | median generations | in-process median s | in-process worst s "
+              "| whole process median s | whole process worst s |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
+    for r in res["success"]:
+        lines.append(f"| {r['scenario']} | {r['successes']}/{r['seeds']} | "
+                     f"{r['median_generations']:.0f} | {r['median_s']:.2f} | {r['worst_s']:.2f} | "
+                     f"{r['process_median_s']:.2f} | {r['process_worst_s']:.2f} |")
+    lines += ["", "## (d) roboticstoolbox `ikine_LM` per waypoint vs cgaplan (PUMA, seed 0)", "",
+              "| scenario | method | time s | max deviation mm | D_minAll m | collides | "
+              "in limits | max joint step rad |",
+              "|---|---|---:|---:|---:|---|---|---:|"]
+    for r in res["rtb"]:
+        if "error" in r:
+            lines.append(f"| {r['scenario']} | {r['error']} | | | | | | |")
+            continue
+        for label, key in ((f"ikine_LM ({r['rtb_failed_waypoints']} waypoints failed)", "rtb"),
+                           ("cgaplan solve", "cgaplan")):
+            s = r[key]
+            lines.append(f"| {r['scenario']} | {label} | {s['time_s']:.3f} | "
+                         f"{s['max_deviation_m'] * 1e3:.4f} | {s['dmin_all_m']:.4f} | "
+                         f"{'yes' if s['collides'] else 'no'} | {'yes' if s['within_limits'] else 'no'} | "
+                         f"{s['max_joint_step_rad']:.3f} |")
+    sc = res["scaling"]
+    lines += ["", f"## (e) Scaling (PUMA path 1 base; {sc['base']['generations']} generations a point)",
+              "", "| parameter | values | ms per generation | evaluation ms | exponent (generation) "
+              "| exponent (evaluation) |", "|---|---|---|---|---:|---:|"]
+    for key, s in sc["sweeps"].items():
+        vals = ", ".join(str(p["value"]) for p in s["points"])
+        gen = ", ".join(f"{p['ms_per_generation']:.2f}" for p in s["points"])
+        ev = ", ".join(f"{p['eval_ms']:.2f}" for p in s["points"])
+        lines.append(f"| {key} | {vals} | {gen} | {ev} | {s['exponent_generation']:.2f} | "
+                     f"{s['exponent_evaluation']:.2f} |")
+    mem = res["memory"]
+    lines += ["", "## (f) Peak memory", "",
+              f"Peak resident set of `cgaplan solve {mem['scenario']}` (whole process): "
+              f"{mem['peak_rss_mb']:.0f} MB.", "",
+              f"Benchmark wall time {res['bench_wall_s']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+def default_out_dir() -> Path:
+    """``benchmarks/results`` of the source checkout, else under the working directory."""
+    root = Path(__file__).resolve().parents[2]
+    if (root / "pyproject.toml").exists() and (root / "benchmarks").is_dir():
+        return root / "benchmarks" / "results"
+    return Path.cwd() / "benchmarks" / "results"
+
+
+def write_results(res: dict, out_dir: Path, json_file: str | None = None) -> dict[str, Path]:
+    """``latest.md``, ``latest.json`` and ``scaling.png`` (``quick.*`` for a quick run)."""
+    from .io import atomic_write_text, to_json_text
+
+    stem = "quick" if res["quick"] else "latest"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"md": out_dir / f"{stem}.md", "json": out_dir / f"{stem}.json",
+             "png": out_dir / ("scaling-quick.png" if res["quick"] else "scaling.png")}
+    atomic_write_text(paths["md"], markdown(res))
+    text = to_json_text(res)
+    atomic_write_text(paths["json"], text)
+    plot_scaling(res["scaling"], paths["png"])
+    if json_file is not None:
+        if json_file == "-":
+            sys.stdout.write(text)
+        else:
+            atomic_write_text(json_file, text)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python benchmarks/run.py [--quick] [--json FILE] [--threads N] [--out DIR]``."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", dest="json_file")
+    ap.add_argument("--threads", type=int)
+    ap.add_argument("--out", type=Path)
+    a = ap.parse_args(argv)
+    if a.threads is not None and a.threads < 1:
+        ap.error("--threads: must be >= 1")
+    res = run(quick=a.quick, threads=a.threads, log=lambda s: print(s, file=sys.stderr, flush=True))
+    write_results(res, a.out or default_out_dir(), a.json_file)
+    print(markdown(res), file=sys.stderr if a.json_file == "-" else sys.stdout)
+    return 0
+

@@ -1,0 +1,543 @@
+"""``cgaplan reproduce``: the paper's four cases, N seeds each, beside Tables 1, 2, 4, 5 and Figures 8–41.
+
+Each case runs with seeds 0..N-1 on Dask (:mod:`cgaplan.batch`).  A run's
+distinct solutions are matched to the closed-form IK branches of
+:func:`cgaplan.branches.branch_table` (nearest joint path, wrapped angle
+difference), which gives every solution a branch label that means the same in
+every seed; the tables then report, per branch, how many seeds selected it and
+its criteria as mean ± sd over the seeds that found it.  Each difference from
+the paper gets a one-line reason.
+
+The paper numbers its solutions without saying which IK branch each is.  For the
+2R arm, solution 1 is elbow-up (the joint ranges of Figures 13 and 20 and the
+D_minAll of Tables 1 and 2 match it).  For the PUMA, the joint ranges of
+Figures 30 and 39 are those of right-arm/elbow-up, so that is solution 3 in
+both tables; solution 1 is the other feasible branch, left-arm/elbow-down.  The
+paper does not tell solutions 2 and 4 apart: we take 2 = left-arm/elbow-up
+(the shoulder of 1) and 4 = right-arm/elbow-down (the shoulder of 3).
+
+Everything is written only once every run is in; an interrupted reproduce
+writes nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .batch import RunProgress, plan_specs, record_ok, stream
+from .cga.operators import curve_distance, wrapped_difference
+from .figures import Figure, branch_figures, joint_path_of, run_figures, save_figures, with_caption
+from .io import _default, atomic_write_text, finite_or_none
+
+TIE_M = 0.001  # branches whose D_minAll differ by less than this are a tie for selection
+D_TOL = 0.00005  # the paper prints D_minAll to 4 decimals
+CENTRE_MATCH_M = 0.00015
+
+
+@dataclass(frozen=True)
+class PaperSolution:
+    """One column of Tables 1, 2, 4, 5 ("-" in the paper is None)."""
+
+    number: int
+    branch: str  # our closed-form branch label (see the module docstring)
+    selected: bool
+    f_max: float | None
+    collision_free: bool | None
+    feasible: bool | None
+    dmin_all: float | None
+    dmin_point: int | None
+    figure: int  # the paper's figure that draws this solution as the arm
+
+
+@dataclass(frozen=True)
+class PaperCase:
+    scenario: str
+    table: int
+    title: str
+    solutions: tuple[PaperSolution, ...]
+    figures: dict  # figure kind -> the paper's figure number (None: the paper shows none)
+
+    @property
+    def selected(self) -> PaperSolution:
+        return next(s for s in self.solutions if s.selected)
+
+
+_S = PaperSolution
+PAPER: dict[str, PaperCase] = {
+    "2r-path1": PaperCase("2r-path1", 1, "2R manipulator, path 1", (
+        _S(1, "elbow-up", True, 0.9578474, True, True, 0.3624, 7, 8),
+        _S(2, "elbow-down", False, None, False, None, None, None, 9),
+    ), {"fitness": 10, "deviation": 11, "cartesian": 12, "joints": 13, "knots": 14, "dmin": None}),
+    "2r-path2": PaperCase("2r-path2", 2, "2R manipulator, path 2", (
+        _S(1, "elbow-up", True, 0.9579605, True, True, 0.4123, 100, 15),
+        _S(2, "elbow-down", False, None, True, True, 0.2679, 1, 16),
+    ), {"fitness": 17, "deviation": 18, "cartesian": 19, "joints": 20, "knots": 21, "dmin": 22}),
+    "puma-path1": PaperCase("puma-path1", 4, "PUMA 560, path 1", (
+        _S(1, "left-arm/elbow-down", False, None, True, True, 0.2991, 3, 23),
+        _S(2, "left-arm/elbow-up", False, None, True, False, None, None, 25),
+        _S(3, "right-arm/elbow-up", True, 0.947, True, True, 0.3066, 8, 24),
+        _S(4, "right-arm/elbow-down", False, None, True, False, None, None, 26),
+    ), {"fitness": 27, "deviation": 28, "cartesian": 29, "joints": 30, "knots": 31, "dmin": None}),
+    "puma-path2": PaperCase("puma-path2", 5, "PUMA 560, path 2", (
+        _S(1, "left-arm/elbow-down", False, None, True, True, 0.4134, 100, 32),
+        _S(2, "left-arm/elbow-up", False, None, True, False, None, None, 34),
+        _S(3, "right-arm/elbow-up", True, 0.948, True, True, 0.4229, 100, 33),
+        _S(4, "right-arm/elbow-down", False, None, True, False, None, None, 35),
+    ), {"fitness": 36, "deviation": 37, "cartesian": 38, "joints": 39, "knots": 40, "dmin": 41}),
+}
+CASES = tuple(PAPER)
+
+REASON_FMAX = ("our F_max is higher because the default preset plus polish tracks the path far closer "
+               "(F = 1/(1+E); our max deviation {dev} mm)")
+REASON_FMAX_PAPER = "our F_max differs: with the paper preset the run ends at a different deviation (F = 1/(1+E))"
+REASON_CENTRE = ("the paper's 2R D_minAll is the distance from the links to the obstacle centres (digest item 3); "
+                 "ours is eq. 10, and our centre distance {centre} matches")
+REASON_GEOMETRY = ("the PUMA link geometry is not given in the paper (digest item 6); ours is the segments joining "
+                   "consecutive distinct frame origins, so PUMA distances and sample points differ")
+REASON_WRAP = ("with the 2π-wrap reading of joint limits (digest item 7: θ and θ ± 2π are the same pose) "
+               "this branch has a representative inside the limits")
+REASON_WRAP_ALL = ", so all {n} branches of this path are feasible"
+REASON_NOT_FOUND = "no run found this branch within tolerance ({found}), so the value is the closed-form branch's"
+
+
+# --- matching solutions to branches ------------------------------------------------
+def _branch_paths(rows: list[dict]) -> list[tuple[str, np.ndarray]]:
+    return [(r["label"], joint_path_of(r)) for r in rows if r.get("joint_path_rad") is not None]
+
+
+def match_branch(joint_path: np.ndarray, rows: list[dict]) -> tuple[str | None, float]:
+    """The closed-form branch nearest to a joint path ``(M, N_k)``, by mean wrapped angle difference."""
+    best, dist = None, np.inf
+    for label, ref in _branch_paths(rows):
+        if ref.shape != joint_path.shape:
+            raise ValueError("joint path shape differs from the closed-form branch's")
+        d = float(curve_distance(joint_path[None], ref[None])[0, 0])
+        if d < dist:
+            best, dist = label, d
+    return best, dist
+
+
+def match_knots(joint_path: np.ndarray, rows: list[dict]) -> str | None:
+    """For a path that jumps: the nearest branch knot by knot, as ``a → b → ...``."""
+    paths = _branch_paths(rows)
+    if not paths:
+        return None
+    d = np.stack([np.abs(wrapped_difference(joint_path, ref)).mean(axis=0) for _, ref in paths])  # (B, N_k)
+    seq = [paths[k][0] for k in np.argmin(d, axis=0)]
+    runs = [seq[0]] + [b for a, b in zip(seq, seq[1:]) if a != b]
+    return " → ".join(runs)
+
+
+def label_record(record: dict, rows: list[dict]) -> dict:
+    """Add ``branch`` and ``branch_distance_rad`` to each solution and ``selected_branch`` to the run.
+
+    A solution with a jump (not ``continuous``) switches branch part way: its
+    label is the sequence of branches it visits, which no table column counts.
+    """
+    record["selected_branch"] = None
+    for s in record.get("solutions", []):
+        q = joint_path_of(s)
+        s["branch"], s["branch_distance_rad"] = match_branch(q, rows)
+        if not s.get("continuous", True):
+            s["branch"] = match_knots(q, rows)
+        if s.get("selected") and record.get("success"):
+            record["selected_branch"] = s["branch"]
+    return record
+
+
+# --- per-branch statistics over the seeds ------------------------------------------
+def _mean_sd(values: list[float]) -> tuple[float, float] | None:
+    if not values:
+        return None
+    return statistics.fmean(values), (statistics.stdev(values) if len(values) > 1 else 0.0)
+
+
+def _pm(stat, fmt: str) -> str:
+    if stat is None:
+        return "–"
+    mean, sd = stat
+    return fmt.format(mean) + " ± " + fmt.format(sd)
+
+
+@dataclass
+class BranchStats:
+    """One closed-form branch across the seeds of one case."""
+
+    label: str
+    row: dict  # branch_table row (closed form)
+    seeds: int
+    selected: int = 0
+    found: int = 0  # seeds with a solution on this branch within tolerance, without jumps
+    fitness: list = field(default_factory=list)
+    max_deviation: list = field(default_factory=list)
+    dmin: list = field(default_factory=list)
+    dcentre: list = field(default_factory=list)
+    points: list = field(default_factory=list)
+    colliding: int = 0
+
+    def to_json(self) -> dict:
+        return {"label": self.label, "seeds": self.seeds, "selected": self.selected, "found": self.found,
+                "fitness": _mean_sd(self.fitness), "max_deviation_m": _mean_sd(self.max_deviation),
+                "dmin_all_m": _mean_sd(self.dmin), "dmin_all_center_m": _mean_sd(self.dcentre),
+                "dmin_all_points": dict(Counter(self.points)), "colliding": self.colliding,
+                "closed_form": {k: v for k, v in self.row.items() if k != "joint_path_rad"}}
+
+
+def branch_stats(records: list[dict], rows: list[dict]) -> dict[str, BranchStats]:
+    stats = {r["label"]: BranchStats(r["label"], r, len(records)) for r in rows}
+    for rec in records:
+        if not rec.get("ok"):
+            continue
+        if rec.get("selected_branch") in stats:
+            stats[rec["selected_branch"]].selected += 1
+        best: dict[str, dict] = {}
+        for s in rec["solutions"]:
+            if s.get("branch") in stats and s["within_tolerance"] and s["continuous"]:
+                if s["branch"] not in best or s["fitness"] > best[s["branch"]]["fitness"]:
+                    best[s["branch"]] = s
+        for label, s in best.items():
+            b = stats[label]
+            b.found += 1
+            b.fitness.append(s["fitness"])
+            b.max_deviation.append(s["max_deviation_m"])
+            b.dmin.append(s["dmin_all_m"])
+            b.dcentre.append(s["dmin_all_center_m"])
+            b.points.append(s["dmin_all_point"])
+            b.colliding += s["collisions"] > 0
+    return stats
+
+
+def tracked_point_clearance(problem, point: int) -> float:
+    """Eq. 10 distance from the tracked point alone, at path point ``point`` (1-based), to the obstacles."""
+    p = problem.desired[point - 1]
+    r_link = float(problem.link_radii[-1])
+    d = np.linalg.norm(problem.obstacle_centres - p, axis=1) - problem.obstacle_radii - r_link
+    return float(d.min()) if d.size else np.inf
+
+
+# --- one table ----------------------------------------------------------------------
+@dataclass
+class CaseTable:
+    """Paper vs ours for one case: the rows of Tables 1, 2, 4, 5 and the differences."""
+
+    case: PaperCase
+    seeds: int
+    succeeded: int
+    header: list[str]
+    rows: list[list[str]]
+    differences: list[str]
+    stats: dict[str, BranchStats]
+    runs_line: str
+
+    def markdown(self) -> str:
+        c = self.case
+        out = [f"### Table {c.table}: {c.title} (`{c.scenario}`)", "", self.runs_line, "",
+               "| " + " | ".join(self.header) + " |", "|" + "---|" * len(self.header)]
+        out += ["| " + " | ".join(r) + " |" for r in self.rows]
+        out += ["", "Differences from the paper:", ""]
+        out += [f"- {d}" for d in self.differences] or ["- none"]
+        return "\n".join(out) + "\n"
+
+    def to_json(self) -> dict:
+        return {"table": self.case.table, "scenario": self.case.scenario, "seeds": self.seeds,
+                "succeeded": self.succeeded, "header": self.header, "rows": self.rows,
+                "differences": self.differences, "branches": {k: v.to_json() for k, v in self.stats.items()}}
+
+
+def _yes(v) -> str:
+    return "–" if v is None else ("Yes" if v else "No")
+
+
+def _feasible(v) -> str:
+    return "–" if v is None else ("Feasible" if v else "Not feasible")
+
+
+def case_table(case: PaperCase, problem, rows: list[dict], records: list[dict], preset: str) -> CaseTable:
+    """Tables 1, 2, 4, 5 beside ours, with a one-line reason for every difference."""
+    n = len(records)
+    stats = branch_stats(records, rows)
+    ok = [r for r in records if record_ok(r)]
+    ran = [r for r in records if r.get("ok")]
+    is_puma = problem.robot.name == "puma560"
+    header = ["Criterion"]
+    for s in case.solutions:
+        header += [f"Sol. {s.number} paper", f"Sol. {s.number} ours"]
+    lines: dict[str, list[str]] = {k: [] for k in (
+        "branch", "selected", "found", "fmax", "free", "feasible", "dmin", "centre", "point")}
+    diffs: list[str] = []
+    for s in case.solutions:
+        b = stats[s.branch]
+        cf = b.row
+        found = f"{b.found}/{n}"
+        point_mode = Counter(b.points).most_common(1)
+        lines["branch"] += ["–", s.branch]
+        lines["selected"] += ["Selected" if s.selected else "Not selected",
+                              f"{'Selected' if b.selected else 'Not selected'} ({b.selected}/{n})"]
+        lines["found"] += ["–", found]
+        f_stat = _mean_sd(b.fitness)
+        lines["fmax"] += ["–" if s.f_max is None else repr(s.f_max), _pm(f_stat, "{:.7f}")]
+        free = cf["collision_free"]
+        free_txt = _yes(free) + (f" ({b.colliding}/{b.found} found colliding)" if b.colliding else "")
+        lines["free"] += [_yes(s.collision_free), free_txt]
+        lines["feasible"] += [_feasible(s.feasible), _feasible(cf["joint_limit_feasible"])]
+        d_stat, c_stat = _mean_sd(b.dmin), _mean_sd(b.dcentre)
+        cf_note = " (closed form)"
+        lines["dmin"] += ["–" if s.dmin_all is None else f"{s.dmin_all:.4f}",
+                          _pm(d_stat, "{:.4f}") if d_stat else _fmt_cf(cf["dmin_all_m"], cf_note)]
+        lines["centre"] += ["–", _pm(c_stat, "{:.4f}") if c_stat else _fmt_cf(cf["dmin_all_center_m"], cf_note)]
+        if point_mode:
+            p, k = point_mode[0]
+            lines["point"] += ["–" if s.dmin_point is None else str(s.dmin_point), f"{p} ({k}/{b.found})"]
+        else:
+            lines["point"] += ["–" if s.dmin_point is None else str(s.dmin_point),
+                               _fmt_cf(cf["dmin_all_point"], cf_note, "{}")]
+
+        # every difference from the paper, with its reason
+        name = f"Sol. {s.number} ({s.branch})"
+        if s.f_max is not None:
+            if f_stat is None:
+                diffs.append(f"{name}, F_max: paper {s.f_max!r}, ours not found within tolerance in any seed: "
+                             + _missed_reason(b, n))
+            elif abs(f_stat[0] - s.f_max) > 0.5 * 10 ** -_decimals(s.f_max):
+                dev = max(b.max_deviation) * 1e3
+                reason = REASON_FMAX.format(dev=f"≤ {dev:.2g}") if preset != "paper" else REASON_FMAX_PAPER
+                diffs.append(f"{name}, F_max: paper {s.f_max!r}, ours {f_stat[0]:.7f}: {reason}")
+        if s.collision_free is not None and free is not None and s.collision_free != free:
+            diffs.append(f"{name}, collision-free: paper {_yes(s.collision_free)}, ours {_yes(free)}: "
+                         + (REASON_GEOMETRY if is_puma else "our closed-form branch differs from the paper's"))
+        if s.feasible is not None and s.feasible != cf["joint_limit_feasible"]:
+            if not s.feasible and cf["joint_limit_feasible"]:
+                reason = REASON_WRAP
+                if all(r["joint_limit_feasible"] for r in rows):
+                    reason += REASON_WRAP_ALL.format(n=len(rows))
+            else:
+                reason = "our joint limits (Table 3, digest item 5) reject this branch"
+            diffs.append(f"{name}, joint-limit feasibility: paper {_feasible(s.feasible)}, "
+                         f"ours {_feasible(cf['joint_limit_feasible'])}: {reason}")
+        if s.dmin_all is not None:
+            ours_d = d_stat[0] if d_stat else cf["dmin_all_m"]
+            ours_c = c_stat[0] if c_stat else cf["dmin_all_center_m"]
+            src = "" if d_stat else " (closed form; " + REASON_NOT_FOUND.format(found=found) + ")"
+            if ours_d is not None and abs(ours_d - s.dmin_all) > D_TOL:
+                if not is_puma and ours_c is not None and abs(ours_c - s.dmin_all) <= CENTRE_MATCH_M:
+                    reason = REASON_CENTRE.format(centre=f"{ours_c:.4f}")
+                elif is_puma:
+                    reason = REASON_GEOMETRY
+                else:
+                    reason = "our clearance differs from the paper's for this branch"
+                diffs.append(f"{name}, D_minAll: paper {s.dmin_all:.4f}, ours {ours_d:.4f}{src}: {reason}")
+        if s.dmin_point is not None:
+            ours_p = point_mode[0][0] if point_mode else cf["dmin_all_point"]
+            if ours_p != s.dmin_point:
+                reason = REASON_GEOMETRY if is_puma else "our nearest path point differs from the paper's"
+                diffs.append(f"{name}, D_minAll sample point: paper {s.dmin_point}, ours {ours_p}: {reason}")
+    diffs[:0] = _selection_differences(case, problem, stats, n, len(ok), len(ran))
+    names = {"branch": "Branch (closed-form IK)", "selected": "Selected by CGA (seeds)",
+             "found": "Found within tolerance (seeds)", "fmax": "F_max", "free": "Collision free",
+             "feasible": "Joint limit feasibility", "dmin": "D_minAll, eq. 10 (m)",
+             "centre": "D_minAll to obstacle centres (m)", "point": "D_minAll sample point (seeds)"}
+    table_rows = [[names[k]] + v for k, v in lines.items()]
+    gens = [r["generations"] for r in ran]
+    walls = [r["wall_time_s"] for r in ran]
+    runs_line = (f"{n} runs (seeds 0–{n - 1}), preset `{preset}`: {len(ok)} found a valid solution"
+                 + (f", {n - len(ran)} failed to run" if len(ran) < n else "")
+                 + (f"; generations {_pm(_mean_sd(gens), '{:.0f}')}, wall time per run "
+                    f"{_pm(_mean_sd(walls), '{:.2f}')} s" if ran else "")
+                 + ". Ours: mean ± sd over the seeds that found the branch.")
+    return CaseTable(case, n, len(ok), header, table_rows, diffs, stats, runs_line)
+
+
+def _fmt_cf(v, note: str, fmt: str = "{:.4f}") -> str:
+    return "–" if v is None else fmt.format(v) + note
+
+
+def _decimals(x: float) -> int:
+    text = repr(float(x))
+    return len(text.split(".")[1]) if "." in text else 0
+
+
+def _missed_reason(b: BranchStats, n: int) -> str:
+    return f"the runs found it in {b.found}/{n} seeds within the budget"
+
+
+def _selection_differences(case: PaperCase, problem, stats: dict[str, BranchStats], n: int, n_ok: int,
+                           n_ran: int) -> list[str]:
+    """Where our selection differs from the paper's, and why."""
+    paper = case.selected
+    want = stats[paper.branch]
+    if want.selected == n:
+        return []
+    out = []
+    d_want = want.row["dmin_all_m"]
+    for label, b in stats.items():
+        if label == paper.branch or not b.selected:
+            continue
+        d = b.row["dmin_all_m"]
+        head = (f"Selection: paper selects Sol. {paper.number} ({paper.branch}); ours selected {label} "
+                f"in {b.selected}/{n} seeds: ")
+        if d is not None and d_want is not None and d - d_want > TIE_M:
+            out.append(head + f"under our link geometry {label} is the safer branch (closed-form D_minAll "
+                       f"{d:.4f} vs {d_want:.4f} m), while the paper's distances make Sol. {paper.number} "
+                       "safer; " + REASON_GEOMETRY)
+        elif d is not None and d_want is not None and abs(d - d_want) <= TIE_M:
+            p = b.row["dmin_all_point"]
+            at_tip = abs(tracked_point_clearance(problem, p) - d) < 1e-4 and \
+                abs(tracked_point_clearance(problem, want.row["dmin_all_point"]) - d_want) < 1e-4
+            where = (f" (for both the nearest point is the tracked point itself, at path point {p})"
+                     if at_tip else "")
+            out.append(head + f"the two branches tie in D_minAll ({d:.4f} vs {d_want:.4f} m){where}, so the "
+                       "choice between them turns on sub-millimetre differences between runs")
+        else:
+            out.append(head + f"in those seeds the run did not find {paper.branch} within tolerance "
+                       f"({_missed_reason(want, n)}), so it selected the safest branch it found")
+    if n_ok < n:
+        out.append(f"Selection: {n - n_ok}/{n} seeds found no valid solution"
+                   + (f" ({n - n_ran} failed to run)" if n_ran < n else "") + " within the budget")
+    return out
+
+
+# --- the whole reproduction -------------------------------------------------------
+@dataclass
+class Case:
+    name: str
+    problem: object
+    rows: list[dict]
+    records: list[dict] = field(default_factory=list)
+    table: CaseTable | None = None
+    figures: list[Figure] = field(default_factory=list)
+    representative: dict | None = None
+
+
+def representative(records: list[dict]) -> dict | None:
+    """The run whose figures stand for the case: the lowest seed that selected the most-selected branch."""
+    ok = sorted((r for r in records if record_ok(r)), key=lambda r: r["seed"])
+    if ok:
+        mode = Counter(r["selected_branch"] for r in ok).most_common(1)[0][0]
+        return next(r for r in ok if r["selected_branch"] == mode)
+    ran = sorted((r for r in records if r.get("ok")), key=lambda r: r["seed"])
+    return ran[0] if ran else None
+
+
+def case_figures(case: Case) -> list[Figure]:
+    paper = PAPER[case.name]
+    numbers = {s.branch: f"Sol. {s.number} ({s.branch})" for s in paper.solutions}
+    by_label = {s.branch: s for s in paper.solutions}
+    figs = []
+    for f in branch_figures(case.problem, case.rows, numbers):
+        label = next(r["label"] for r in case.rows if f.name == f"branch-{r['label'].replace('/', '-')}.png")
+        figs.append(with_caption(f, f"Paper Figure {by_label[label].figure}: {f.caption}"))
+    rep = case.representative
+    if rep is not None:
+        for f in run_figures(case.problem, rep, solutions=False):
+            num = paper.figures.get(f.kind)
+            lead = f"Paper Figure {num}: " if num else "(no paper figure for this case) "
+            figs.append(with_caption(f, f"{lead}{f.caption.split(' (as ')[0]}; seed {rep['seed']}, "
+                                     f"selected {rep.get('selected_branch') or 'solution'}."))
+    return figs
+
+
+def intro(command: str, seeds: int, preset: str, overrides: dict) -> list[str]:
+    """The paragraphs that say how the tables were made."""
+    setting = (f"{seeds} seed(s) per case (seeds 0–{seeds - 1}), preset `{preset}`"
+               + (f", overrides {', '.join(f'{k}={v}' for k, v in overrides.items())}" if overrides else ""))
+    return [f"Regenerate with `{command}`: {setting}.",
+            "Paper: one column per solution as printed (\"–\" where the paper prints none). Ours: branches are "
+            "identified by matching each run's solutions to the closed-form IK branches (nearest joint path, "
+            "wrapped angle difference); F_max and D_minAll are mean ± sd over the seeds that found the branch "
+            "within tolerance; values marked \"closed form\" come from the closed-form branch where no run "
+            "found it. D_minAll is eq. 10 (link to obstacle surface); the distance to the obstacle centres is "
+            "given too, as the paper's 2R tables use it. The paper's solution numbers are matched to branches "
+            "by the joint ranges of its Figures 13, 20, 30 and 39."]
+
+
+def tables_markdown(cases: list[Case], paragraphs: list[str]) -> str:
+    out = ["# Paper vs ours: Tables 1, 2, 4, 5", ""]
+    for p in paragraphs:
+        out += [p, ""]
+    for c in cases:
+        out.append(c.table.markdown())
+    return "\n".join(out)
+
+
+def report_html(cases: list[Case], paragraphs: list[str]) -> str:
+    """The reproduction as one self-contained page (tables, 3D views, figures)."""
+    from .report import esc, figures_html, page, table_html, view_data, viewer_html
+
+    body = ["".join(f"<p>{esc(p)}</p>" for p in paragraphs)]
+    views = {}
+    toc = "".join(f'<li><a href="#{esc(c.name)}">Table {c.table.case.table}: {esc(c.table.case.title)}</a></li>'
+                  for c in cases)
+    body.append(f"<ul>{toc}</ul>")
+    for c in cases:
+        t = c.table
+        body.append(f'<h2 id="{esc(c.name)}">Table {t.case.table}: {esc(t.case.title)} '
+                    f"(<code>{esc(c.name)}</code>)</h2><p>{esc(t.runs_line)}</p>")
+        body.append(table_html(t.header, t.rows))
+        body.append("<h3>Differences from the paper</h3><ul class=\"diff\">"
+                    + "".join(f"<li>{esc(d)}</li>" for d in t.differences) + "</ul>")
+        rep = c.representative
+        if rep is not None:
+            q = np.asarray(rep["joint_path_rad"], dtype=float).T
+            title = f"{c.name}: seed {rep['seed']}, {rep.get('selected_branch') or 'best solution'}"
+            views[c.name] = view_data(c.problem, q, title)
+            body.append(f"<h3>Selected motion</h3>{viewer_html(c.name)}")
+        body.append(f"<h3>Figures</h3>{figures_html(c.figures, prefix=c.name + '-')}")
+    return page("cgaplan: reproduction of the paper's Tables 1, 2, 4, 5 and Figures 8–41", "".join(body), views)
+
+
+def strip_history(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k != "history"}
+
+
+def reproduce(out_dir: Path, seeds: int = 12, preset: str = "default", scheduler: str | None = None,
+              overrides: dict | None = None, command: str = "cgaplan reproduce") -> list[Case]:
+    """Run the four cases and write tables.md, results.json, report.html and figures/ into ``out_dir``."""
+    from .branches import branch_table
+    from .scenario import load_scenario
+
+    t0 = time.perf_counter()
+    overrides = dict(overrides or {})
+    cases = []
+    for name in CASES:
+        sc, base = load_scenario(name)
+        problem = sc.compile(base)
+        cases.append(Case(name, problem, branch_table(problem)))
+    specs = plan_specs(CASES, range(seeds), preset, overrides, with_history=True)
+    by_name = {c.name: c for c in cases}
+    with RunProgress(len(specs), "reproduce") as progress:
+        for rec in stream(specs, scheduler):
+            case = by_name[rec["scenario"]]
+            if rec.get("ok"):
+                label_record(rec, case.rows)
+            case.records.append(rec)
+            progress.advance(rec)
+    for c in cases:
+        c.records.sort(key=lambda r: r["seed"])
+        c.table = case_table(PAPER[c.name], c.problem, c.rows, c.records, preset)
+        c.representative = representative(c.records)
+        c.figures = case_figures(c)
+
+    out_dir = Path(out_dir)
+    paragraphs = intro(command, seeds, preset, overrides)
+    md = tables_markdown(cases, paragraphs)
+    page_html = report_html(cases, paragraphs)
+    results = {
+        "command": command, "seeds": seeds, "preset": preset, "overrides": overrides,
+        "wall_time_s": time.perf_counter() - t0,
+        "cases": {c.name: c.table.to_json() for c in cases},
+        "runs": [strip_history(r) for c in cases for r in c.records],
+    }
+    for c in cases:
+        save_figures(c.figures, out_dir / "figures" / c.name)
+    atomic_write_text(out_dir / "tables.md", md)
+    atomic_write_text(out_dir / "results.json", json.dumps(finite_or_none(results), default=_default,
+                                                           allow_nan=False, separators=(",", ":")) + "\n")
+    atomic_write_text(out_dir / "report.html", page_html)
+    return cases

@@ -1,0 +1,83 @@
+"""Figures 8–41 for one run: every file a non-empty PNG of FIGURE_SIZE_PX."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+
+from cgaplan.branches import branch_table
+from cgaplan.cli import main
+from cgaplan.figures import (FIGURE_SIZE_PX, branch_figures, first_generation, run_figures,
+                             write_run_figures)
+from cgaplan.planner import solve
+from cgaplan.scenario import load_scenario
+
+RUN_FIGURES = {"fitness.png", "deviation.png", "cartesian.png", "joints.png", "knots.png", "dmin.png"}
+
+
+def png_size(data: bytes) -> tuple[int, int]:
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def small_run():
+    sc, base = load_scenario("puma-path1")
+    problem = sc.compile(base)
+    return solve(problem, sc.config("default", max_generations=60, population=100), seed=0)
+
+
+def test_write_run_figures_sizes(small_run, tmp_path):
+    paths = write_run_figures(small_run, tmp_path / "plots")
+    names = {p.name for p in paths}
+    assert RUN_FIGURES <= names
+    assert {f"solution-{k}.png" for k in range(1, len(small_run.solutions) + 1)} <= names
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == sorted(names)  # nothing else left
+    for p in paths:
+        data = p.read_bytes()
+        assert len(data) > 5_000, p.name
+        assert png_size(data) == FIGURE_SIZE_PX, p.name
+    assert FIGURE_SIZE_PX == (800, 600)
+
+
+def test_planar_and_3d_branches(small_run):
+    sc, base = load_scenario("2r-path1")
+    planar = sc.compile(base)
+    for problem in (planar, small_run.problem):
+        figs = branch_figures(problem, branch_table(problem))
+        assert len(figs) == (2 if problem.robot.name == "planar-2r" else 4)
+        for f in figs:
+            assert f.kind == "solution" and f.name.startswith("branch-") and "/" not in f.name
+            assert png_size(f.png) == FIGURE_SIZE_PX
+
+
+def test_generation_marks():
+    sc, base = load_scenario("2r-path2")
+    problem = sc.compile(base)
+    h = {"best_fitness": [0.1, 0.5, 0.81, 0.9, 0.95],
+         "best_max_deviation_m": [1.0, 0.1, 0.01, 0.0009, 0.0001],
+         "best_dmin_all_m": [0.2, 0.2, 0.2, -0.01, 0.2]}
+    # F = 0.8 first at generation 2; within tolerance and clear of the obstacles first at 4
+    assert first_generation(h, problem) == (2, 4)
+
+
+def test_run_figures_from_plain_data(small_run):
+    # the same figures from the JSON a Dask worker sends back
+    import json
+    record = json.loads(json.dumps(small_run.to_json(include_history=True)))
+    figs = run_figures(small_run.problem, record, solutions=False)
+    assert {f.name for f in figs} == RUN_FIGURES
+    assert all("Figure" in f.caption for f in figs)
+    knots = np.asarray(record["history"]["knot_angles_rad"])
+    assert knots.shape[1:] == (3, small_run.problem.n_joints)
+
+
+def test_cli_plots(tmp_path, capsys):
+    rc = main(["solve", "2r-path2", "--max-generations", "30", "--plots", str(tmp_path / "p")])
+    assert rc in (0, 1)
+    files = sorted(p.name for p in (tmp_path / "p").iterdir())
+    assert RUN_FIGURES <= set(files)
+    for name in files:
+        assert png_size((tmp_path / "p" / name).read_bytes()) == FIGURE_SIZE_PX
