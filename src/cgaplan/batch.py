@@ -83,6 +83,9 @@ def plan_specs(refs: Iterable[str], seeds: Iterable[int], preset: str = "default
         except ScenarioError as exc:
             specs += [RunSpec(ref, s, preset, error=" ".join(str(exc).split())) for s in seeds]
             continue
+        except Exception as exc:  # noqa: BLE001 - one bad scenario must not stop the batch
+            specs += [RunSpec(ref, s, preset, error=one_line(exc)) for s in seeds]
+            continue
         specs += [RunSpec(ref, s, preset, problem, config, polish, with_history) for s in seeds]
     return specs
 

@@ -353,6 +353,7 @@ def plot_scaling(scaling: dict, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FormatStrFormatter, LogLocator
 
     labels = {"N_p": "population N_p", "N_k": "knots N_k", "M": "joints M (random chains)",
               "obstacles": "obstacles"}
@@ -368,6 +369,8 @@ def plot_scaling(scaling: dict, path: Path) -> None:
         ax.set_xticks(x)
         ax.set_xticklabels([str(v) for v in x])
         ax.minorticks_off()
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("cgaplan: time per CGA generation and per evaluation (log-log)")

@@ -335,14 +335,16 @@ class CGA:
 
         leaders = [isl.start + int(np.argmax(ev.fitness[isl.start:isl.stop])) for isl in islands]
         alive = [Candidate(pop[k].copy(), _values(ev, k), gen, "island") for k in leaders]
-        alive.sort(key=lambda c: -c.values["fitness"])
+        best = max(alive, key=lambda c: c.values["fitness"])
+        # an island that found a solution is already there, as that solution's latest copy
+        alive = [c for c, isl in zip(alive, islands) if isl.solution is None]
         return RunResult(
             termination=termination,
             generations=gen,
             wall_time_s=time.perf_counter() - t0,
             candidates=solutions + alive + archive,
             history=hist,
-            population_best=alive[0],
+            population_best=best,
         )
 
     # --- helpers -------------------------------------------------------------
