@@ -9,7 +9,9 @@ import pytest
 from cgaplan import batch as B
 from cgaplan.cli import main
 
-BUDGET = ["--max-generations", "150", "--population", "150"]  # enough for 2r-path2, seeds 0 and 1
+# the default budget: 2r-path2 stops within tolerance in about 200 generations, the
+# unreachable path stalls after 300; a tighter cap would make "the rest succeed" depend on luck
+BUDGET: list[str] = []
 
 INVALID = """\
 name: invalid

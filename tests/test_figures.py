@@ -9,7 +9,7 @@ import pytest
 
 from cgaplan.branches import branch_table
 from cgaplan.cli import main
-from cgaplan.figures import (FIGURE_SIZE_PX, branch_figures, first_generation, run_figures,
+from cgaplan.figures import (FIGURE_SIZE_PX, best_so_far, branch_figures, first_generation, run_figures,
                              write_run_figures)
 from cgaplan.planner import solve
 from cgaplan.scenario import load_scenario
@@ -61,6 +61,11 @@ def test_generation_marks():
          "best_dmin_all_m": [0.2, 0.2, 0.2, -0.01, 0.2]}
     # F = 0.8 first at generation 2; within tolerance and clear of the obstacles first at 4
     assert first_generation(h, problem) == (2, 4)
+
+
+def test_best_so_far_keeps_the_elite():
+    # the live population's best can drop when its niche is archived; the curve drawn cannot
+    assert best_so_far({"best_fitness": [0.1, 0.5, 0.3, 0.6, 0.6, 0.2]}).tolist() == [0, 1, 1, 3, 3, 3]
 
 
 def test_run_figures_from_plain_data(small_run):

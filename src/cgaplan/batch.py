@@ -242,7 +242,9 @@ class RunProgress:
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
             self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                 TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
-                                console=Console(stderr=True), transient=True)
+                                console=Console(stderr=True), transient=True,
+                                # JSON Lines on stdout must reach it byte for byte, not re-wrapped by rich
+                                redirect_stdout=False, redirect_stderr=False)
             self.task = self.bar.add_task(label, total=total, status="")
         self.failed = 0
 

@@ -14,12 +14,12 @@ file               what                                            paper
 =================  ==============================================  ==================
 solution-K.png     solution K drawn as the arm at a few path       Figures 8, 9, 15,
                    points, with the obstacles and the desired path  16, 23–26, 32–35
-fitness.png        best-of-generation fitness vs generation         10, 17, 27, 36
+fitness.png        best fitness vs generation                       10, 17, 27, 36
 deviation.png      deviation E(i) (eq. 13) at each path point       11, 18, 28, 37
 cartesian.png      desired vs generated x, y (and z)                12, 19, 29, 38
 joints.png         each joint's path with its limits                13, 20, 30, 39
 knots.png          path points 1, 50, 100 of each joint vs gen.     14, 21, 31, 40
-dmin.png           D_minAll of the best individual vs generation    22, 41
+dmin.png           D_minAll of the best so far vs generation        22, 41
 =================  ==============================================  ==================
 """
 
@@ -169,13 +169,29 @@ def first_generation(history: dict, problem: Problem) -> tuple[int | None, int |
     return (int(g08[0]) if g08.size else None), (int(ok[0]) if ok.size else None)
 
 
+def best_so_far(history: dict) -> np.ndarray:
+    """For each generation, the generation whose best individual is the fittest so far.
+
+    The engine records the best of the live population; when a niche that holds
+    the best is archived and refilled, that best leaves the population.  The
+    paper's CGA keeps its elites, so its best-of-generation curve is the best so
+    far: that is what Figures 10, 14, 22 and their kin show.
+    """
+    f = np.asarray(history["best_fitness"], dtype=float)
+    idx = np.zeros(len(f), dtype=int)
+    for g in range(1, len(f)):
+        idx[g] = g if f[g] > f[idx[g - 1]] else idx[g - 1]
+    return idx
+
+
 def fitness_figure(problem: Problem, record: dict) -> Figure:
     h = record["history"]
     f = np.asarray(h["best_fitness"], dtype=float)
     g = np.arange(len(f))
     g08, gok = first_generation(h, problem)
     fig, (ax,) = _canvas()
-    ax.plot(g, f, color="tab:blue", lw=1.5, label="best of generation")
+    ax.plot(g, f, color="0.6", lw=0.8, label="best of the live population")
+    ax.plot(g, f[best_so_far(h)], color="tab:blue", lw=1.8, label="best so far (with elitism)")
     if g08 is not None:
         ax.axvline(g08, color="tab:green", ls="--", lw=1, label=f"F = 0.8 at generation {g08}")
     if gok is not None:
@@ -189,7 +205,8 @@ def fitness_figure(problem: Problem, record: dict) -> Figure:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title(f"{problem.name}: evolutionary progress of the best-of-generation individual", fontsize=10)
-    return Figure("fitness.png", "fitness", "Best-of-generation fitness vs generation, with the generations "
+    return Figure("fitness.png", "fitness", "Best fitness so far (and of the live population) vs generation, "
+                  "with the generations "
                   "to F = 0.8 and to a solution within tolerance (as Figures 10, 17, 27, 36).", _png(fig))
 
 
@@ -253,7 +270,7 @@ def joints_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
 
 def knots_figure(problem: Problem, record: dict) -> Figure:
     h = record["history"]
-    a = np.rad2deg(np.asarray(h["knot_angles_rad"], dtype=float))  # (G, 3 knots, M)
+    a = np.rad2deg(np.asarray(h["knot_angles_rad"], dtype=float))[best_so_far(h)]  # (G, 3 knots, M)
     knots = h["knots"]
     g = np.arange(a.shape[0])
     fig, axes = _canvas(a.shape[2], 1, sharex=True)
@@ -265,16 +282,16 @@ def knots_figure(problem: Problem, record: dict) -> Figure:
     axes[0].legend(fontsize=8, ncol=len(knots))
     axes[-1].set_xlabel("generation")
     axes[0].set_title(f"{problem.name}: evolution of path points {', '.join(map(str, knots))} "
-                      "of the best individual", fontsize=10)
+                      "of the best individual so far", fontsize=10)
     return Figure("knots.png", "knots", "Evolution of path points 1, 50 and 100 of each joint "
                   "(as Figures 14, 21, 31, 40).", _png(fig))
 
 
 def dmin_figure(problem: Problem, record: dict) -> Figure:
     h = record["history"]
-    d = np.asarray([np.nan if v is None else v for v in h["best_dmin_all_m"]], dtype=float)
+    d = np.asarray([np.nan if v is None else v for v in h["best_dmin_all_m"]], dtype=float)[best_so_far(h)]
     fig, (ax,) = _canvas()
-    ax.plot(np.arange(len(d)), d, color="tab:blue", lw=1.5, label="D_minAll of the best individual (eq. 10)")
+    ax.plot(np.arange(len(d)), d, color="tab:blue", lw=1.5, label="D_minAll of the best so far (eq. 10)")
     ax.axhline(problem.safety_distance, color="tab:red", ls="--", lw=1,
                label=f"safety distance ε = {problem.safety_distance:g} m")
     ax.axhline(0.0, color="k", lw=0.8)
@@ -283,7 +300,7 @@ def dmin_figure(problem: Problem, record: dict) -> Figure:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"{problem.name}: evolution of the minimum distance", fontsize=10)
-    return Figure("dmin.png", "dmin", "Minimum distance D_minAll of the best individual vs generation "
+    return Figure("dmin.png", "dmin", "Minimum distance D_minAll of the best individual so far vs generation "
                   "(as Figures 22, 41).", _png(fig))
 
 

@@ -23,6 +23,7 @@ writes nothing.
 from __future__ import annotations
 
 import json
+import re
 import statistics
 import time
 from collections import Counter
@@ -39,6 +40,7 @@ from .io import _default, atomic_write_text, finite_or_none
 TIE_M = 0.001  # branches whose D_minAll differ by less than this are a tie for selection
 D_TOL = 0.00005  # the paper prints D_minAll to 4 decimals
 CENTRE_MATCH_M = 0.00015
+RESULT_DIGITS = 12  # significant digits of the floats in results.json
 
 
 @dataclass(frozen=True)
@@ -470,7 +472,10 @@ def report_html(cases: list[Case], paragraphs: list[str]) -> str:
     """The reproduction as one self-contained page (tables, 3D views, figures)."""
     from .report import esc, figures_html, page, table_html, view_data, viewer_html
 
-    body = ["".join(f"<p>{esc(p)}</p>" for p in paragraphs)]
+    def md(text: str) -> str:  # the Markdown of tables.md has only `code` spans inline
+        return re.sub(r"`([^`]*)`", r"<code>\1</code>", esc(text))
+
+    body = ["".join(f"<p>{md(p)}</p>" for p in paragraphs)]
     views = {}
     toc = "".join(f'<li><a href="#{esc(c.name)}">Table {c.table.case.table}: {esc(c.table.case.title)}</a></li>'
                   for c in cases)
@@ -478,10 +483,10 @@ def report_html(cases: list[Case], paragraphs: list[str]) -> str:
     for c in cases:
         t = c.table
         body.append(f'<h2 id="{esc(c.name)}">Table {t.case.table}: {esc(t.case.title)} '
-                    f"(<code>{esc(c.name)}</code>)</h2><p>{esc(t.runs_line)}</p>")
+                    f"(<code>{esc(c.name)}</code>)</h2><p>{md(t.runs_line)}</p>")
         body.append(table_html(t.header, t.rows))
         body.append("<h3>Differences from the paper</h3><ul class=\"diff\">"
-                    + "".join(f"<li>{esc(d)}</li>" for d in t.differences) + "</ul>")
+                    + "".join(f"<li>{md(d)}</li>" for d in t.differences or ["none"]) + "</ul>")
         rep = c.representative
         if rep is not None:
             q = np.asarray(rep["joint_path_rad"], dtype=float).T
@@ -494,6 +499,17 @@ def report_html(cases: list[Case], paragraphs: list[str]) -> str:
 
 def strip_history(record: dict) -> dict:
     return {k: v for k, v in record.items() if k != "history"}
+
+
+def round_floats(data, digits: int = RESULT_DIGITS):
+    """Floats to ``digits`` significant digits (1e-12 rad is far below any tolerance; the file shrinks by a fifth)."""
+    if isinstance(data, float):
+        return float(f"{data:.{digits}g}") if np.isfinite(data) else data
+    if isinstance(data, dict):
+        return {k: round_floats(v, digits) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [round_floats(v, digits) for v in data]
+    return data
 
 
 def reproduce(out_dir: Path, seeds: int = 12, preset: str = "default", scheduler: str | None = None,
@@ -537,7 +553,7 @@ def reproduce(out_dir: Path, seeds: int = 12, preset: str = "default", scheduler
     for c in cases:
         save_figures(c.figures, out_dir / "figures" / c.name)
     atomic_write_text(out_dir / "tables.md", md)
-    atomic_write_text(out_dir / "results.json", json.dumps(finite_or_none(results), default=_default,
+    atomic_write_text(out_dir / "results.json", json.dumps(round_floats(finite_or_none(results)), default=_default,
                                                            allow_nan=False, separators=(",", ":")) + "\n")
     atomic_write_text(out_dir / "report.html", page_html)
     return cases

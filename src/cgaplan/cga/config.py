@@ -51,6 +51,8 @@ class CGAConfig(BaseModel):
     stall_threshold: float = Field(0.01, ge=0)
     target_fitness: float = Field(0.99, gt=0, le=1)
     early_stop: bool = True
+    kernel: Literal["numba", "numpy"] = Field("numba", description=(
+        "compiled kernels, or the plain numpy reference of the same maths"))
     stop_needs_clearance: bool = Field(True, description=(
         "the tolerance criterion also asks for no collision (the paper's asks deviation only)"))
 

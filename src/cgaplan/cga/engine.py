@@ -29,6 +29,7 @@ import numpy as np
 from ..objective import Evaluation
 from ..problem import Problem
 from . import operators as op
+from .breed import breed_fused, breed_reference, draw_breeding, jump_counts_fused
 from .config import CGAConfig
 
 HISTORY_KNOTS = (0.0, 0.5, 1.0)  # path points 1, 50 and 100 of 100 (figures 14, 21, 31, 40)
@@ -101,8 +102,14 @@ class CGA:
                  evaluate: Callable[[np.ndarray], Evaluation] | None = None,
                  progress: Callable[[int, dict], None] | None = None):
         if evaluate is None:
-            from ..kernel import FastEvaluator
-            evaluate = FastEvaluator(problem)
+            if config.kernel == "numba":
+                from ..kernel import FastEvaluator
+                evaluate = FastEvaluator(problem)
+            else:
+                from ..objective import evaluate as reference
+
+                def evaluate(pop, _p=problem):
+                    return reference(_p, pop)
         self._evaluate = evaluate
         self.problem = problem
         self.cfg = config
@@ -131,7 +138,8 @@ class CGA:
         """
         ev = self._evaluate(pop)
         if self.cfg.jump_penalty > 0:
-            jumps = op.jump_counts(pop, self.problem.max_joint_step)
+            count = jump_counts_fused if self.cfg.kernel == "numba" else op.jump_counts
+            jumps = count(pop, self.problem.max_joint_step)
             if jumps.any():
                 ev.penalty = ev.penalty + self.cfg.jump_penalty * jumps
                 ev.fitness = 1.0 / (1.0 + ev.total_deviation + ev.penalty)
@@ -200,24 +208,20 @@ class CGA:
         kids = None
         if pa:
             pa, pb, take, da, db = (np.concatenate(v) for v in (pa, pb, take, da, db))
-            c1, c2 = op.crossover(rng, pop[pa], pop[pb], cfg.p_ci, cfg.p_cj, self.sigma_max)
-            dev = ev.point_deviation
-            if cfg.knotwise_rate > 0:
-                kw = rng.random(len(pa)) < cfg.knotwise_rate
-                k1, k2 = op.knotwise_crossover(pop[pa[kw]], pop[pb[kw]], dev[pa[kw]], dev[pb[kw]],
-                                               cfg.knotwise_radius)
-                c1[kw], c2[kw] = k1, k2
-            # children L and L+1 of pair j sit at j and -1 - j of [c1, reversed c2]
-            kids = np.concatenate([c1, c2[::-1]])[take]
-            kid_dev = np.concatenate([dev[pa], dev[pb][::-1]])[take]  # first parent's E(i)
-            weights = kid_dev if cfg.mutation_centre == "deviation" else None
-            kids = op.mutate(rng, kids, cfg.p_mi, cfg.p_mj, self.widths, cfg.mutation_amplitude,
-                             cfg.mutation_min_amplitude, weights, cfg.mutation_coupled, kid_dev,
-                             self.reach)
-            if cfg.differential_rate > 0:
+            m = pop.shape[1]
+            draws = draw_breeding(rng, len(pa), len(take), m, self.n_k, cfg, self.sigma_max)
+            breed = breed_fused if cfg.kernel == "numba" else breed_reference
+            late = cfg.differential_rate > 0  # the differential bump comes before the repair
+            kids = breed(pop, ev.point_deviation, pa, pb, take, draws, cfg, self.widths,
+                         self.reach, self.limits, repair=not late)
+            if late:
+                weights = None
+                if cfg.mutation_centre == "deviation":
+                    dev = ev.point_deviation
+                    weights = np.concatenate([dev[pa], dev[pb][::-1]])[take]
                 kids = op.differential_bump(rng, kids, pop[da], pop[db], cfg.differential_rate,
                                             self.widths, weights)
-            kids = self.repair(kids, self.limits)
+                kids = self.repair(kids, self.limits)
             if composites:
                 kids[[e for e in ends if e is not None]] = np.stack(composites)
         out, k = [], 0

@@ -92,19 +92,29 @@ def tanh_weights(mu, sigma, n_knots: int) -> np.ndarray:
     return 0.5 * (1.0 + np.tanh((i - np.asarray(mu)[..., None]) / np.asarray(sigma)[..., None]))
 
 
+def draw_crossover(rng: np.random.Generator, n: int, m: int, n_knots: int, p_ci: float,
+                   p_cj: float, sigma_max: float):
+    """Random parts of eq. 22–24 for ``n`` pairs: (mu, sigma, crossed), each ``(n, M)``.
+
+    A pair is crossed with probability ``p_ci``; within it, each joint with ``p_cj``.
+    """
+    mu = rng.random((n, m)) * (n_knots - 1)
+    sigma = 1.0 + rng.random((n, m)) * (max(1.0, sigma_max) - 1.0)
+    crossed = (rng.random(n) < p_ci)[:, None] & (rng.random((n, m)) < p_cj)
+    return mu, sigma, crossed
+
+
+def apply_crossover(pa: np.ndarray, pb: np.ndarray, mu, sigma, crossed):
+    """Eq. 22–23 with W of eq. 24; uncrossed curves are copied."""
+    w = np.where(crossed[..., None], tanh_weights(mu, sigma, pa.shape[2]), 1.0)
+    return w * pa + (1.0 - w) * pb, (1.0 - w) * pa + w * pb
+
+
 def crossover(rng: np.random.Generator, pa: np.ndarray, pb: np.ndarray, p_ci: float, p_cj: float,
               sigma_max: float) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 22–23 for pairs of parents ``pa[j]``, ``pb[j]`` (each ``(n, M, N_k)``).
-
-    A pair is crossed with probability ``p_ci``; within it, each joint curve with
-    probability ``p_cj``.  Uncrossed curves are copied.
-    """
+    """Eq. 22–23 for pairs of parents ``pa[j]``, ``pb[j]`` (each ``(n, M, N_k)``)."""
     n, m, n_k = pa.shape
-    mu = rng.uniform(0, n_k - 1, size=(n, m))
-    sigma = rng.uniform(1.0, sigma_max, size=(n, m))
-    cross = (rng.random(n) < p_ci)[:, None] & (rng.random((n, m)) < p_cj)
-    w = np.where(cross[..., None], tanh_weights(mu, sigma, n_k), 1.0)
-    return w * pa + (1.0 - w) * pb, (1.0 - w) * pa + w * pb
+    return apply_crossover(pa, pb, *draw_crossover(rng, n, m, n_k, p_ci, p_cj, sigma_max))
 
 
 def knot_gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -171,24 +181,73 @@ def gaussian_bumps(mu, sigma, n_knots: int) -> np.ndarray:
     return np.exp(-((i - mu) ** 2) / (2.0 * sigma**2))
 
 
-def sample_centres(rng: np.random.Generator, shape, n_knots: int, weights=None) -> np.ndarray:
-    """Bump centres mu: uniform on [0, N_k - 1], or at knots drawn with the given weights.
-
-    ``weights`` is ``(shape[0], N_k)`` (for example each child's deviation E(i)),
-    so mutations land where the path is missed most.
-    """
+def centres_from_draws(u, jitter, n_knots: int, weights=None) -> np.ndarray:
+    """Bump centres mu from uniform draws: uniform on [0, N_k - 1], or at knots drawn with
+    ``weights`` ``(n, N_k)`` (e.g. each child's deviation E(i)), so bumps land where the
+    path is missed most.  ``u`` and ``jitter`` are ``(n, k)`` draws in [0, 1)."""
     if weights is None:
-        return rng.uniform(0, n_knots - 1, size=shape)
-    w = np.asarray(weights, dtype=float) + 1e-300
-    cdf = np.cumsum(w, axis=1)
+        return u * (n_knots - 1)
+    cdf = np.cumsum(np.asarray(weights, dtype=float) + 1e-300, axis=1)
     cdf /= cdf[:, -1:]
-    u = rng.random(shape)
-    u2 = u.reshape(shape[0], -1)
-    knots = np.empty(u2.shape, dtype=float)
-    for c in range(u2.shape[1]):
-        knots[:, c] = np.minimum((cdf < u2[:, c:c + 1]).sum(axis=1), n_knots - 1)
-    jitter = rng.uniform(-0.5, 0.5, size=u2.shape)
-    return np.clip(knots + jitter, 0, n_knots - 1).reshape(shape)
+    knots = np.empty(u.shape)
+    for c in range(u.shape[1]):
+        knots[:, c] = np.minimum((cdf < u[:, c:c + 1]).sum(axis=1), n_knots - 1)
+    return np.clip(knots + (jitter - 0.5), 0, n_knots - 1)
+
+
+def widths_from_draws(u, sigma_min: float, sigma_max: float, log: bool) -> np.ndarray:
+    """Bump widths from uniform draws, as :func:`sample_widths`."""
+    if log and sigma_max > sigma_min:
+        return np.exp(np.log(sigma_min) + u * (np.log(sigma_max) - np.log(sigma_min)))
+    return sigma_min + u * (max(sigma_min, sigma_max) - sigma_min)
+
+
+def sample_centres(rng: np.random.Generator, shape, n_knots: int, weights=None) -> np.ndarray:
+    n = shape if isinstance(shape, int) else shape[0]
+    k = 1 if isinstance(shape, int) or len(shape) == 1 else shape[1]
+    mu = centres_from_draws(rng.random((n, k)), rng.random((n, k)), n_knots, weights)
+    return mu.reshape(shape)
+
+
+def draw_mutation(rng: np.random.Generator, n: int, m: int, coupled: bool) -> dict:
+    """Uniform draws for :func:`apply_mutation` (one set per child, or per joint)."""
+    k = 1 if coupled else m
+    return {
+        "u_centre": rng.random((n, k)), "jitter": rng.random((n, k)), "u_sigma": rng.random((n, k)),
+        "u_mag": rng.random((n, k)), "u_dir": rng.random((n, m)),
+        "u_child": rng.random(n), "u_joint": rng.random((n, m)),
+    }
+
+
+def mutation_steps(children: np.ndarray, draws: dict, p_mi: float, p_mj: float,
+                   widths: tuple[float, float, bool], amplitude: str, min_amplitude: float,
+                   centre_weights, coupled: bool, deviation, reach: float):
+    """Centres, widths and signed steps ``d`` (``(n, M)``, zero where not mutated) of eq. 25."""
+    n, m, n_k = children.shape
+    mu = centres_from_draws(draws["u_centre"], draws["jitter"], n_k, centre_weights)
+    sigma = widths_from_draws(draws["u_sigma"], *widths)
+    rng_h = children.max(axis=2) - children.min(axis=2)
+    if coupled:
+        rng_h = rng_h.max(axis=1, keepdims=True)
+    u = draws["u_mag"]
+    if amplitude == "range":
+        mag = u * rng_h
+    elif amplitude == "log-uniform":
+        top = np.maximum(rng_h, min_amplitude)
+        mag = np.exp(np.log(min_amplitude) + u * (np.log(top) - np.log(min_amplitude)))
+    elif amplitude == "deviation":
+        if deviation is None:
+            raise ValueError("mutation_amplitude: 'deviation' needs the deviation per knot")
+        e_mu = np.take_along_axis(np.asarray(deviation), np.rint(mu).astype(int), axis=1)
+        mag = np.maximum(e_mu / reach, min_amplitude) * 10.0 ** (-1.0 + 1.5 * u)
+    else:
+        raise ValueError(f"mutation_amplitude: unknown rule {amplitude!r}")
+    if coupled:
+        d = mag * (2.0 * draws["u_dir"] - 1.0)
+    else:
+        d = np.where(draws["u_dir"] < 0.5, -mag, mag)
+    hit = (draws["u_child"] < p_mi)[:, None] & (draws["u_joint"] < p_mj)
+    return mu, sigma, np.where(hit, d, 0.0)
 
 
 def mutate(rng: np.random.Generator, children: np.ndarray, p_mi: float, p_mj: float,
@@ -197,7 +256,8 @@ def mutate(rng: np.random.Generator, children: np.ndarray, p_mi: float, p_mj: fl
            reach: float = 1.0) -> np.ndarray:
     """Eq. 25: ``C^m(h, i) = C(h, i) + d M(h, i)``, per child with ``p_mi``, per joint with ``p_mj``.
 
-    ``widths`` is ``(sigma_min, sigma_max, log)`` for :func:`sample_widths`.
+    ``widths`` is ``(sigma_min, sigma_max, log)``: sigma uniform in that range as
+    printed, or log-uniform, which makes narrow bumps (local corrections) common.
 
     ``amplitude`` picks how ``d`` is drawn:
 
@@ -215,31 +275,10 @@ def mutate(rng: np.random.Generator, children: np.ndarray, p_mi: float, p_mj: fl
     the L1 deviation (eq. 13) a few millimetres from the path.
     """
     n, m, n_k = children.shape
-    per = (n, 1) if coupled else (n, m)
-    mu = sample_centres(rng, per, n_k, centre_weights)
-    sigma = sample_widths(rng, per, *widths)
-    rng_h = children.max(axis=2) - children.min(axis=2)
-    if coupled:
-        rng_h = rng_h.max(axis=1, keepdims=True)
-    if amplitude == "range":
-        mag = rng.uniform(0.0, 1.0, size=per) * rng_h
-    elif amplitude == "log-uniform":
-        top = np.maximum(rng_h, min_amplitude)
-        mag = np.exp(rng.uniform(np.log(min_amplitude), np.log(top)))
-    elif amplitude == "deviation":
-        if deviation is None:
-            raise ValueError("mutation_amplitude: 'deviation' needs the deviation per knot")
-        e_mu = np.take_along_axis(np.asarray(deviation), np.rint(mu).astype(int), axis=1)
-        base = np.maximum(e_mu / reach, min_amplitude)
-        mag = base * 10.0 ** rng.uniform(-1.0, 0.5, size=per)
-    else:
-        raise ValueError(f"mutation_amplitude: unknown rule {amplitude!r}")
-    if coupled:
-        d = mag * rng.uniform(-1.0, 1.0, size=(n, m))
-    else:
-        d = np.where(rng.random((n, m)) < 0.5, -mag, mag)
-    hit = (rng.random(n) < p_mi)[:, None] & (rng.random((n, m)) < p_mj)
-    return children + np.where(hit, d, 0.0)[..., None] * gaussian_bumps(mu, sigma, n_k)
+    draws = draw_mutation(rng, n, m, coupled)
+    mu, sigma, d = mutation_steps(children, draws, p_mi, p_mj, widths, amplitude, min_amplitude,
+                                  centre_weights, coupled, deviation, reach)
+    return children + d[..., None] * gaussian_bumps(mu, sigma, n_k)
 
 
 def differential_bump(rng: np.random.Generator, children: np.ndarray, donors_a: np.ndarray,

@@ -1,0 +1,232 @@
+"""One generation's children in one pass: crossover, mutation and repair, fused.
+
+:func:`breed_reference` chains the numpy operators of :mod:`.operators`;
+:func:`breed_fused` computes the same children with a numba kernel that makes
+each child in place, without the ``(n, M, N_k)`` temporaries of every step.
+Both consume the same draws (:func:`draw_breeding`), so a run is the same
+whichever is used, and the tests hold the two equal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from . import operators as op
+
+AMPLITUDES = {"range": 0, "log-uniform": 1, "deviation": 2}
+REPAIR_CODES = {"none": 0, "clip": 1, "rescale": 2}
+
+
+def draw_breeding(rng: np.random.Generator, n_pairs: int, n_children: int, m: int, n_k: int,
+                  cfg, sigma_max: float) -> dict:
+    """All the randomness of one generation's crossover and mutation, drawn up front."""
+    mu, sigma, crossed = op.draw_crossover(rng, n_pairs, m, n_k, cfg.p_ci, cfg.p_cj, sigma_max)
+    knotwise = rng.random(n_pairs) < cfg.knotwise_rate
+    return {"c_mu": mu, "c_sigma": sigma, "crossed": crossed, "knotwise": knotwise,
+            **op.draw_mutation(rng, n_children, m, cfg.mutation_coupled)}
+
+
+def breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repair=True):
+    """Children of pairs ``(pa[j], pb[j])``; child ``t`` of ``take`` is pair ``t``'s first child
+    (t >= 0) or pair ``-1 - t``'s second.  Plain numpy: the reference for :func:`breed_fused`."""
+    c1, c2 = op.apply_crossover(pop[pa], pop[pb], draws["c_mu"], draws["c_sigma"], draws["crossed"])
+    kw = draws["knotwise"]
+    if kw.any():
+        k1, k2 = op.knotwise_crossover(pop[pa[kw]], pop[pb[kw]], dev[pa[kw]], dev[pb[kw]],
+                                       cfg.knotwise_radius)
+        c1[kw], c2[kw] = k1, k2
+    kids = np.concatenate([c1, c2[::-1]])[take]
+    kid_dev = np.concatenate([dev[pa], dev[pb][::-1]])[take]  # each child's first parent's E(i)
+    weights = kid_dev if cfg.mutation_centre == "deviation" else None
+    mu, sigma, d = op.mutation_steps(kids, draws, cfg.p_mi, cfg.p_mj, widths, cfg.mutation_amplitude,
+                                     cfg.mutation_min_amplitude, weights, cfg.mutation_coupled,
+                                     kid_dev, reach)
+    kids = kids + d[..., None] * op.gaussian_bumps(mu, sigma, pop.shape[2])
+    return op.REPAIRS[cfg.repair](kids, limits) if repair else kids
+
+
+def breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repair=True):
+    """The same children as :func:`breed_reference`, from one numba kernel."""
+    n_c = len(take)
+    out = np.empty((n_c, pop.shape[1], pop.shape[2]))
+    _breed(np.ascontiguousarray(pop), np.ascontiguousarray(dev), pa.astype(np.int64),
+           pb.astype(np.int64), take.astype(np.int64), draws["knotwise"], draws["c_mu"],
+           draws["c_sigma"], draws["crossed"], float(cfg.knotwise_radius),
+           draws["u_centre"], draws["jitter"], draws["u_sigma"], draws["u_mag"], draws["u_dir"],
+           draws["u_child"], draws["u_joint"], cfg.p_mi, cfg.p_mj, float(widths[0]),
+           float(widths[1]), bool(widths[2]), AMPLITUDES[cfg.mutation_amplitude],
+           cfg.mutation_min_amplitude, cfg.mutation_centre == "deviation", cfg.mutation_coupled,
+           float(reach), np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]),
+           REPAIR_CODES[cfg.repair] if repair else 0, out)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def jump_counts_fused(pop, max_step):
+    """:func:`.operators.jump_counts`, compiled (it runs on every evaluation)."""
+    n_p, m, n_k = pop.shape
+    out = np.zeros(n_p, dtype=np.int64)
+    two_pi = 2.0 * math.pi
+    for p in prange(n_p):
+        cnt = 0
+        for i in range(n_k - 1):
+            big = False
+            for h in range(m):
+                dlt = pop[p, h, i + 1] - pop[p, h, i]
+                dlt -= two_pi * np.rint(dlt * (1.0 / two_pi))
+                if abs(dlt) > max_step:
+                    big = True
+            if big:
+                cnt += 1
+        out[p] = cnt
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _breed(pop, dev, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
+           u_centre, jitter, u_sigma, u_mag, u_dir, u_child, u_joint,
+           p_mi, p_mj, s_min, s_max, s_log, amp_mode, min_amp, weighted, coupled, reach,
+           lo, hi, repair, out):
+    n_c = take.shape[0]
+    m = pop.shape[1]
+    n_k = pop.shape[2]
+    two_pi = 2.0 * math.pi
+    for c in prange(n_c):
+        t = take[c]
+        second = t < 0
+        j = -1 - t if second else t
+        ia = pa[j]
+        ib = pb[j]
+        first = ib if second else ia
+        x = out[c]
+        # --- crossover: eq. 22-24, or knot by knot on E(i) ---
+        if kw[j]:
+            raw = np.empty(n_k)
+            for i in range(n_k):
+                gap = 0.0
+                for h in range(m):
+                    dlt = pop[ia, h, i] - pop[ib, h, i]
+                    dlt -= two_pi * np.rint(dlt * (1.0 / two_pi))
+                    if abs(dlt) > gap:
+                        gap = abs(dlt)
+                raw[i] = 1.0 if (dev[ia, i] <= dev[ib, i] or not gap <= radius) else 0.0
+            for i in range(n_k):
+                left = raw[i - 1] if i > 0 else raw[0]
+                right = raw[i + 1] if i < n_k - 1 else raw[n_k - 1]
+                w = 0.25 * left + 0.5 * raw[i] + 0.25 * right
+                for h in range(m):
+                    a = pop[ia, h, i]
+                    b = pop[ib, h, i]
+                    if second:
+                        x[h, i] = (1.0 - w) * a + w * b
+                    else:
+                        x[h, i] = w * a + (1.0 - w) * b
+        else:
+            for h in range(m):
+                for i in range(n_k):
+                    w = 1.0
+                    if crossed[j, h]:
+                        z = (i - c_mu[j, h]) / c_sigma[j, h]
+                        # tanh is exactly +-1 in double precision beyond |z| = 19.1
+                        if z > 20.0:
+                            w = 1.0
+                        elif z < -20.0:
+                            w = 0.0
+                        else:
+                            w = 0.5 * (1.0 + math.tanh(z))
+                    a = pop[ia, h, i]
+                    b = pop[ib, h, i]
+                    if second:
+                        x[h, i] = (1.0 - w) * a + w * b
+                    else:
+                        x[h, i] = w * a + (1.0 - w) * b
+        # --- mutation: eq. 25-26 ---
+        k_n = 1 if coupled else m
+        rng_h = np.empty(m)
+        for h in range(m):
+            lo_h = x[h, 0]
+            hi_h = x[h, 0]
+            for i in range(1, n_k):
+                if x[h, i] < lo_h:
+                    lo_h = x[h, i]
+                if x[h, i] > hi_h:
+                    hi_h = x[h, i]
+            rng_h[h] = hi_h - lo_h
+        if coupled:
+            top = rng_h.max()
+            for h in range(m):
+                rng_h[h] = top
+        cdf = np.empty(n_k)
+        if weighted:
+            acc = 0.0
+            for i in range(n_k):
+                acc += dev[first, i] + 1e-300
+                cdf[i] = acc
+            for i in range(n_k):
+                cdf[i] /= acc
+        for q in range(k_n):
+            hq = q  # the joint whose range sets the step (coupled: all share it)
+            if weighted:
+                cnt = 0
+                for i in range(n_k):
+                    if cdf[i] < u_centre[c, q]:
+                        cnt += 1
+                knot = min(cnt, n_k - 1)
+                mu = min(max(knot + (jitter[c, q] - 0.5), 0.0), n_k - 1.0)
+            else:
+                mu = u_centre[c, q] * (n_k - 1)
+            if s_log and s_max > s_min:
+                sigma = math.exp(math.log(s_min) + u_sigma[c, q] * (math.log(s_max) - math.log(s_min)))
+            else:
+                sigma = s_min + u_sigma[c, q] * (max(s_min, s_max) - s_min)
+            u = u_mag[c, q]
+            if amp_mode == 0:
+                mag = u * rng_h[hq]
+            elif amp_mode == 1:
+                tp = max(rng_h[hq], min_amp)
+                mag = math.exp(math.log(min_amp) + u * (math.log(tp) - math.log(min_amp)))
+            else:
+                e_mu = dev[first, int(np.rint(mu))]
+                mag = max(e_mu / reach, min_amp) * 10.0 ** (-1.0 + 1.5 * u)
+            for h in range(m):
+                if coupled:
+                    if q != 0:
+                        break
+                elif h != q:
+                    continue
+                if not (u_child[c] < p_mi and u_joint[c, h] < p_mj):
+                    continue
+                if coupled:
+                    d = mag * (2.0 * u_dir[c, h] - 1.0)
+                else:
+                    d = -mag if u_dir[c, h] < 0.5 else mag
+                # beyond 9 sigma the bump is below 3e-18 of d: leave those knots alone
+                i0 = max(0, int(math.floor(mu - 9.0 * sigma)))
+                i1 = min(n_k, int(math.ceil(mu + 9.0 * sigma)) + 1)
+                for i in range(i0, i1):
+                    x[h, i] += d * math.exp(-((i - mu) ** 2) / (2.0 * sigma * sigma))
+        # --- keep the joints inside their limits ---
+        if repair == 1:
+            for h in range(m):
+                for i in range(n_k):
+                    x[h, i] = min(max(x[h, i], lo[h]), hi[h])
+        elif repair == 2:
+            for h in range(m):
+                cmin = x[h, 0]
+                cmax = x[h, 0]
+                for i in range(1, n_k):
+                    if x[h, i] < cmin:
+                        cmin = x[h, i]
+                    if x[h, i] > cmax:
+                        cmax = x[h, i]
+                if cmin < lo[h] or cmax > hi[h]:
+                    new_lo = min(max(cmin, lo[h]), hi[h])
+                    new_hi = max(min(cmax, hi[h]), lo[h])
+                    span = cmax - cmin
+                    scale = (new_hi - new_lo) / span if span > 0 else 0.0
+                    for i in range(n_k):
+                        v = new_lo + (x[h, i] - cmin) * scale
+                        x[h, i] = min(max(v, lo[h]), hi[h])

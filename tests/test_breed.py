@@ -1,0 +1,57 @@
+"""The fused breeding kernel against the numpy chain of the same operators, on the same draws."""
+
+import numpy as np
+import pytest
+
+from cgaplan.cga import make_config
+from cgaplan.cga.breed import breed_fused, breed_reference, draw_breeding
+
+VARIANTS = [
+    {},  # the default preset
+    {"mutation_amplitude": "range", "mutation_coupled": False, "mutation_centre": "uniform",
+     "mutation_sigma_min": 1.0, "mutation_sigma_log": False, "knotwise_rate": 0.0, "repair": "clip"},
+    {"mutation_amplitude": "log-uniform", "mutation_coupled": True, "knotwise_rate": 1.0},
+    {"mutation_amplitude": "deviation", "mutation_coupled": False, "mutation_centre": "deviation",
+     "repair": "rescale", "p_mi": 0.5, "p_mj": 0.5, "p_ci": 0.5, "p_cj": 0.5},
+]
+
+
+@pytest.mark.parametrize("over", VARIANTS)
+@pytest.mark.parametrize("m", [1, 3, 6])
+def test_fused_equals_reference(over, m):
+    rng = np.random.default_rng(m)
+    n_p, n_k = 40, 37
+    limits = np.column_stack([np.full(m, -2.0), np.full(m, 2.5)])
+    pop = rng.uniform(-2.0, 2.5, size=(n_p, m, n_k))
+    # close pairs too, so the knot-wise crossover mixes some knots
+    pop[n_p // 2:] = pop[: n_p // 2] + rng.normal(scale=0.01, size=(n_p // 2, m, n_k))
+    dev = rng.random((n_p, n_k)) * 0.1
+    cfg = make_config("default", **over)
+    n_pairs, n_c = 25, 47
+    pa = rng.integers(0, n_p, n_pairs)
+    pb = (pa + n_p // 2) % n_p
+    take = np.stack([np.arange(n_pairs), -1 - np.arange(n_pairs)], axis=1).ravel()[:n_c]
+    draws = draw_breeding(rng, n_pairs, n_c, m, n_k, cfg, n_k / 6)
+    widths = (cfg.mutation_sigma_min, n_k / 6, cfg.mutation_sigma_log)
+    ref = breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits)
+    fast = breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits)
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
+    assert np.all(fast >= limits[:, :1] - 1e-15) and np.all(fast <= limits[:, 1:] + 1e-15)
+
+
+def test_numpy_and_numba_runs_agree(seed_problems):
+    from cgaplan.cga import CGA
+    prob = seed_problems["2r-path2"]
+    a = CGA(prob, make_config("default", population=60, max_generations=15, early_stop=False, kernel="numba"),
+            np.random.default_rng(0)).run()
+    b = CGA(prob, make_config("default", population=60, max_generations=15, early_stop=False, kernel="numpy"),
+            np.random.default_rng(0)).run()
+    np.testing.assert_allclose(a.history.best_fitness, b.history.best_fitness, rtol=1e-9)
+
+
+def test_jump_counts_fused_equals_reference(rng):
+    from cgaplan.cga.breed import jump_counts_fused
+    from cgaplan.cga.operators import jump_counts
+    pop = np.cumsum(rng.normal(scale=0.3, size=(50, 3, 40)), axis=2)
+    for step in (0.1, 0.5, 1.0):
+        np.testing.assert_array_equal(jump_counts_fused(pop, step), jump_counts(pop, step))
