@@ -10,11 +10,12 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
+                      field_validator, model_validator)
 
 from .cga.config import CGAConfig, make_config
 from .paths import SEED_PATHS, knots_from_rate, read_csv_points, resample
@@ -84,11 +85,12 @@ class RobotSpec(_Strict):
             raise ValueError("give one radius, or one per link")
         return v
 
-    @model_validator(mode="after")
-    def _joints(self):
-        if all(link.fixed is not None for link in self.links):
+    @field_validator("links")
+    @classmethod
+    def _joints(cls, v):
+        if all(link.fixed is not None for link in v):
             raise ValueError("the robot needs at least one joint (a row without 'fixed')")
-        return self
+        return v
 
     def build(self) -> Robot:
         k = math.pi / 180 if self.angle_unit == "deg" else 1.0
@@ -163,9 +165,28 @@ class PenaltySpec(_Strict):
     w_nc: float = Field(0.5, ge=0)
 
 
+def _robot_kind(v) -> str:
+    """Which robot form a value is, so errors come from that form only."""
+    if isinstance(v, str):
+        return "Name"
+    if isinstance(v, dict) and "builtin" in v:
+        return "Builtin"
+    if isinstance(v, (BuiltinRobotSpec, RobotSpec)):
+        return "Builtin" if isinstance(v, BuiltinRobotSpec) else "Custom"
+    return "Custom"
+
+
+RobotField = Annotated[
+    Union[Annotated[Literal["planar-2r", "puma560"], Tag("Name")],
+          Annotated[BuiltinRobotSpec, Tag("Builtin")],
+          Annotated[RobotSpec, Tag("Custom")]],
+    Discriminator(_robot_kind),
+]
+
+
 class Scenario(_Strict):
     name: str = "scenario"
-    robot: Literal["planar-2r", "puma560"] | BuiltinRobotSpec | RobotSpec
+    robot: RobotField
     task: list[Literal["x", "y", "z"]] = ["x", "y", "z"]
     path: PathSpec
     obstacles: list[ObstacleSpec] = []
