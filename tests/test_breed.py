@@ -33,8 +33,9 @@ def test_fused_equals_reference(over, m):
     take = np.stack([np.arange(n_pairs), -1 - np.arange(n_pairs)], axis=1).ravel()[:n_c]
     draws = draw_breeding(rng, n_pairs, n_c, m, n_k, cfg, n_k / 6)
     widths = (cfg.mutation_sigma_min, n_k / 6, cfg.mutation_sigma_log)
-    ref = breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits)
-    fast = breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits)
+    err = dev + rng.random((n_p, n_k)) * 0.05 * (rng.random((n_p, n_k)) < 0.2)
+    ref = breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits, err=err)
+    fast = breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits, err=err)
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
     assert np.all(fast >= limits[:, :1] - 1e-15) and np.all(fast <= limits[:, 1:] + 1e-15)
 

@@ -146,7 +146,10 @@ def dask_client(scheduler: str | None = None):
             client.close()
         return
     cluster = LocalCluster(n_workers=local_workers(), threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=None, silence_logs=logging.ERROR,
+                           # the scheduler's small HTTP server (health, metrics) stays on even with the
+                           # dashboard off: a free local port, so two batches do not fight for 8787
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
     try:
         client = Client(cluster)
         try:

@@ -230,6 +230,7 @@ def bench_success(plan: Plan, threads: int | None = None) -> list[dict]:
         wall = [r["wall_s"] for r in row["runs"]]
         proc = [r["process_s"] for r in row["runs"]]
         row.update({"seeds": len(row["runs"]), "successes": len(ok),
+                    "process_successes": sum(r["process_rc"] == 0 for r in row["runs"]),
                     "median_s": statistics.median(wall), "worst_s": max(wall),
                     "process_median_s": statistics.median(proc), "process_worst_s": max(proc),
                     "median_generations": statistics.median(r["generations"] for r in row["runs"])})

@@ -342,7 +342,7 @@ def case_table(case: PaperCase, problem, rows: list[dict], records: list[dict], 
                 diffs.append(f"{name}, D_minAll sample point: paper {s.dmin_point}, ours {ours_p}: {reason}")
     diffs[:0] = _selection_differences(case, problem, stats, n, len(ok), len(ran))
     names = {"branch": "Branch (closed-form IK)", "selected": "Selected by CGA (seeds)",
-             "found": "Found within tolerance (seeds)", "fmax": "F_max", "free": "Collision free",
+             "found": "Found within tolerance, no jump (seeds)", "fmax": "F_max", "free": "Collision free",
              "feasible": "Joint limit feasibility", "dmin": "D_minAll, eq. 10 (m)",
              "centre": "D_minAll to obstacle centres (m)", "point": "D_minAll sample point (seeds)"}
     table_rows = [[names[k]] + v for k, v in lines.items()]

@@ -29,9 +29,13 @@ def draw_breeding(rng: np.random.Generator, n_pairs: int, n_children: int, m: in
             **op.draw_mutation(rng, n_children, m, cfg.mutation_coupled)}
 
 
-def breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repair=True):
+def breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repair=True, err=None):
     """Children of pairs ``(pa[j], pb[j])``; child ``t`` of ``take`` is pair ``t``'s first child
-    (t >= 0) or pair ``-1 - t``'s second.  Plain numpy: the reference for :func:`breed_fused`."""
+    (t >= 0) or pair ``-1 - t``'s second.  Plain numpy: the reference for :func:`breed_fused`.
+
+    ``dev`` is E(i) per individual and knot (the knot-wise crossover compares it);
+    ``err`` (default ``dev``) is what mutation aims at and scales its steps by."""
+    err = dev if err is None else err
     c1, c2 = op.apply_crossover(pop[pa], pop[pb], draws["c_mu"], draws["c_sigma"], draws["crossed"])
     kw = draws["knotwise"]
     if kw.any():
@@ -39,27 +43,30 @@ def breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, r
                                        cfg.knotwise_radius)
         c1[kw], c2[kw] = k1, k2
     kids = np.concatenate([c1, c2[::-1]])[take]
-    kid_dev = np.concatenate([dev[pa], dev[pb][::-1]])[take]  # each child's first parent's E(i)
+    kid_dev = np.concatenate([err[pa], err[pb][::-1]])[take]  # each child's first parent's error
     weights = kid_dev if cfg.mutation_centre == "deviation" else None
     mu, sigma, d = op.mutation_steps(kids, draws, cfg.p_mi, cfg.p_mj, widths, cfg.mutation_amplitude,
                                      cfg.mutation_min_amplitude, weights, cfg.mutation_coupled,
-                                     kid_dev, reach)
+                                     kid_dev, reach, cfg.mutation_decades)
     kids = kids + d[..., None] * op.gaussian_bumps(mu, sigma, pop.shape[2])
     return op.REPAIRS[cfg.repair](kids, limits) if repair else kids
 
 
-def breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repair=True):
+def breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repair=True, err=None):
     """The same children as :func:`breed_reference`, from one numba kernel."""
     n_c = len(take)
     out = np.empty((n_c, pop.shape[1], pop.shape[2]))
-    _breed(np.ascontiguousarray(pop), np.ascontiguousarray(dev), pa.astype(np.int64),
+    err = dev if err is None else err
+    _breed(np.ascontiguousarray(pop), np.ascontiguousarray(dev), np.ascontiguousarray(err),
+           pa.astype(np.int64),
            pb.astype(np.int64), take.astype(np.int64), draws["knotwise"], draws["c_mu"],
            draws["c_sigma"], draws["crossed"], float(cfg.knotwise_radius),
            draws["u_centre"], draws["jitter"], draws["u_sigma"], draws["u_mag"], draws["u_dir"],
            draws["u_child"], draws["u_joint"], cfg.p_mi, cfg.p_mj, float(widths[0]),
            float(widths[1]), bool(widths[2]), AMPLITUDES[cfg.mutation_amplitude],
            cfg.mutation_min_amplitude, cfg.mutation_centre == "deviation", cfg.mutation_coupled,
-           float(reach), np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]),
+           float(reach), float(cfg.mutation_decades[0]), float(cfg.mutation_decades[1]),
+           np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]),
            REPAIR_CODES[cfg.repair] if repair else 0, out)
     return out
 
@@ -86,10 +93,10 @@ def jump_counts_fused(pop, max_step):
 
 
 @njit(cache=True, parallel=True)
-def _breed(pop, dev, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
+def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
            u_centre, jitter, u_sigma, u_mag, u_dir, u_child, u_joint,
            p_mi, p_mj, s_min, s_max, s_log, amp_mode, min_amp, weighted, coupled, reach,
-           lo, hi, repair, out):
+           dec_lo, dec_hi, lo, hi, repair, out):
     n_c = take.shape[0]
     m = pop.shape[1]
     n_k = pop.shape[2]
@@ -163,7 +170,7 @@ def _breed(pop, dev, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
         if weighted:
             acc = 0.0
             for i in range(n_k):
-                acc += dev[first, i] + 1e-300
+                acc += err[first, i] + 1e-300
                 cdf[i] = acc
             for i in range(n_k):
                 cdf[i] /= acc
@@ -189,8 +196,8 @@ def _breed(pop, dev, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
                 tp = max(rng_h[hq], min_amp)
                 mag = math.exp(math.log(min_amp) + u * (math.log(tp) - math.log(min_amp)))
             else:
-                e_mu = dev[first, int(np.rint(mu))]
-                mag = max(e_mu / reach, min_amp) * 10.0 ** (-1.0 + 1.5 * u)
+                e_mu = err[first, int(np.rint(mu))]
+                mag = max(e_mu / reach, min_amp) * 10.0 ** (dec_lo + (dec_hi - dec_lo) * u)
             for h in range(m):
                 if coupled:
                     if q != 0:

@@ -29,6 +29,8 @@ class CGAConfig(BaseModel):
     mutation_sigma_min: float = Field(1.0, gt=0, description="least bump width, knots")
     mutation_sigma_log: bool = Field(False, description="draw bump widths log-uniformly")
     mutation_amplitude: Literal["range", "log-uniform", "deviation"] = "range"
+    mutation_decades: tuple[float, float] = Field((-1.0, 0.5), description=(
+        "'deviation' steps: log-uniform between 10**lo and 10**hi times E(mu) / reach"))
     mutation_coupled: bool = Field(False, description="one bump for all joints of a child")
     mutation_min_amplitude: float = Field(1e-7, gt=0, description="radians, log-uniform only")
     mutation_centre: Literal["uniform", "deviation"] = "uniform"
@@ -58,6 +60,8 @@ class CGAConfig(BaseModel):
 
     @model_validator(mode="after")
     def _check(self) -> "CGAConfig":
+        if not self.mutation_decades[0] < self.mutation_decades[1]:
+            raise ValueError("mutation_decades: the first must be below the second")
         if self.elite_fraction * self.population >= self.population - 1:
             raise ValueError("elite_fraction leaves no room for children")
         return self

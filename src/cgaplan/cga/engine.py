@@ -212,13 +212,15 @@ class CGA:
             draws = draw_breeding(rng, len(pa), len(take), m, self.n_k, cfg, self.sigma_max)
             breed = breed_fused if cfg.kernel == "numba" else breed_reference
             late = cfg.differential_rate > 0  # the differential bump comes before the repair
+            # mutation aims at, and scales its steps by, how far each knot is from being
+            # right: off the path (E(i)) or closer than epsilon to an obstacle, both in metres
+            err = ev.point_deviation + np.maximum(self.problem.safety_distance - ev.knot_clearance, 0.0)
             kids = breed(pop, ev.point_deviation, pa, pb, take, draws, cfg, self.widths,
-                         self.reach, self.limits, repair=not late)
+                         self.reach, self.limits, repair=not late, err=err)
             if late:
                 weights = None
                 if cfg.mutation_centre == "deviation":
-                    dev = ev.point_deviation
-                    weights = np.concatenate([dev[pa], dev[pb][::-1]])[take]
+                    weights = np.concatenate([err[pa], err[pb][::-1]])[take]
                 kids = op.differential_bump(rng, kids, pop[da], pop[db], cfg.differential_rate,
                                             self.widths, weights)
                 kids = self.repair(kids, self.limits)
@@ -252,6 +254,7 @@ class CGA:
         archive: list[Candidate] = []
         solutions: list[Candidate] = []
         best_trace: list[float] = []
+        best_ever: list[float] = []
         last_new = None
         fresh_done = 0  # islands born after the last new solution that have since retired
         termination = "max-generations"
@@ -299,8 +302,14 @@ class CGA:
                 if gen >= cfg.max_generations:
                     termination = "max-generations"
                     break
+                # stall (§5): the best so far has not improved enough in a window.  With
+                # islands the best so far includes what recycled islands found, and a run
+                # with no solution yet goes on searching (fresh islands) to max_generations
                 w = cfg.stall_window
-                if cfg.early_stop and gen >= w and best_trace[-1] - best_trace[-1 - w] < cfg.stall_threshold:
+                ever = max(best_trace[-1], max((s.values["fitness"] for s in solutions), default=0.0))
+                best_ever.append(max(ever, best_ever[-1]) if best_ever else ever)
+                if cfg.early_stop and gen >= w and best_ever[-1] - best_ever[-1 - w] < cfg.stall_threshold \
+                        and (solutions or not multi):
                     termination = "stall"
                     break
 
@@ -407,5 +416,5 @@ class CGA:
         mutated = op.mutate(self.rng, src, 1.0, cfg.p_mj, self.widths, cfg.mutation_amplitude,
                             cfg.mutation_min_amplitude,
                             dev if cfg.mutation_centre == "deviation" else None,
-                            cfg.mutation_coupled, dev, self.reach)
+                            cfg.mutation_coupled, dev, self.reach, cfg.mutation_decades)
         return np.concatenate([pop[best][None], self._immigrants(n_imm), self.repair(mutated, self.limits)])

@@ -221,7 +221,8 @@ def draw_mutation(rng: np.random.Generator, n: int, m: int, coupled: bool) -> di
 
 def mutation_steps(children: np.ndarray, draws: dict, p_mi: float, p_mj: float,
                    widths: tuple[float, float, bool], amplitude: str, min_amplitude: float,
-                   centre_weights, coupled: bool, deviation, reach: float):
+                   centre_weights, coupled: bool, deviation, reach: float,
+                   decades: tuple[float, float] = (-1.0, 0.5)):
     """Centres, widths and signed steps ``d`` (``(n, M)``, zero where not mutated) of eq. 25."""
     n, m, n_k = children.shape
     mu = centres_from_draws(draws["u_centre"], draws["jitter"], n_k, centre_weights)
@@ -239,7 +240,7 @@ def mutation_steps(children: np.ndarray, draws: dict, p_mi: float, p_mj: float,
         if deviation is None:
             raise ValueError("mutation_amplitude: 'deviation' needs the deviation per knot")
         e_mu = np.take_along_axis(np.asarray(deviation), np.rint(mu).astype(int), axis=1)
-        mag = np.maximum(e_mu / reach, min_amplitude) * 10.0 ** (-1.0 + 1.5 * u)
+        mag = np.maximum(e_mu / reach, min_amplitude) * 10.0 ** (decades[0] + (decades[1] - decades[0]) * u)
     else:
         raise ValueError(f"mutation_amplitude: unknown rule {amplitude!r}")
     if coupled:
@@ -253,7 +254,7 @@ def mutation_steps(children: np.ndarray, draws: dict, p_mi: float, p_mj: float,
 def mutate(rng: np.random.Generator, children: np.ndarray, p_mi: float, p_mj: float,
            widths: tuple[float, float, bool], amplitude: str = "range", min_amplitude: float = 1e-7,
            centre_weights=None, coupled: bool = False, deviation=None,
-           reach: float = 1.0) -> np.ndarray:
+           reach: float = 1.0, decades: tuple[float, float] = (-1.0, 0.5)) -> np.ndarray:
     """Eq. 25: ``C^m(h, i) = C(h, i) + d M(h, i)``, per child with ``p_mi``, per joint with ``p_mj``.
 
     ``widths`` is ``(sigma_min, sigma_max, log)``: sigma uniform in that range as
@@ -264,10 +265,11 @@ def mutate(rng: np.random.Generator, children: np.ndarray, p_mi: float, p_mj: fl
     - ``'range'`` (as printed): uniform in ``[-range(h), range(h)]``;
     - ``'log-uniform'``: ``|d|`` log-uniform between ``min_amplitude`` and ``range(h)``,
       so one population tries coarse and fine steps at once;
-    - ``'deviation'``: ``|d|`` log-uniform from a decade below to half a decade
-      above ``E(mu) / reach`` radians, where ``E`` is ``deviation`` (the
-      parent's deviation per knot, metres, ``(n, N_k)``) and ``reach`` the arm's length, so
-      steps shrink as the child closes on the path.
+    - ``'deviation'``: ``|d|`` log-uniform between ``10**decades[0]`` and
+      ``10**decades[1]`` times ``E(mu) / reach`` radians, where ``E`` is ``deviation``
+      (the parent's deviation per knot, metres, ``(n, N_k)``) and ``reach`` the arm's
+      length, so steps shrink as the child closes on the path.  Near a singularity a
+      Cartesian error needs a joint step far above ``E / reach``: hence the upper decades.
 
     ``coupled=True`` gives all mutated joints of a child one bump (same ``mu``,
     ``sigma`` and step size) with a random direction in joint space.  Independent
@@ -277,7 +279,7 @@ def mutate(rng: np.random.Generator, children: np.ndarray, p_mi: float, p_mj: fl
     n, m, n_k = children.shape
     draws = draw_mutation(rng, n, m, coupled)
     mu, sigma, d = mutation_steps(children, draws, p_mi, p_mj, widths, amplitude, min_amplitude,
-                                  centre_weights, coupled, deviation, reach)
+                                  centre_weights, coupled, deviation, reach, decades)
     return children + d[..., None] * gaussian_bumps(mu, sigma, n_k)
 
 
