@@ -56,3 +56,16 @@ def test_jump_counts_fused_equals_reference(rng):
     pop = np.cumsum(rng.normal(scale=0.3, size=(50, 3, 40)), axis=2)
     for step in (0.1, 0.5, 1.0):
         np.testing.assert_array_equal(jump_counts_fused(pop, step), jump_counts(pop, step))
+
+
+def test_extend_branch_regrows_a_bad_tail():
+    from cgaplan.cga.breed import extend_branch
+    n_k = 20
+    line = np.linspace(0.0, 1.9, n_k)
+    kid = np.stack([line, -line])[None].copy()
+    kid[0, :, 15:] = 5.0  # the tail fell into another basin
+    err = np.zeros((1, n_k))
+    err[0, 15:] = 1.0
+    out = extend_branch(kid.copy(), err, np.array([0]), np.array([0.9]))
+    np.testing.assert_allclose(out[0, 0], line, atol=1e-12)
+    np.testing.assert_allclose(out[0, 1], -line, atol=1e-12)

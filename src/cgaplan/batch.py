@@ -108,6 +108,9 @@ def run_one(spec: RunSpec) -> dict:
 
     if spec.error is not None:
         return failure(spec, spec.error)
+    import numba
+
+    before = numba.get_num_threads()
     try:
         set_threads(1)  # one Dask thread per core already: more kernel threads would only contend
         result = solve(writable(spec.problem), spec.config, seed=spec.seed, polish=spec.polish,
@@ -115,6 +118,8 @@ def run_one(spec: RunSpec) -> dict:
         data = result.to_json(include_history=spec.with_history)
     except Exception as exc:  # noqa: BLE001 - a failed run must never stop the others
         return failure(spec, one_line(exc))
+    finally:
+        set_threads(before)  # called in-process (tests, a notebook), leave the process as it was
     return {**data, "scenario": spec.scenario, "scenario_name": data["scenario"], "ok": True}
 
 

@@ -69,9 +69,10 @@ class Evaluation:
     dcentre_point: np.ndarray
     point_deviation: np.ndarray  # (N_p, N_k)
     knot_clearance: np.ndarray  # (N_p, N_k): least D_min over links and obstacles at each knot
+    jumps: np.ndarray | None = None  # knot steps above max_joint_step, when counted
 
     def take(self, idx) -> "Evaluation":
-        return Evaluation(**{k: v[idx] for k, v in self.__dict__.items()})
+        return Evaluation(**{k: None if v is None else v[idx] for k, v in self.__dict__.items()})
 
 
 def clearance(problem: Problem, population: np.ndarray):

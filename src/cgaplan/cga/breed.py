@@ -71,6 +71,64 @@ def breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repai
     return out
 
 
+def extend_branch(kids, err, picks, u, good_ratio: float = 0.1):
+    """Continuation: in each picked child, re-grow a badly tracked run of knots from the branch.
+
+    A knot ``b`` is drawn with probability proportional to ``err`` (the first
+    parent's error per knot); the nearest knot on either side whose error is below
+    ``good_ratio * err[b]`` is the anchor, and the run of bad knots beyond it is
+    replaced by a linear extrapolation of the curve at the anchor.  A solution
+    branch is continuous, so this puts a tail or a segment that fell into another
+    basin back near the branch in one step, which no small bump can.  Works in
+    place on ``kids``; ``picks`` are child indices, ``u`` one uniform draw each.
+    """
+    _extend(kids, np.ascontiguousarray(err), picks.astype(np.int64), u, good_ratio)
+    return kids
+
+
+@njit(cache=True)
+def _extend(kids, err, picks, u, good_ratio):
+    n_k = kids.shape[2]
+    m = kids.shape[1]
+    for s in range(picks.shape[0]):
+        c = picks[s]
+        acc = 0.0
+        for i in range(n_k):
+            acc += err[c, i] + 1e-300
+        target = u[s] * acc
+        b = 0
+        run = err[c, 0] + 1e-300
+        while run < target and b < n_k - 1:
+            b += 1
+            run += err[c, b] + 1e-300
+        thr = good_ratio * err[c, b]
+        gl = b - 1
+        while gl >= 1 and err[c, gl] > thr:
+            gl -= 1
+        gr = b + 1
+        while gr <= n_k - 2 and err[c, gr] > thr:
+            gr += 1
+        left_ok = gl >= 1
+        right_ok = gr <= n_k - 2
+        if not left_ok and not right_ok:
+            continue
+        use_left = left_ok and (not right_ok or b - gl <= gr - b)
+        if use_left:
+            g = gl
+            i = g + 1
+            while i < n_k and (i <= b or err[c, i] > thr):
+                for h in range(m):
+                    kids[c, h, i] = kids[c, h, g] + (i - g) * (kids[c, h, g] - kids[c, h, g - 1])
+                i += 1
+        else:
+            g = gr
+            i = g - 1
+            while i >= 0 and (i >= b or err[c, i] > thr):
+                for h in range(m):
+                    kids[c, h, i] = kids[c, h, g] + (g - i) * (kids[c, h, g] - kids[c, h, g + 1])
+                i -= 1
+
+
 @njit(cache=True, parallel=True)
 def jump_counts_fused(pop, max_step):
     """:func:`.operators.jump_counts`, compiled (it runs on every evaluation)."""

@@ -25,6 +25,8 @@ class CGAConfig(BaseModel):
     knotwise_rate: float = Field(0.0, ge=0, le=1,
                                  description="share of pairs crossed knot by knot on E(i)")
     knotwise_radius: float = Field(0.05, gt=0, description="radians: knot-wise sources this near")
+    extend_rate: float = Field(0.0, ge=0, le=1, description=(
+        "share of children whose worst-tracked run of knots is re-grown from the branch"))
     knotwise_elite: bool = Field(False, description="add each niche's knot-by-knot best")
     mutation_sigma_min: float = Field(1.0, gt=0, description="least bump width, knots")
     mutation_sigma_log: bool = Field(False, description="draw bump widths log-uniformly")
@@ -81,11 +83,12 @@ PRESETS: dict[str, dict] = {
         "mutation_sigma_log": True,
         "knotwise_rate": 0.5,
         "knotwise_elite": True,
+        "extend_rate": 0.1,
         "niches": 4,
         "jump_penalty": 0.5,
         "niche_patience": 40,
         "immigration_window": 100,
-        "stall_window": 300,
+        "stall_window": 500,
         "max_generations": 2000,
         "target_fitness": 1.0,
     },

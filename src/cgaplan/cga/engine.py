@@ -29,7 +29,7 @@ import numpy as np
 from ..objective import Evaluation
 from ..problem import Problem
 from . import operators as op
-from .breed import breed_fused, breed_reference, draw_breeding, jump_counts_fused
+from .breed import breed_fused, breed_reference, draw_breeding, extend_branch, jump_counts_fused
 from .config import CGAConfig
 
 HISTORY_KNOTS = (0.0, 0.5, 1.0)  # path points 1, 50 and 100 of 100 (figures 14, 21, 31, 40)
@@ -89,11 +89,13 @@ def _values(ev: Evaluation, k: int) -> dict:
         "n_col": int(ev.n_col[k]),
         "dcentre_all": float(ev.dcentre_all[k]),
         "dcentre_point": int(ev.dcentre_point[k]),
+        "jumps": 0 if ev.jumps is None else int(ev.jumps[k]),
     }
 
 
 def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = True) -> bool:
-    ok = values["max_deviation"] <= tolerance
+    """A solution: on the path within tolerance, without a jump, and (by default) no collision."""
+    ok = values["max_deviation"] <= tolerance and values["jumps"] == 0
     return ok and (values["n_col"] == 0 or not needs_clearance)
 
 
@@ -140,6 +142,7 @@ class CGA:
         if self.cfg.jump_penalty > 0:
             count = jump_counts_fused if self.cfg.kernel == "numba" else op.jump_counts
             jumps = count(pop, self.problem.max_joint_step)
+            ev.jumps = jumps
             if jumps.any():
                 ev.penalty = ev.penalty + self.cfg.jump_penalty * jumps
                 ev.fitness = 1.0 / (1.0 + ev.total_deviation + ev.penalty)
@@ -224,6 +227,12 @@ class CGA:
                 kids = op.differential_bump(rng, kids, pop[da], pop[db], cfg.differential_rate,
                                             self.widths, weights)
                 kids = self.repair(kids, self.limits)
+            if cfg.extend_rate > 0:
+                picks = np.flatnonzero(rng.random(len(kids)) < cfg.extend_rate)
+                if len(picks):
+                    kid_err = np.concatenate([err[pa], err[pb][::-1]])[take]
+                    extend_branch(kids, kid_err, picks, rng.random(len(picks)))
+                    kids[picks] = self.repair(kids[picks], self.limits)
             if composites:
                 kids[[e for e in ends if e is not None]] = np.stack(composites)
         out, k = [], 0
