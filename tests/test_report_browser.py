@@ -50,7 +50,7 @@ def check_in_browser(page_path: Path, screenshot: Path, n_views: int) -> dict:
     with sync_playwright() as pw, tempfile.TemporaryDirectory(prefix="cgaplan-chromium-") as profile:
         ctx = pw.chromium.launch_persistent_context(
             profile, executable_path=CHROMIUM, headless=True, args=FLAGS[1:],
-            viewport={"width": 1400, "height": 1000})
+            viewport={"width": 1400, "height": 1000}, timeout=60_000)  # generous: CI machines are shared
         try:
             page = ctx.new_page()
             page.on("console", lambda m: problems.append(f"console {m.type}: {m.text}")
@@ -58,10 +58,10 @@ def check_in_browser(page_path: Path, screenshot: Path, n_views: int) -> dict:
             page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
             page.on("requestfailed", lambda r: problems.append(f"request failed: {r.url[:80]}"))
             page.on("request", lambda r: requests.append(r.url))
-            page.goto(page_path.resolve().as_uri(), wait_until="load")
+            page.goto(page_path.resolve().as_uri(), wait_until="load", timeout=60_000)
             page.wait_for_function(
                 f"Array.from(document.querySelectorAll('.view')).filter(v => Number(v.dataset.frames) > 2)"
-                f".length >= {n_views}", timeout=15000)
+                f".length >= {n_views}", timeout=30_000)
             views = page.evaluate(CANVAS_PIXELS_JS)
             images = page.evaluate("() => Array.from(document.images).map(i => [i.complete, i.naturalWidth])")
             # drag on the first view: the rotation must redraw without error

@@ -32,7 +32,10 @@ from . import operators as op
 from .breed import breed_fused, breed_reference, draw_breeding, extend_branch, jump_counts_fused
 from .config import CGAConfig
 
-HISTORY_KNOTS = (0.0, 0.5, 1.0)  # path points 1, 50 and 100 of 100 (figures 14, 21, 31, 40)
+def history_knots(n_k: int) -> tuple[int, ...]:
+    """0-based knots whose angles the history follows: the paper's path points 1, 50 and 100
+    of 100 (figures 14, 21, 31, 40), i.e. the first, the middle and the last."""
+    return tuple(sorted({0, max(0, round(n_k / 2) - 1), n_k - 1}))
 ANCHOR_CANDIDATES = 16
 ANCHOR_SPREAD = 0.15  # share of each joint's range that an island's end points scatter by
 
@@ -259,7 +262,7 @@ class CGA:
         else:
             pop = self._immigrants(n_p)
         ev = self.evaluate(pop)
-        hist = History(knots=tuple(int(round(f * (self.n_k - 1))) for f in HISTORY_KNOTS))
+        hist = History(knots=history_knots(self.n_k))
         archive: list[Candidate] = []
         solutions: list[Candidate] = []
         best_trace: list[float] = []
