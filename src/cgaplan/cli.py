@@ -84,12 +84,12 @@ def _summary(result, console: Console) -> None:
         console.print(f"  polish {state}: max deviation {p['max_deviation_before_m'] * 1e3:.6f} -> "
                       f"{p['max_deviation_after_m'] * 1e3:.6f} mm")
     t = Table("", "fitness", "max dev mm", "D_minAll m", "point", "centre m", "collisions",
-              "in limits", "valid", title="distinct solutions")
+              "in limits", "no jump", "valid", title="distinct solutions")
     for k, s in enumerate(result.solutions, start=1):
         t.add_row(("* " if s.selected else "  ") + str(k), f"{s.fitness:.5f}",
                   f"{s.max_deviation_m * 1e3:.4f}", f"{s.dmin_all_m:.4f}", str(s.dmin_all_point),
                   f"{s.dmin_all_center_m:.4f}", str(s.collisions), "yes" if s.within_limits else "no",
-                  "yes" if s.valid else "no")
+                  "yes" if s.continuous else "no", "yes" if s.valid else "no")
     console.print(t)
 
 

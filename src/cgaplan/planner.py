@@ -22,7 +22,7 @@ from .problem import Problem
 
 POLISH_MAX_CLEARANCE_LOSS = 0.001  # metres: polish may not cost more D_minAll than this
 POLISH_MAX_CHANGE = 0.1  # radians per knot: a bigger change would mean another branch
-POLISH_ELIGIBLE_FACTOR = 50.0  # polish solutions within this many tolerances of the path
+POLISH_ELIGIBLE_FACTOR = 50.0  # polish, and report, candidates within this many tolerances of the path
 
 
 @dataclass
@@ -232,6 +232,10 @@ def solve(problem: Problem, config: CGAConfig, seed: int = 0, *, polish: bool | 
         limit = POLISH_ELIGIBLE_FACTOR * problem.tolerance
         sols = [try_polish(problem, s) if s.max_deviation_m <= limit and s.within_limits else s
                 for s in sols]
+    # islands abandoned far from the path are search history, not solution branches
+    near = [s for s in sols if s.max_deviation_m <= POLISH_ELIGIBLE_FACTOR * problem.tolerance]
+    discarded = len(sols) - len(near)
+    sols = near or [max(sols, key=lambda s: s.fitness)]
     valid = [s for s in sols if s.valid]
     if valid:
         chosen = max(valid, key=lambda s: s.dmin_all_m)
@@ -243,5 +247,5 @@ def solve(problem: Problem, config: CGAConfig, seed: int = 0, *, polish: bool | 
     return PlanResult(
         scenario=problem.name, seed=seed, preset=preset, config=config, problem=problem,
         run=run, solutions=sols, selected=chosen, polish_enabled=polish,
-        wall_time_s=time.perf_counter() - t0,
+        wall_time_s=time.perf_counter() - t0, extra={"candidates_discarded": discarded},
     )

@@ -130,9 +130,14 @@ class CGA:
         self.reach = float(sum(np.hypot(r.a, r.d) for r in rows) + np.linalg.norm(problem.robot.tool))
         # distances between curves on a subsample of knots: branches differ everywhere
         self.sub = np.unique(np.linspace(0, self.n_k - 1, min(self.n_k, 16)).round().astype(int))
-        n = min(config.niches, config.population // 2) if config.niches > 1 else 1
-        bounds = np.linspace(0, config.population, n + 1).round().astype(int)
-        self.islands = [Island(int(a), int(b), 0) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.islands: list[Island] = []
+
+    def _layout(self) -> list[Island]:
+        """Equal shares of the population, one per island (each at least 2 individuals)."""
+        cfg = self.cfg
+        n = min(cfg.niches, cfg.population // 2) if cfg.niches > 1 else 1
+        bounds = np.linspace(0, cfg.population, n + 1).round().astype(int)
+        return [Island(int(a), int(b), 0) for a, b in zip(bounds[:-1], bounds[1:])]
 
     def evaluate(self, pop: np.ndarray) -> Evaluation:
         """Eq. 13–19 for the population, plus the continuity term when ``jump_penalty`` > 0.
@@ -252,7 +257,7 @@ class CGA:
         cfg, prob = self.cfg, self.problem
         t0 = time.perf_counter()
         n_p = cfg.population
-        islands = self.islands
+        islands = self.islands = self._layout()
         multi = len(islands) > 1
         if multi:
             pop = np.empty((n_p, self.problem.n_joints, self.n_k))
