@@ -22,22 +22,47 @@ from cgaplan.planner import solve
 from cgaplan.scenario import BUILTIN_SCENARIOS, load_scenario
 
 
+HEADER = ("| case | success | safest branch | CGA alone ≤ tol | max dev CGA median / worst (mm) | "
+          "max dev final median / worst (mm) | gen. to tolerance median / worst | "
+          "generations run median / worst | wall s median / worst |\n|---|---|---|---|---|---|---|---|---|")
+
+
+def row(name: str, res: list[dict]) -> str:
+    med = lambda k, xs=res: statistics.median(x[k] for x in xs)  # noqa: E731
+    worst = lambda k, xs=res: max(x[k] for x in xs)  # noqa: E731
+    n = len(res)
+    reached = [x for x in res if x["cga_within_tolerance"]]
+    gen_tol = (f"{med('found_generation', reached):.0f} / {worst('found_generation', reached)}"
+               if reached else "– (never)")
+    return (f"| {name} | {sum(x['success'] for x in res)}/{n} | {sum(x['on_safest'] for x in res)}/{n} | "
+            f"{len(reached)}/{n} | "
+            f"{med('cga_max_deviation_m') * 1e3:.4g} / {worst('cga_max_deviation_m') * 1e3:.4g} | "
+            f"{med('max_deviation_m') * 1e3:.3g} / {worst('max_deviation_m') * 1e3:.3g} | {gen_tol} | "
+            f"{med('generations'):.0f} / {worst('generations')} | "
+            f"{med('wall_time_s'):.2f} / {worst('wall_time_s'):.2f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--preset", default="default")
     ap.add_argument("--seeds", type=int, default=12)
     ap.add_argument("--max-generations", type=int, default=None)
     ap.add_argument("--cases", default=",".join(BUILTIN_SCENARIOS))
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--json", default=None, help="write every run to this file")
+    ap.add_argument("--from-json", default=None, help="print the table of runs saved by --json")
     args = ap.parse_args()
+    if args.from_json:
+        with open(args.from_json, encoding="utf-8") as fh:
+            runs = json.load(fh)
+        print(HEADER)
+        for name in dict.fromkeys(r["case"] for r in runs):
+            print(row(name, [r for r in runs if r["case"] == name]))
+        return
     over = {} if args.max_generations is None else {"max_generations": args.max_generations}
     runs = []
     print(f"preset {args.preset}, seeds 0-{args.seeds - 1}{', max generations ' + str(args.max_generations) if over else ''}; "
           f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
-    print("| case | success | safest branch | CGA alone ≤ tol | max dev CGA median / worst (mm) | "
-          "max dev final median / worst (mm) | gen. to tolerance median / worst | generations run median / worst | "
-          "wall s median / worst |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print(HEADER)
     for name in args.cases.split(","):
         sc, base = load_scenario(name)
         prob = sc.compile(base)
@@ -59,16 +84,7 @@ def main() -> None:
                 "dmin_all_m": s.dmin_all_m, "fitness": s.fitness,
             })
         runs += res
-        med = lambda k: statistics.median(x[k] for x in res)  # noqa: E731
-        worst = lambda k: max(x[k] for x in res)  # noqa: E731
-        n = len(res)
-        print(f"| {name} | {sum(x['success'] for x in res)}/{n} | {sum(x['on_safest'] for x in res)}/{n} | "
-              f"{sum(x['cga_within_tolerance'] for x in res)}/{n} | "
-              f"{med('cga_max_deviation_m') * 1e3:.4g} / {worst('cga_max_deviation_m') * 1e3:.4g} | "
-              f"{med('max_deviation_m') * 1e3:.3g} / {worst('max_deviation_m') * 1e3:.3g} | "
-              f"{med('found_generation'):.0f} / {worst('found_generation')} | "
-              f"{med('generations'):.0f} / {worst('generations')} | "
-              f"{med('wall_time_s'):.2f} / {worst('wall_time_s'):.2f} |", flush=True)
+        print(row(name, res), flush=True)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(runs, fh, indent=1)

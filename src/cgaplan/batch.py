@@ -29,6 +29,7 @@ from typing import Iterable, Iterator
 import numpy as np
 
 from .io import _default, finite_or_none
+from .progress import TerminalBar
 
 
 CONNECT_TIMEOUT_S = 10  # how long to try reaching a --scheduler address
@@ -240,38 +241,22 @@ class JsonlWriter:
                 self.partial.unlink(missing_ok=True)
 
 
-class RunProgress:
+class RunProgress(TerminalBar):
     """Runs done out of runs planned, on stderr, only when stderr is a terminal."""
 
     def __init__(self, total: int, label: str = "runs"):
-        self.bar = None
-        if sys.stderr.isatty():
-            from rich.console import Console
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
-                                console=Console(stderr=True), transient=True,
-                                # JSON Lines on stdout must reach it byte for byte, not re-wrapped by rich
-                                redirect_stdout=False, redirect_stderr=False)
-            self.task = self.bar.add_task(label, total=total, status="")
+        from rich.progress import MofNCompleteColumn
+        # JSON Lines on stdout must reach it byte for byte, not re-wrapped by rich
+        super().__init__(label, total, MofNCompleteColumn(), redirect_stdout=False,
+                         redirect_stderr=False)
         self.failed = 0
-
-    def __enter__(self):
-        if self.bar:
-            self.bar.start()
-        return self
-
-    def __exit__(self, *exc):
-        if self.bar:
-            self.bar.stop()
 
     def advance(self, record: dict) -> None:
         if not record_ok(record):
             self.failed += 1
-        if self.bar:
-            last = f"{record.get('scenario')} seed {record.get('seed')}"
-            self.bar.update(self.task, advance=1,
-                            status=f"last: {last}" + (f"  unsuccessful: {self.failed}" if self.failed else ""))
+        last = f"{record.get('scenario')} seed {record.get('seed')}"
+        self.update(advance=1,
+                    status=f"last: {last}" + (f"  unsuccessful: {self.failed}" if self.failed else ""))
 
 
 def run_batch(specs: list[RunSpec], out: str | Path | None, scheduler: str | None = None) -> list[dict]:

@@ -16,6 +16,7 @@ from rich.console import Console
 from rich.table import Table
 
 from .io import atomic_write_text, trajectory_csv, write_json
+from .progress import TerminalBar
 from .scenario import (BUILTIN_DESCRIPTIONS, BUILTIN_SCENARIOS, ScenarioError, dump_scenario,
                        export_data, load_scenario)
 
@@ -41,32 +42,16 @@ def _load(ref: str):
     return scenario, scenario.compile(base)
 
 
-class _Progress:
-    """A progress bar on stderr, only when stderr is a terminal."""
+class _Progress(TerminalBar):
+    """Generations done, with the best fitness and deviation so far."""
 
     def __init__(self, total: int, label: str):
-        self.bar = None
-        if sys.stderr.isatty():
-            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-            self.bar = Progress(TextColumn("{task.description}"), BarColumn(),
-                                TextColumn("gen {task.completed}/{task.total}"),
-                                TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
-                                console=err, transient=True)
-            self.task = self.bar.add_task(label, total=total, status="")
-
-    def __enter__(self):
-        if self.bar:
-            self.bar.start()
-        return self
-
-    def __exit__(self, *exc):
-        if self.bar:
-            self.bar.stop()
+        from rich.progress import TextColumn
+        super().__init__(label, total, TextColumn("gen {task.completed}/{task.total}"), console=err)
 
     def __call__(self, gen: int, best: dict) -> None:
-        if self.bar:
-            self.bar.update(self.task, completed=gen,
-                            status=f"F {best['fitness']:.4f}  max dev {best['max_deviation'] * 1e3:.3f} mm")
+        self.update(completed=gen,
+                    status=f"F {best['fitness']:.4f}  max dev {best['max_deviation'] * 1e3:.3f} mm")
 
 
 def _summary(result, console: Console) -> None:

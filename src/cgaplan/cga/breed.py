@@ -150,6 +150,19 @@ def jump_counts_fused(pop, max_step):
     return out
 
 
+@njit(cache=True, inline="always")
+def _extent(curve):
+    """(min, max) of one joint curve."""
+    lo = curve[0]
+    hi = curve[0]
+    for v in curve[1:]:
+        if v < lo:
+            lo = v
+        if v > hi:
+            hi = v
+    return lo, hi
+
+
 @njit(cache=True, parallel=True)
 def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
            u_centre, jitter, u_sigma, u_mag, u_dir, u_child, u_joint,
@@ -212,13 +225,7 @@ def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
         k_n = 1 if coupled else m
         rng_h = np.empty(m)
         for h in range(m):
-            lo_h = x[h, 0]
-            hi_h = x[h, 0]
-            for i in range(1, n_k):
-                if x[h, i] < lo_h:
-                    lo_h = x[h, i]
-                if x[h, i] > hi_h:
-                    hi_h = x[h, i]
+            lo_h, hi_h = _extent(x[h])
             rng_h[h] = hi_h - lo_h
         if coupled:
             top = rng_h.max()
@@ -280,13 +287,7 @@ def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
                     x[h, i] = min(max(x[h, i], lo[h]), hi[h])
         elif repair == 2:
             for h in range(m):
-                cmin = x[h, 0]
-                cmax = x[h, 0]
-                for i in range(1, n_k):
-                    if x[h, i] < cmin:
-                        cmin = x[h, i]
-                    if x[h, i] > cmax:
-                        cmax = x[h, i]
+                cmin, cmax = _extent(x[h])
                 if cmin < lo[h] or cmax > hi[h]:
                     new_lo = min(max(cmin, lo[h]), hi[h])
                     new_hi = max(min(cmax, hi[h]), lo[h])
