@@ -1,7 +1,5 @@
 """The four seed cases end to end, with a budget small enough for CI, checked against closed-form IK."""
 
-import json
-
 import numpy as np
 import pytest
 

@@ -7,6 +7,7 @@ stderr naming the field, no traceback).
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -22,11 +23,18 @@ from .scenario import (BUILTIN_DESCRIPTIONS, BUILTIN_SCENARIOS, ScenarioError, d
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Collision-free Cartesian path planning with a continuous genetic algorithm.")
-err = Console(stderr=True, soft_wrap=True, width=None if sys.stderr.isatty() else 130)
+class _Console(Console):
+    def on_broken_pipe(self) -> None:
+        # rich exits with status 1 here; the run's own status (0/1) must stand
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
+err = _Console(stderr=True, soft_wrap=True, width=None if sys.stderr.isatty() else 130)
 
 
 def out_console() -> Console:
-    return Console(soft_wrap=True, width=None if sys.stdout.isatty() else 130)
+    return _Console(soft_wrap=True, width=None if sys.stdout.isatty() else 130)
 
 
 class UsageError(Exception):
@@ -52,6 +60,15 @@ class _Progress(TerminalBar):
     def __call__(self, gen: int, best: dict) -> None:
         self.update(completed=gen,
                     status=f"F {best['fitness']:.4f}  max dev {best['max_deviation'] * 1e3:.3f} mm")
+
+
+def _print_closed_ok(show) -> None:
+    """Print a summary; a reader that stopped reading (``| head``) does not change the outcome."""
+    try:
+        show()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _Console.on_broken_pipe(None)
 
 
 def _summary(result, console: Console) -> None:
@@ -126,7 +143,7 @@ def solve(
     if report is not None:
         from .report import write_run_report
         write_run_report(result, Path(report))
-    _summary(result, err if json_out == "-" else out_console())
+    _print_closed_ok(lambda: _summary(result, err if json_out == "-" else out_console()))
     raise typer.Exit(0 if result.success else 1)
 
 

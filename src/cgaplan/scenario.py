@@ -258,8 +258,6 @@ class Scenario(_Strict):
     def compile(self, base_dir: Path | None = None) -> Problem:
         robot = self.build_robot()
         desired = self.desired_path(base_dir)
-        if robot.n_joints < len(self.task):
-            pass  # allowed: the run will report that the path cannot be followed
         return Problem(
             name=self.name,
             robot=robot,

@@ -387,7 +387,6 @@ class CGA:
     def _to_retire(self, pop, ev, leaders, solutions, archive, gen) -> list[int]:
         """Indices of the islands to recycle this generation (archiving what they found)."""
         cfg = self.cfg
-        tol = self.problem.tolerance
         order = np.argsort(-ev.fitness[leaders], kind="stable")
         retire: list[int] = []
         kept: list[np.ndarray] = []
