@@ -228,12 +228,12 @@ def solve(problem: Problem, config: CGAConfig, seed: int = 0, *, polish: bool | 
     cands = sorted(run.candidates, key=lambda c: -c.values["fitness"])
     keep = distinct([c.joint_path for c in cands], config.niche_radius)
     sols = [assess(problem, cands[k].joint_path, cands[k].found_generation) for k in keep]
+    near_path = POLISH_ELIGIBLE_FACTOR * problem.tolerance
     if polish:
-        limit = POLISH_ELIGIBLE_FACTOR * problem.tolerance
-        sols = [try_polish(problem, s) if s.max_deviation_m <= limit and s.within_limits else s
+        sols = [try_polish(problem, s) if s.max_deviation_m <= near_path and s.within_limits else s
                 for s in sols]
     # islands abandoned far from the path are search history, not solution branches
-    near = [s for s in sols if s.max_deviation_m <= POLISH_ELIGIBLE_FACTOR * problem.tolerance]
+    near = [s for s in sols if s.max_deviation_m <= near_path]
     discarded = len(sols) - len(near)
     sols = near or [max(sols, key=lambda s: s.fitness)]
     valid = [s for s in sols if s.valid]

@@ -78,11 +78,9 @@ def rank_based_pool(order: np.ndarray, ratio: float) -> np.ndarray:
 
 def sample_widths(rng: np.random.Generator, shape, sigma_min: float, sigma_max: float,
                   log: bool = False) -> np.ndarray:
-    """Dispersion sigma of a bump or crossover curve: uniform in [sigma_min, sigma_max] as
-    printed, or log-uniform, which makes narrow bumps (fine, local corrections) common."""
-    if log and sigma_max > sigma_min:
-        return np.exp(rng.uniform(np.log(sigma_min), np.log(sigma_max), size=shape))
-    return rng.uniform(sigma_min, max(sigma_min, sigma_max), size=shape)
+    """Dispersion sigma of a bump: uniform in [sigma_min, sigma_max] as printed, or
+    log-uniform, which makes narrow bumps (fine, local corrections) common."""
+    return widths_from_draws(rng.random(shape), sigma_min, sigma_max, log)
 
 
 # --- crossover (step 4) ------------------------------------------------------
@@ -196,7 +194,7 @@ def centres_from_draws(u, jitter, n_knots: int, weights=None) -> np.ndarray:
 
 
 def widths_from_draws(u, sigma_min: float, sigma_max: float, log: bool) -> np.ndarray:
-    """Bump widths from uniform draws, as :func:`sample_widths`."""
+    """Bump widths from uniform draws ``u`` in [0, 1): see :func:`sample_widths`."""
     if log and sigma_max > sigma_min:
         return np.exp(np.log(sigma_min) + u * (np.log(sigma_max) - np.log(sigma_min)))
     return sigma_min + u * (max(sigma_min, sigma_max) - sigma_min)
