@@ -151,6 +151,14 @@ def jump_counts_fused(pop, max_step):
 
 
 @njit(cache=True, inline="always")
+def _blend(w, a, b, second):
+    """Eq. 22 (child L) or eq. 23 (child L + 1) at one knot."""
+    if second:
+        return (1.0 - w) * a + w * b
+    return w * a + (1.0 - w) * b
+
+
+@njit(cache=True, inline="always")
 def _extent(curve):
     """(min, max) of one joint curve."""
     lo = curve[0]
@@ -196,12 +204,7 @@ def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
                 right = raw[i + 1] if i < n_k - 1 else raw[n_k - 1]
                 w = 0.25 * left + 0.5 * raw[i] + 0.25 * right
                 for h in range(m):
-                    a = pop[ia, h, i]
-                    b = pop[ib, h, i]
-                    if second:
-                        x[h, i] = (1.0 - w) * a + w * b
-                    else:
-                        x[h, i] = w * a + (1.0 - w) * b
+                    x[h, i] = _blend(w, pop[ia, h, i], pop[ib, h, i], second)
         else:
             for h in range(m):
                 for i in range(n_k):
@@ -215,12 +218,7 @@ def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
                             w = 0.0
                         else:
                             w = 0.5 * (1.0 + math.tanh(z))
-                    a = pop[ia, h, i]
-                    b = pop[ib, h, i]
-                    if second:
-                        x[h, i] = (1.0 - w) * a + w * b
-                    else:
-                        x[h, i] = w * a + (1.0 - w) * b
+                    x[h, i] = _blend(w, pop[ia, h, i], pop[ib, h, i], second)
         # --- mutation: eq. 25-26 ---
         k_n = 1 if coupled else m
         rng_h = np.empty(m)
