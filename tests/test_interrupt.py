@@ -8,6 +8,10 @@ import time
 
 
 def test_sigint_writes_the_best_so_far(tmp_path):
+    # compile the kernels into numba's on-disk cache first, so the signal below arrives
+    # during the generations and not during a cold compile
+    subprocess.run([sys.executable, "-m", "cgaplan", "solve", "puma-path1", "--max-generations", "2",
+                    "--json", str(tmp_path / "warm.json")], capture_output=True, timeout=300)
     out = tmp_path / "r.json"
     proc = subprocess.Popen(
         [sys.executable, "-m", "cgaplan", "solve", "puma-path1", "--no-early-stop",
