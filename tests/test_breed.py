@@ -69,3 +69,26 @@ def test_extend_branch_regrows_a_bad_tail():
     out = extend_branch(kid.copy(), err, np.array([0]), np.array([0.9]))
     np.testing.assert_allclose(out[0, 0], line, atol=1e-12)
     np.testing.assert_allclose(out[0, 1], -line, atol=1e-12)
+
+
+def test_fused_breeding_does_not_depend_on_thread_count():
+    import numba
+    rng = np.random.default_rng(7)
+    m, n_k, n_p = 3, 50, 60
+    limits = np.column_stack([np.full(m, -2.0), np.full(m, 2.0)])
+    pop = rng.uniform(-2.0, 2.0, size=(n_p, m, n_k))
+    dev = rng.random((n_p, n_k))
+    cfg = make_config("default")
+    pa, pb = rng.integers(0, n_p, 40), rng.integers(0, n_p, 40)
+    take = np.stack([np.arange(40), -1 - np.arange(40)], axis=1).ravel()
+    draws = draw_breeding(rng, 40, 80, m, n_k, cfg, n_k / 6)
+    widths = (cfg.mutation_sigma_min, n_k / 6, cfg.mutation_sigma_log)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(one, many)
