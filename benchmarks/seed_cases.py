@@ -50,6 +50,7 @@ def main() -> None:
     ap.add_argument("--cases", default=",".join(BUILTIN_SCENARIOS))
     ap.add_argument("--json", default=None, help="write every run to this file")
     ap.add_argument("--from-json", default=None, help="print the table of runs saved by --json")
+    ap.add_argument("--cga", default="{}", help='CGA overrides as JSON, e.g. \'{"extend_rate": 0}\'')
     args = ap.parse_args()
     if args.from_json:
         with open(args.from_json, encoding="utf-8") as fh:
@@ -58,9 +59,11 @@ def main() -> None:
         for name in dict.fromkeys(r["case"] for r in runs):
             print(row(name, [r for r in runs if r["case"] == name]))
         return
-    over = {} if args.max_generations is None else {"max_generations": args.max_generations}
+    over = json.loads(args.cga)
+    if args.max_generations is not None:
+        over["max_generations"] = args.max_generations
     runs = []
-    print(f"preset {args.preset}, seeds 0-{args.seeds - 1}{', max generations ' + str(args.max_generations) if over else ''}; "
+    print(f"preset {args.preset}, seeds 0-{args.seeds - 1}, overrides {over or 'none'}; "
           f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
     print(HEADER)
     for name in args.cases.split(","):
