@@ -32,12 +32,14 @@ from . import operators as op
 from .breed import breed_fused, breed_reference, draw_breeding, extend_branch, jump_counts_fused
 from .config import CGAConfig
 
+ANCHOR_CANDIDATES = 16
+ANCHOR_SPREAD = 0.15  # share of each joint's range that an island's end points scatter by
+
+
 def history_knots(n_k: int) -> tuple[int, ...]:
     """0-based knots whose angles the history follows: the paper's path points 1, 50 and 100
     of 100 (figures 14, 21, 31, 40), i.e. the first, the middle and the last."""
     return tuple(sorted({0, max(0, round(n_k / 2) - 1), n_k - 1}))
-ANCHOR_CANDIDATES = 16
-ANCHOR_SPREAD = 0.15  # share of each joint's range that an island's end points scatter by
 
 
 @dataclass
@@ -180,11 +182,9 @@ class CGA:
         return self.repair(op.tanh_curves(a0, a1, mu, sigma, self.n_k), self.limits)
 
     # --- one generation of one batch of islands --------------------------------------
-    def _offspring(self, pop, ev, blocks):
-        """Elites and children of every island in ``blocks``; one batch of crossover and mutation.
-
-        Returns the new individuals of those blocks, in block order.
-        """
+    def _offspring(self, pop, ev, blocks, out):
+        """Elites and children of every island in ``blocks``, one batch of crossover and
+        mutation, written into those blocks of ``out``."""
         cfg = self.cfg
         rng = self.rng
         elites, pa, pb, take, da, db, composites, ends = [], [], [], [], [], [], [], []
@@ -228,29 +228,26 @@ class CGA:
             err = ev.point_deviation + np.maximum(self.problem.safety_distance - ev.knot_clearance, 0.0)
             kids = breed(pop, ev.point_deviation, pa, pb, take, draws, cfg, self.widths,
                          self.reach, self.limits, repair=not late, err=err)
+            kid_err = np.concatenate([err[pa], err[pb][::-1]])[take]  # each child's first parent's
             if late:
-                weights = None
-                if cfg.mutation_centre == "deviation":
-                    weights = np.concatenate([err[pa], err[pb][::-1]])[take]
+                weights = kid_err if cfg.mutation_centre == "deviation" else None
                 kids = op.differential_bump(rng, kids, pop[da], pop[db], cfg.differential_rate,
                                             self.widths, weights)
                 kids = self.repair(kids, self.limits)
             if cfg.extend_rate > 0:
                 picks = np.flatnonzero(rng.random(len(kids)) < cfg.extend_rate)
                 if len(picks):
-                    kid_err = np.concatenate([err[pa], err[pb][::-1]])[take]
                     extend_branch(kids, kid_err, picks, rng.random(len(picks)))
                     kids[picks] = self.repair(kids[picks], self.limits)
             if composites:
                 kids[[e for e in ends if e is not None]] = np.stack(composites)
-        out, k = [], 0
+        k = 0
         for isl, el, end in zip(blocks, elites, ends):
-            out.append(pop[el])
+            split = isl.start + len(el)
+            out[isl.start:split] = pop[el]
             if end is not None:
-                n_c = (isl.stop - isl.start) - len(el)
-                out.append(kids[k:k + n_c])
-                k += n_c
-        return np.concatenate(out)
+                out[split:isl.stop] = kids[k:k + isl.stop - split]
+                k += isl.stop - split
 
     # --- the loop -----------------------------------------------------------
     def run(self) -> RunResult:
@@ -270,7 +267,7 @@ class CGA:
         hist = History(knots=history_knots(self.n_k))
         archive: list[Candidate] = []
         solutions: list[Candidate] = []
-        best_trace: list[float] = []
+        best_trace = hist.best_fitness  # the best of each generation (what elitism keeps)
         best_ever: list[float] = []
         last_new = None
         fresh_done = 0  # islands born after the last new solution that have since retired
@@ -282,7 +279,6 @@ class CGA:
                                     for isl in islands])
                 best = int(leaders[np.argmax(ev.fitness[leaders])])
                 bv = _values(ev, best)
-                best_trace.append(bv["fitness"])
                 hist.best_fitness.append(bv["fitness"])
                 hist.best_max_deviation.append(bv["max_deviation"])
                 hist.best_dmin_all.append(bv["dmin_all"])
@@ -336,15 +332,11 @@ class CGA:
                     if islands[i].born > (last_new if last_new is not None else -1):
                         fresh_done += 1
 
+                # every block is rewritten: kept islands breed, retired ones are re-seeded
                 keep = [isl for i, isl in enumerate(islands) if i not in retire]
-                new_pop = pop.copy()
+                new_pop = np.empty_like(pop)
                 if keep:
-                    fresh = self._offspring(pop, ev, keep)
-                    k = 0
-                    for isl in keep:
-                        size = isl.stop - isl.start
-                        new_pop[isl.start:isl.stop] = fresh[k:k + size]
-                        k += size
+                    self._offspring(pop, ev, keep, new_pop)
                 known = [pop[k] for i, k in enumerate(leaders) if i not in retire] + \
                     [s.joint_path for s in solutions] + [a.joint_path for a in archive]
                 for i in retire:
