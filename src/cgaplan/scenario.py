@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
+import tomli_w
 import yaml
 from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
                       field_validator, model_validator)
@@ -401,39 +402,5 @@ def dump_scenario(data: dict, path: Path) -> str:
     if suffix == ".json":
         return json.dumps(data, indent=2) + "\n"
     if suffix == ".toml":
-        return _to_toml(data)
+        return tomli_w.dumps(data)
     raise ScenarioError(f"FILE: {path.name!r} must end in .yaml, .yml, .json or .toml")
-
-
-def _to_toml(data: dict) -> str:
-    """A small TOML writer for scenario data (scalars, lists, nested tables, lists of tables)."""
-    def val(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float)):
-            return repr(v)
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{" + ", ".join(f"{k} = {val(x)}" for k, x in v.items()) + "}"
-        raise TypeError(type(v))
-
-    lines, tables = [], []
-    for k, v in data.items():
-        if isinstance(v, dict):
-            tables.append((k, v))
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {val(v)}")
-    for k, v in tables:
-        if isinstance(v, dict):
-            lines.append(f"\n[{k}]")
-            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
-        else:
-            for item in v:
-                lines.append(f"\n[[{k}]]")
-                lines += [f"{kk} = {val(vv)}" for kk, vv in item.items()]
-    return "\n".join(lines) + "\n"
