@@ -5,7 +5,7 @@
 
 import sys
 
-from cgaplan.bench import main
+from cgaplan.apps.bench import main
 
 if __name__ == "__main__":
     sys.exit(main())

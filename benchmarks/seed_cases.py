@@ -17,8 +17,8 @@ import platform
 import statistics
 import time
 
-from cgaplan.branches import branch_table
-from cgaplan.planner import solve
+from cgaplan.analysis.branches import branch_table
+from cgaplan.planner.plan import solve
 from cgaplan.scenario import BUILTIN_SCENARIOS, load_scenario
 
 

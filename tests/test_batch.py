@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from cgaplan import batch as B
-from cgaplan.cli import main
+from cgaplan.apps import batch as B
+from cgaplan.cli.app import main
 
 # the default budget: 2r-path2 stops within tolerance in about 200 generations, the
 # unreachable path stalls after 300; a tighter cap would make "the rest succeed" depend on luck

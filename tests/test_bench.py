@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cgaplan import bench
-from cgaplan.cli import main
-from cgaplan.kernel import FastEvaluator
-from cgaplan.kinematics import end_effector
-from cgaplan.objective import evaluate
+from cgaplan.apps import bench
+from cgaplan.cli.app import main
+from cgaplan.objective.kernel import FastEvaluator
+from cgaplan.model.kinematics import end_effector
+from cgaplan.objective.reference import evaluate
 
 
 def test_slope_recovers_power_law():

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from cgaplan.branches import branch_table
-from cgaplan.ik import fit_limits
-from cgaplan.kinematics import end_effector
+from cgaplan.analysis.branches import branch_table
+from cgaplan.analysis.ik import fit_limits
+from cgaplan.model.kinematics import end_effector
 
 
 def by_label(rows):

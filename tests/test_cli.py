@@ -5,7 +5,7 @@ import json
 import pytest
 import yaml
 
-from cgaplan.cli import main
+from cgaplan.cli.app import main
 from cgaplan.scenario import BUILTIN_SCENARIOS, export_data
 
 GOOD = {

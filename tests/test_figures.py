@@ -7,11 +7,11 @@ import struct
 import numpy as np
 import pytest
 
-from cgaplan.branches import branch_table
-from cgaplan.cli import main
-from cgaplan.figures import (FIGURE_SIZE_PX, best_so_far, branch_figures, first_generation, run_figures,
+from cgaplan.analysis.branches import branch_table
+from cgaplan.cli.app import main
+from cgaplan.outputs.figures import (FIGURE_SIZE_PX, best_so_far, branch_figures, first_generation, run_figures,
                              write_run_figures)
-from cgaplan.planner import solve
+from cgaplan.planner.plan import solve
 from cgaplan.scenario import load_scenario
 
 RUN_FIGURES = {"fitness.png", "deviation.png", "cartesian.png", "joints.png", "knots.png", "dmin.png"}

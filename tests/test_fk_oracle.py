@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cgaplan.ik import branch_paths, ik_2r, ik_puma_wrist
-from cgaplan.kinematics import chain_points, end_effector
-from cgaplan.robot import DHRow, Robot, planar_2r, puma560
+from cgaplan.analysis.ik import branch_paths, ik_2r, ik_puma_wrist
+from cgaplan.model.kinematics import chain_points, end_effector
+from cgaplan.model.robot import DHRow, Robot, planar_2r, puma560
 
 rtb = pytest.importorskip("roboticstoolbox")
 SE3 = pytest.importorskip("spatialmath").SE3

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cgaplan.geometry import centre_distance, closest_parameter, cylisphere_sphere_distance
+from cgaplan.model.geometry import centre_distance, closest_parameter, cylisphere_sphere_distance
 
 
 def test_perpendicular_foot_inside_segment():

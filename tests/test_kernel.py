@@ -12,12 +12,12 @@ import numba
 import numpy as np
 import pytest
 
-from cgaplan import kernel
-from cgaplan.kernel import FastEvaluator, set_threads
-from cgaplan.kinematics import population_points
-from cgaplan.objective import evaluate
-from cgaplan.problem import PenaltyWeights, Problem
-from cgaplan.robot import DHRow, Robot, planar_2r, puma560
+from cgaplan.objective import kernel
+from cgaplan.objective.kernel import FastEvaluator, set_threads
+from cgaplan.model.kinematics import population_points
+from cgaplan.objective.reference import evaluate
+from cgaplan.model.problem import PenaltyWeights, Problem
+from cgaplan.model.robot import DHRow, Robot, planar_2r, puma560
 
 FLOAT_FIELDS = ("fitness", "total_deviation", "max_deviation", "penalty", "dmin_all",
                 "dcentre_all", "point_deviation", "knot_clearance")
@@ -194,5 +194,5 @@ def test_compiled_chain_reproduces_fk():
             frames.append(g)
         pts = [const[n] if pt_joint[n] == 0 else frames[pt_joint[n]][:3, :3] @ pt_v[n]
                + frames[pt_joint[n]][:3, 3] for n in range(len(pt_joint))]
-        from cgaplan.kinematics import chain_points
+        from cgaplan.model.kinematics import chain_points
         np.testing.assert_allclose(np.array(pts), chain_points(robot, q), atol=1e-13)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from cgaplan.objective import evaluate, fitness, penalty, point_deviation, total_deviation
-from cgaplan.problem import PenaltyWeights, Problem
-from cgaplan.robot import planar_2r
+from cgaplan.objective.reference import evaluate, fitness, penalty, point_deviation, total_deviation
+from cgaplan.model.problem import PenaltyWeights, Problem
+from cgaplan.model.robot import planar_2r
 
 
 def test_eq13_is_l1_over_tracked_coordinates():

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from cgaplan.planner import solve
-from cgaplan.report import CANVAS_PX, write_run_report
+from cgaplan.planner.plan import solve
+from cgaplan.outputs.report import CANVAS_PX, write_run_report
 from cgaplan.scenario import load_scenario
 
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)

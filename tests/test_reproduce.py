@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cgaplan.branches import branch_table
-from cgaplan.cli import main
-from cgaplan.figures import FIGURE_SIZE_PX, joint_path_of
-from cgaplan.planner import assess
-from cgaplan.reproduce import PAPER, case_table, label_record, match_branch
+from cgaplan.analysis.branches import branch_table
+from cgaplan.cli.app import main
+from cgaplan.outputs.figures import FIGURE_SIZE_PX, joint_path_of
+from cgaplan.planner.plan import assess
+from cgaplan.apps.reproduce import PAPER, case_table, label_record, match_branch
 from cgaplan.scenario import load_scenario
 
 

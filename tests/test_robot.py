@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cgaplan.kinematics import chain_points, end_effector, jacobian_position, population_points
-from cgaplan.robot import DHRow, Robot, planar_2r, puma560
+from cgaplan.model.kinematics import chain_points, end_effector, jacobian_position, population_points
+from cgaplan.model.robot import DHRow, Robot, planar_2r, puma560
 
 
 def test_2r_matches_eq29(rng):

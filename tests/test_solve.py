@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from cgaplan.branches import branch_table
+from cgaplan.analysis.branches import branch_table
 from cgaplan.cga import CGA, make_config
 from cgaplan.cga.operators import curve_distance
-from cgaplan.io import to_json_text
-from cgaplan.planner import solve
+from cgaplan.outputs.io import to_json_text
+from cgaplan.planner.plan import solve
 from cgaplan.scenario import load_scenario, parse_scenario
 
 CASES = ["2r-path1", "2r-path2", "puma-path1", "puma-path2"]

@@ -1,3 +1,3 @@
-from .cli import entry
+from cgaplan.cli.app import entry
 
 entry()

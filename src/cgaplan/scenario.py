@@ -18,10 +18,10 @@ import yaml
 from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
                       field_validator, model_validator)
 
-from .cga.config import CGAConfig, make_config
-from .paths import SEED_PATHS, knots_from_rate, read_csv_points, resample
-from .problem import TASK_AXES, PenaltyWeights, Problem
-from .robot import BUILTIN_ROBOTS, DHRow, Robot
+from cgaplan.cga.config import CGAConfig, make_config
+from cgaplan.model.paths import SEED_PATHS, knots_from_rate, read_csv_points, resample
+from cgaplan.model.problem import TASK_AXES, PenaltyWeights, Problem
+from cgaplan.model.robot import BUILTIN_ROBOTS, DHRow, Robot
 
 
 class ScenarioError(ValueError):

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import operators as op
+from cgaplan.cga import operators as op
 
 AMPLITUDES = {"range": 0, "log-uniform": 1, "deviation": 2}
 REPAIR_CODES = {"none": 0, "clip": 1, "rescale": 2}

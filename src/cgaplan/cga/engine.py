@@ -26,11 +26,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..objective import Evaluation
-from ..problem import Problem
-from . import operators as op
-from .breed import breed_fused, breed_reference, draw_breeding, extend_branch, jump_counts_fused
-from .config import CGAConfig
+from cgaplan.objective.reference import Evaluation
+from cgaplan.model.problem import Problem
+from cgaplan.cga import operators as op
+from cgaplan.cga.breed import breed_fused, breed_reference, draw_breeding, extend_branch, jump_counts_fused
+from cgaplan.cga.config import CGAConfig
 
 ANCHOR_CANDIDATES = 16
 ANCHOR_SPREAD = 0.15  # share of each joint's range that an island's end points scatter by
@@ -110,10 +110,10 @@ class CGA:
                  progress: Callable[[int, dict], None] | None = None):
         if evaluate is None:
             if config.kernel == "numba":
-                from ..kernel import FastEvaluator
+                from cgaplan.objective.kernel import FastEvaluator
                 evaluate = FastEvaluator(problem)
             else:
-                from ..objective import evaluate as reference
+                from cgaplan.objective.reference import evaluate as reference
 
                 def evaluate(pop, _p=problem):
                     return reference(_p, pop)

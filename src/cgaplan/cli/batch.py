@@ -13,7 +13,7 @@ PRESETS = ("paper", "default")
 
 
 def _usage(message: str):
-    from .cli import UsageError
+    from cgaplan.cli.app import UsageError
     return UsageError(message)
 
 
@@ -49,7 +49,7 @@ def batch(
 
     Exit status 0 if every run found a valid solution, 1 if any did not or failed.
     """
-    from .batch import SchedulerError, plan_specs, record_ok, run_batch
+    from cgaplan.apps.batch import SchedulerError, plan_specs, record_ok, run_batch
 
     overrides = _check(seeds, preset, max_generations, population)
     if out == "-":
@@ -81,8 +81,8 @@ def reproduce(
     Prints the tables (Markdown) on standard output.  Exit status 0 if every run
     found a valid solution, 1 otherwise (the files are written either way).
     """
-    from .batch import SchedulerError, record_ok
-    from .reproduce import reproduce as run_reproduce
+    from cgaplan.apps.batch import SchedulerError, record_ok
+    from cgaplan.apps.reproduce import reproduce as run_reproduce
 
     overrides = _check(seeds, preset, max_generations, population)
     if out.exists() and not out.is_dir():

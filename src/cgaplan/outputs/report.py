@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .figures import FIGURE_SIZE_PX, Figure, run_figures
-from .io import _default, atomic_write_text, finite_or_none
-from .kinematics import chain_points
-from .problem import Problem
+from cgaplan import __version__
+from cgaplan.outputs.figures import FIGURE_SIZE_PX, Figure, run_figures
+from cgaplan.outputs.io import _default, atomic_write_text, finite_or_none
+from cgaplan.model.kinematics import chain_points
+from cgaplan.model.problem import Problem
 
 CANVAS_PX = (760, 540)
 
@@ -313,8 +313,8 @@ def label_solutions(problem: Problem, record: dict) -> None:
     """Add the closed-form branch label to each solution, for the robots that have one."""
     if problem.robot.name not in ("planar-2r", "puma560"):
         return
-    from .branches import branch_table
-    from .reproduce import label_record
+    from cgaplan.analysis.branches import branch_table
+    from cgaplan.apps.reproduce import label_record
 
     try:
         label_record(record, branch_table(problem))

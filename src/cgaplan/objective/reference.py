@@ -9,9 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import centre_distance
-from .kinematics import population_points
-from .problem import PenaltyWeights, Problem
+from cgaplan.model.geometry import centre_distance
+from cgaplan.model.kinematics import population_points
+from cgaplan.model.problem import PenaltyWeights, Problem
 
 
 def point_deviation(desired_task: np.ndarray, generated_task: np.ndarray) -> np.ndarray:

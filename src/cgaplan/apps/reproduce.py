@@ -32,10 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .batch import RunProgress, plan_specs, record_ok, stream
-from .cga.operators import curve_distance, wrapped_difference
-from .figures import Figure, branch_figures, joint_path_of, run_figures, save_figures, with_caption
-from .io import _default, atomic_write_text, finite_or_none
+from cgaplan.apps.batch import RunProgress, plan_specs, record_ok, stream
+from cgaplan.cga.operators import curve_distance, wrapped_difference
+from cgaplan.outputs.figures import Figure, branch_figures, joint_path_of, run_figures, save_figures, with_caption
+from cgaplan.outputs.io import _default, atomic_write_text, finite_or_none
 
 TIE_M = 0.001  # branches whose D_minAll differ by less than this are a tie for selection
 D_TOL = 0.00005  # the paper prints D_minAll to 4 decimals
@@ -470,7 +470,7 @@ def tables_markdown(cases: list[Case], paragraphs: list[str]) -> str:
 
 def report_html(cases: list[Case], paragraphs: list[str]) -> str:
     """The reproduction as one self-contained page (tables, 3D views, figures)."""
-    from .report import esc, figures_html, page, table_html, view_data, viewer_html
+    from cgaplan.outputs.report import esc, figures_html, page, table_html, view_data, viewer_html
 
     def md(text: str) -> str:  # the Markdown of tables.md has only `code` spans inline
         return re.sub(r"`([^`]*)`", r"<code>\1</code>", esc(text))
@@ -515,8 +515,8 @@ def round_floats(data, digits: int = RESULT_DIGITS):
 def reproduce(out_dir: Path, seeds: int = 12, preset: str = "default", scheduler: str | None = None,
               overrides: dict | None = None, command: str = "cgaplan reproduce") -> list[Case]:
     """Run the four cases and write tables.md, results.json, report.html and figures/ into ``out_dir``."""
-    from .branches import branch_table
-    from .scenario import load_scenario
+    from cgaplan.analysis.branches import branch_table
+    from cgaplan.scenario import load_scenario
 
     t0 = time.perf_counter()
     overrides = dict(overrides or {})

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import end_effector, jacobian_position
-from .problem import Problem
+from cgaplan.model.kinematics import end_effector, jacobian_position
+from cgaplan.model.problem import Problem
 
 
 @dataclass

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .robot import Robot
+from cgaplan.model.robot import Robot
 
 
 def ik_2r(x, y, l1: float, l2: float, elbow: int):

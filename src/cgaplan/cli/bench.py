@@ -19,8 +19,8 @@ def register(app) -> None:
         """Measure evaluation, generation, time to success, the roboticstoolbox baseline, scaling, memory."""
         import sys
 
-        from . import bench as b
-        from .cli import UsageError
+        from cgaplan.apps import bench as b
+        from cgaplan.cli.app import UsageError
 
         if threads is not None and threads < 1:
             raise UsageError("--threads: must be >= 1")

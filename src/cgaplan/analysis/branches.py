@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ik import branch_paths, fit_limits
-from .planner import assess
-from .problem import Problem
+from cgaplan.analysis.ik import branch_paths, fit_limits
+from cgaplan.planner.plan import assess
+from cgaplan.model.problem import Problem
 
 
 def branch_table(problem: Problem) -> list[dict]:

@@ -62,7 +62,7 @@ QUICK = Plan(seeds=3, eval_reps=50, ref_reps=2, generations=30, scale_generation
 
 # --- helpers -------------------------------------------------------------------
 def _load(name: str):
-    from .scenario import load_scenario
+    from cgaplan.scenario import load_scenario
 
     sc, base = load_scenario(name)
     return sc, sc.compile(base)
@@ -80,7 +80,7 @@ def _timeit(fn: Callable[[], object], reps: int) -> dict:
 
 
 def _population(problem, n_p: int, seed: int = 0) -> np.ndarray:
-    from .cga import operators as op
+    from cgaplan.cga import operators as op
 
     rng = np.random.default_rng(seed)
     return op.random_curves(rng, n_p, problem.limits, problem.n_knots, "tanh",
@@ -135,8 +135,8 @@ def _threading_layer() -> str:
 # --- (a) one evaluation ------------------------------------------------------------
 def bench_evaluation(plan: Plan, threads: int) -> list[dict]:
     """ms per evaluation of N_p = 500 individuals x N_k = 100 knots, two obstacles."""
-    from .kernel import FastEvaluator, set_threads
-    from .objective import evaluate
+    from cgaplan.objective.kernel import FastEvaluator, set_threads
+    from cgaplan.objective.reference import evaluate
 
     rows = []
     for label, name in EVAL_CASES:
@@ -164,8 +164,8 @@ def time_generations(problem, n_p: int, generations: int) -> dict:
     leader search are inside the figure.  The evaluation share is the kernel's
     own time for one population, times the generations, over the whole.
     """
-    from .cga import CGA, make_config
-    from .kernel import FastEvaluator
+    from cgaplan.cga import CGA, make_config
+    from cgaplan.objective.kernel import FastEvaluator
 
     config = make_config("default", population=n_p, max_generations=generations, early_stop=False)
     fast = FastEvaluator(problem)
@@ -197,7 +197,7 @@ def _solve_cmd(name: str, seed: int, threads: int | None = None) -> list[str]:
 
 def bench_success(plan: Plan, threads: int | None = None) -> list[dict]:
     """Per scenario and seed: in-process ``solve`` wall time, then a whole fresh process."""
-    from .planner import solve
+    from cgaplan.planner.plan import solve
 
     rows = []
     for name in SCENARIOS:
@@ -243,7 +243,7 @@ def _rtb_robot(robot):
     import roboticstoolbox as rtb
     from spatialmath import SE3
 
-    from .kinematics import dh_transform
+    from cgaplan.model.kinematics import dh_transform
 
     if robot.convention != "modified" or not robot.rows[-1].fixed == 0.0:
         raise ValueError("robot: the baseline expects the built-in PUMA 560")
@@ -257,7 +257,7 @@ def _rtb_robot(robot):
 
 def bench_rtb(names=("puma-path1", "puma-path2"), seed: int = 0) -> list[dict]:
     """ikine_LM per waypoint (position only, warm start) vs ``cgaplan`` on the same path."""
-    from .planner import assess, solve
+    from cgaplan.planner.plan import assess, solve
 
     try:
         import roboticstoolbox  # noqa: F401
@@ -297,9 +297,9 @@ def bench_rtb(names=("puma-path1", "puma-path2"), seed: int = 0) -> list[dict]:
 # --- (e) scaling ---------------------------------------------------------------------------
 def random_chain_problem(m: int, n_k: int = N_K, n_obs: int = 2, seed: int = 0):
     """A random M-joint standard D-H chain tracking a reachable smooth path, with obstacles."""
-    from .kinematics import population_points
-    from .problem import Problem
-    from .robot import DHRow, Robot
+    from cgaplan.model.kinematics import population_points
+    from cgaplan.model.problem import Problem
+    from cgaplan.model.robot import DHRow, Robot
 
     rng = np.random.default_rng(seed + 1000 * m)
     rows = tuple(DHRow(alpha=float(rng.choice([0.0, np.pi / 2, -np.pi / 2])),
@@ -324,7 +324,7 @@ def _with_obstacles(problem, n_obs: int, seed: int = 0):
 
 
 def bench_scaling(plan: Plan) -> dict:
-    from .paths import seed_path_1
+    from cgaplan.model.paths import seed_path_1
 
     _, puma = _load("puma-path1")
     g = plan.scale_generations
@@ -398,7 +398,7 @@ def bench_memory(name: str = "puma-path1", threads: int | None = None) -> dict:
 # --- the whole run ---------------------------------------------------------------------------
 def run(quick: bool = False, threads: int | None = None,
         log: Callable[[str], None] = lambda s: None) -> dict:
-    from .kernel import set_threads
+    from cgaplan.objective.kernel import set_threads
 
     plan = QUICK if quick else FULL
     threads = set_threads(threads)
@@ -496,7 +496,7 @@ def markdown(res: dict) -> str:
 
 def default_out_dir() -> Path:
     """``benchmarks/results`` of the source checkout, else under the working directory."""
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[3]
     if (root / "pyproject.toml").exists() and (root / "benchmarks").is_dir():
         return root / "benchmarks" / "results"
     return Path.cwd() / "benchmarks" / "results"
@@ -504,7 +504,7 @@ def default_out_dir() -> Path:
 
 def write_results(res: dict, out_dir: Path, json_file: str | None = None) -> dict[str, Path]:
     """``latest.md``, ``latest.json`` and ``scaling.png`` (``quick.*`` for a quick run)."""
-    from .io import atomic_write_text, to_json_text
+    from cgaplan.outputs.io import atomic_write_text, to_json_text
 
     stem = "quick" if res["quick"] else "latest"
     out_dir.mkdir(parents=True, exist_ok=True)

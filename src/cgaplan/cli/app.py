@@ -16,9 +16,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from .io import atomic_write_text, trajectory_csv, write_json
-from .progress import TerminalBar
-from .scenario import (BUILTIN_DESCRIPTIONS, BUILTIN_SCENARIOS, ScenarioError, dump_scenario,
+from cgaplan.outputs.io import atomic_write_text, trajectory_csv, write_json
+from cgaplan.outputs.progress import TerminalBar
+from cgaplan.scenario import (BUILTIN_DESCRIPTIONS, BUILTIN_SCENARIOS, ScenarioError, dump_scenario,
                        export_data, load_scenario)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -110,8 +110,8 @@ def solve(
     plots: Optional[str] = typer.Option(None, help="write the figures as PNG into DIR"),
 ) -> None:
     """Plan a collision-free path for SCENARIO and pick the safest distinct solution."""
-    from .kernel import set_threads
-    from .planner import solve as plan
+    from cgaplan.objective.kernel import set_threads
+    from cgaplan.planner.plan import solve as plan
 
     if seed < 0:
         fail("--seed: must be >= 0")
@@ -138,10 +138,10 @@ def solve(
         names = [f"joint{h + 1}" for h in range(problem.n_joints)]
         atomic_write_text(csv_out, trajectory_csv(result.selected.joint_path, problem.times(), names))
     if plots is not None:
-        from .figures import write_run_figures
+        from cgaplan.outputs.figures import write_run_figures
         write_run_figures(result, Path(plots))
     if report is not None:
-        from .report import write_run_report
+        from cgaplan.outputs.report import write_run_report
         write_run_report(result, Path(report))
     _print_closed_ok(lambda: _summary(result, err if json_out == "-" else out_console()))
     raise typer.Exit(0 if result.success else 1)
@@ -153,7 +153,7 @@ def branches(
     json_out: Optional[str] = typer.Option(None, "--json", help="write the table as JSON to FILE, or - for stdout"),
 ) -> None:
     """The closed-form table of every IK branch along the path (analysis only, as Tables 1–5)."""
-    from .branches import branch_table
+    from cgaplan.analysis.branches import branch_table
 
     _, problem = _load(scenario)
     if problem.robot.name not in ("planar-2r", "puma560"):
@@ -196,7 +196,7 @@ def export(
 
 def _register_optional() -> None:
     """Commands that live in their own modules (benchmarks, reproduction, batches)."""
-    from . import commands
+    from cgaplan.cli import commands
     commands.register(app)
 
 

@@ -14,11 +14,11 @@ from typing import Callable
 
 import numpy as np
 
-from .cga import CGA, CGAConfig, RunResult
-from .cga.operators import curve_distance, wrapped_difference
-from .objective import evaluate
-from .polish import polish_path
-from .problem import Problem
+from cgaplan.cga import CGA, CGAConfig, RunResult
+from cgaplan.cga.operators import curve_distance, wrapped_difference
+from cgaplan.objective.reference import evaluate
+from cgaplan.planner.polish import polish_path
+from cgaplan.model.problem import Problem
 
 POLISH_MAX_CLEARANCE_LOSS = 0.001  # metres: polish may not cost more D_minAll than this
 POLISH_MAX_CHANGE = 0.1  # radians per knot: a bigger change would mean another branch

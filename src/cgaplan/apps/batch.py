@@ -28,8 +28,8 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from .io import _default, finite_or_none
-from .progress import TerminalBar
+from cgaplan.outputs.io import _default, finite_or_none
+from cgaplan.outputs.progress import TerminalBar
 
 
 CONNECT_TIMEOUT_S = 10  # how long to try reaching a --scheduler address
@@ -72,7 +72,7 @@ def failure(spec: RunSpec, message: str) -> dict:
 def plan_specs(refs: Iterable[str], seeds: Iterable[int], preset: str = "default", overrides: dict | None = None,
                polish: bool | None = None, with_history: bool = False) -> list[RunSpec]:
     """Read and compile every scenario here, on the client; one spec per (scenario, seed)."""
-    from .scenario import ScenarioError, load_scenario
+    from cgaplan.scenario import ScenarioError, load_scenario
 
     seeds = list(seeds)
     specs: list[RunSpec] = []
@@ -104,8 +104,8 @@ def writable(problem):
 
 def run_one(spec: RunSpec) -> dict:
     """Runs on a worker: one plan, returned as plain data (the run summary of ``cgaplan solve --json``)."""
-    from .kernel import set_threads
-    from .planner import solve
+    from cgaplan.objective.kernel import set_threads
+    from cgaplan.planner.plan import solve
 
     if spec.error is not None:
         return failure(spec, spec.error)

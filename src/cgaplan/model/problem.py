@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .robot import Robot
+from cgaplan.model.robot import Robot
 
 TASK_AXES = {"x": 0, "y": 1, "z": 2}
 

@@ -44,9 +44,9 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from numba import njit, prange  # noqa: E402
 
-from .objective import Evaluation  # noqa: E402
-from .problem import Problem  # noqa: E402
-from .robot import Robot  # noqa: E402
+from cgaplan.objective.reference import Evaluation  # noqa: E402
+from cgaplan.model.problem import Problem  # noqa: E402
+from cgaplan.model.robot import Robot  # noqa: E402
 
 TILE = 128  # knots per scratch row: keeps a tile's working set in L1
 BLOCK = 8  # individuals per parallel work item (one scratch allocation each)
@@ -302,7 +302,7 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, cent
 
 def _row_parts(robot: Robot, j: int) -> tuple[np.ndarray, np.ndarray]:
     """``(P, Q)`` with row ``j``'s transform ``P Rz(theta) Q``; a fixed row's angle is folded into ``P``."""
-    from .kinematics import dh_transform
+    from cgaplan.model.kinematics import dh_transform
 
     row = robot.rows[j]
     ca, sa = math.cos(row.alpha), math.sin(row.alpha)

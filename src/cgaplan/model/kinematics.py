@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .robot import Robot
+from cgaplan.model.robot import Robot
 
 
 def dh_transform(alpha, a, d, theta, convention: str) -> np.ndarray:
@@ -61,7 +61,7 @@ def chain_points(robot: Robot, q: np.ndarray) -> np.ndarray:
     ``q`` has shape ``(..., M)``; the result has shape ``(..., n_points, 3)``.
     The last point is the tracked end-effector point.
 
-    >>> from cgaplan.robot import planar_2r
+    >>> from cgaplan.model.robot import planar_2r
     >>> np.round(chain_points(planar_2r(), np.array([0.0, np.pi / 2])), 12).tolist()
     [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, 0.5, 0.0]]
     """

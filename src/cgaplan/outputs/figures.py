@@ -34,10 +34,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.patches import Circle
 
-from .io import atomic_write_bytes
-from .kinematics import chain_points
-from .objective import evaluate
-from .problem import Problem
+from cgaplan.outputs.io import atomic_write_bytes
+from cgaplan.model.kinematics import chain_points
+from cgaplan.objective.reference import evaluate
+from cgaplan.model.problem import Problem
 
 FIGURE_DPI = 100
 FIGURE_SIZE_IN = (8.0, 6.0)
