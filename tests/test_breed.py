@@ -51,8 +51,7 @@ def test_numpy_and_numba_runs_agree(seed_problems):
 
 
 def test_jump_counts_fused_equals_reference(rng):
-    from cgaplan.cga.breed import jump_counts_fused
-    from cgaplan.cga.operators import jump_counts
+    from cgaplan.objective.continuity import jump_counts, jump_counts_fused
     pop = np.cumsum(rng.normal(scale=0.3, size=(50, 3, 40)), axis=2)
     for step in (0.1, 0.5, 1.0):
         np.testing.assert_array_equal(jump_counts_fused(pop, step), jump_counts(pop, step))

@@ -88,8 +88,10 @@ def test_repairs_keep_limits_and_rescale_keeps_shape(rng):
     assert np.all(np.sign(np.diff(out[0, 0], 2)) == np.sign(np.diff(pop[0, 0], 2)))
 
 
-def test_wrapped_difference():
-    assert op.wrapped_difference(np.array([np.pi - 0.1]), np.array([-np.pi + 0.1]))[0] == pytest.approx(-0.2)
+def test_knot_gap_compares_commanded_angles():
+    # pi - 0.1 and -pi + 0.1 are nearly the same pose, but a joint moving between them turns 2pi - 0.2
+    gap = op.knot_gap(np.array([[np.pi - 0.1]]), np.array([[-np.pi + 0.1]]))
+    assert gap[0] == pytest.approx(2 * np.pi - 0.2)
 
 
 def test_operators_are_reproducible_from_the_generator():

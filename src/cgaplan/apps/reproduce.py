@@ -33,7 +33,6 @@ from pathlib import Path
 import numpy as np
 
 from cgaplan.apps.batch import RunProgress, plan_specs, record_ok, stream
-from cgaplan.cga.operators import curve_distance, wrapped_difference
 from cgaplan.outputs.figures import Figure, branch_figures, joint_path_of, run_figures, save_figures, with_caption
 from cgaplan.outputs.io import _default, atomic_write_text, finite_or_none
 
@@ -110,6 +109,17 @@ REASON_NOT_FOUND = "no run found this branch within tolerance ({found}), so the 
 
 
 # --- matching solutions to branches ------------------------------------------------
+def pose_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle difference in [-pi, pi]: which branch a path is on is a question of poses, and
+    theta and theta + 2 pi are the same pose (unlike a joint step, where they are a full turn).
+
+    >>> pose_difference(np.array([3.0]), np.array([-3.0])).round(6).tolist()
+    [-0.283185]
+    """
+    d = np.subtract(a, b)
+    return d - (2 * np.pi) * np.rint(d / (2 * np.pi))
+
+
 def _branch_paths(rows: list[dict]) -> list[tuple[str, np.ndarray]]:
     return [(r["label"], joint_path_of(r)) for r in rows if r.get("joint_path_rad") is not None]
 
@@ -120,7 +130,7 @@ def match_branch(joint_path: np.ndarray, rows: list[dict]) -> tuple[str | None, 
     for label, ref in _branch_paths(rows):
         if ref.shape != joint_path.shape:
             raise ValueError("joint path shape differs from the closed-form branch's")
-        d = float(curve_distance(joint_path[None], ref[None])[0, 0])
+        d = float(np.abs(pose_difference(joint_path, ref)).mean())
         if d < dist:
             best, dist = label, d
     return best, dist
@@ -131,7 +141,7 @@ def match_knots(joint_path: np.ndarray, rows: list[dict]) -> str | None:
     paths = _branch_paths(rows)
     if not paths:
         return None
-    d = np.stack([np.abs(wrapped_difference(joint_path, ref)).mean(axis=0) for _, ref in paths])  # (B, N_k)
+    d = np.stack([np.abs(pose_difference(joint_path, ref)).mean(axis=0) for _, ref in paths])  # (B, N_k)
     seq = [paths[k][0] for k in np.argmin(d, axis=0)]
     runs = [seq[0]] + [b for a, b in zip(seq, seq[1:]) if a != b]
     return " → ".join(runs)

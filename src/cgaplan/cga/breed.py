@@ -129,27 +129,6 @@ def _extend(kids, err, picks, u, good_ratio):
                 i -= 1
 
 
-@njit(cache=True, parallel=True)
-def jump_counts_fused(pop, max_step):
-    """:func:`.operators.jump_counts`, compiled (it runs on every evaluation)."""
-    n_p, m, n_k = pop.shape
-    out = np.zeros(n_p, dtype=np.int64)
-    two_pi = 2.0 * math.pi
-    for p in prange(n_p):
-        cnt = 0
-        for i in range(n_k - 1):
-            big = False
-            for h in range(m):
-                dlt = pop[p, h, i + 1] - pop[p, h, i]
-                dlt -= two_pi * np.rint(dlt * (1.0 / two_pi))
-                if abs(dlt) > max_step:
-                    big = True
-            if big:
-                cnt += 1
-        out[p] = cnt
-    return out
-
-
 @njit(cache=True, inline="always")
 def _blend(w, a, b, second):
     """Eq. 22 (child L) or eq. 23 (child L + 1) at one knot."""
@@ -179,7 +158,6 @@ def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
     n_c = take.shape[0]
     m = pop.shape[1]
     n_k = pop.shape[2]
-    two_pi = 2.0 * math.pi
     for c in prange(n_c):
         t = take[c]
         second = t < 0
@@ -195,7 +173,6 @@ def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
                 gap = 0.0
                 for h in range(m):
                     dlt = pop[ia, h, i] - pop[ib, h, i]
-                    dlt -= two_pi * np.rint(dlt * (1.0 / two_pi))
                     if abs(dlt) > gap:
                         gap = abs(dlt)
                 raw[i] = 1.0 if (dev[ia, i] <= dev[ib, i] or not gap <= radius) else 0.0

@@ -26,10 +26,12 @@ from typing import Callable
 
 import numpy as np
 
+from cgaplan.objective.criteria import acceptable
+from cgaplan.objective.objective import Objective
 from cgaplan.objective.reference import Evaluation
 from cgaplan.model.problem import Problem
 from cgaplan.cga import operators as op
-from cgaplan.cga.breed import breed_fused, breed_reference, draw_breeding, extend_branch, jump_counts_fused
+from cgaplan.cga.breed import breed_fused, breed_reference, draw_breeding, extend_branch
 from cgaplan.cga.config import CGAConfig
 
 ANCHOR_CANDIDATES = 16
@@ -94,30 +96,21 @@ def _values(ev: Evaluation, k: int) -> dict:
         "n_col": int(ev.n_col[k]),
         "dcentre_all": float(ev.dcentre_all[k]),
         "dcentre_point": int(ev.dcentre_point[k]),
-        "jumps": 0 if ev.jumps is None else int(ev.jumps[k]),
+        "jumps": int(ev.jumps[k]) if ev.jumps is not None else 0,
     }
 
 
 def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = True) -> bool:
-    """A solution: on the path within tolerance, without a jump, and (by default) no collision."""
-    ok = values["max_deviation"] <= tolerance and values["jumps"] == 0
-    return ok and (values["n_col"] == 0 or not needs_clearance)
+    """A solution by the one definition (:func:`cgaplan.objective.criteria.acceptable`)."""
+    return bool(acceptable(values["max_deviation"], values["n_col"], values["jumps"], tolerance,
+                           require_clearance=needs_clearance))
 
 
 class CGA:
     def __init__(self, problem: Problem, config: CGAConfig, rng: np.random.Generator,
                  evaluate: Callable[[np.ndarray], Evaluation] | None = None,
                  progress: Callable[[int, dict], None] | None = None):
-        if evaluate is None:
-            if config.kernel == "numba":
-                from cgaplan.objective.kernel import FastEvaluator
-                evaluate = FastEvaluator(problem)
-            else:
-                from cgaplan.objective.reference import evaluate as reference
-
-                def evaluate(pop, _p=problem):
-                    return reference(_p, pop)
-        self._evaluate = evaluate
+        self.evaluate = evaluate or Objective(problem, config.jump_penalty, config.kernel)
         self.problem = problem
         self.cfg = config
         self.rng = rng
@@ -140,23 +133,6 @@ class CGA:
         n = min(cfg.niches, cfg.population // 2) if cfg.niches > 1 else 1
         bounds = np.linspace(0, cfg.population, n + 1).round().astype(int)
         return [Island(int(a), int(b), 0) for a, b in zip(bounds[:-1], bounds[1:])]
-
-    def evaluate(self, pop: np.ndarray) -> Evaluation:
-        """Eq. 13–19 for the population, plus the continuity term when ``jump_penalty`` > 0.
-
-        The L1 deviation alone rewards sharpening a smooth passage between two
-        branches into a jump (every knot then lies on some branch), which no joint
-        can follow; the term makes such a path lose to one that stays on a branch.
-        """
-        ev = self._evaluate(pop)
-        if self.cfg.jump_penalty > 0:
-            count = jump_counts_fused if self.cfg.kernel == "numba" else op.jump_counts
-            jumps = count(pop, self.problem.max_joint_step)
-            ev.jumps = jumps
-            if jumps.any():
-                ev.penalty = ev.penalty + self.cfg.jump_penalty * jumps
-                ev.fitness = 1.0 / (1.0 + ev.total_deviation + ev.penalty)
-        return ev
 
     # --- making individuals -----------------------------------------------------
     def _immigrants(self, n: int) -> np.ndarray:

@@ -116,8 +116,12 @@ def crossover(rng: np.random.Generator, pa: np.ndarray, pb: np.ndarray, p_ci: fl
 
 
 def knot_gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Largest wrapped joint-angle difference at each knot, ``(..., N_k)`` from ``(..., M, N_k)``."""
-    return np.abs(wrapped_difference(a, b)).max(axis=-2)
+    """Largest joint-angle difference at each knot, ``(..., N_k)`` from ``(..., M, N_k)``.
+
+    Commanded angles, not wrapped ones: theta and theta + 2 pi are the same pose
+    but not the same motion (see :mod:`cgaplan.objective.continuity`).
+    """
+    return np.abs(np.subtract(a, b)).max(axis=-2)
 
 
 def knotwise_weights(dev_a: np.ndarray, dev_b: np.ndarray, near: np.ndarray) -> np.ndarray:
@@ -335,35 +339,9 @@ REPAIRS = {"clip": clip_to_limits, "rescale": rescale_to_limits}
 
 
 # --- distances between individuals (for niching) --------------------------------
-def wrapped_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle difference in [-pi, pi]: theta and theta + 2 pi are the same pose.
-
-    (``rint`` rather than ``mod``: three times faster, and this runs every generation.)
-
-    >>> wrapped_difference(np.array([3.0]), np.array([-3.0])).round(6).tolist()
-    [-0.283185]
-    """
-    d = np.subtract(a, b)
-    d -= (2 * np.pi) * np.rint(d * (1 / (2 * np.pi)))
-    return d
-
-
-def jump_counts(pop: np.ndarray, max_step: float) -> np.ndarray:
-    """Number of knot-to-knot steps in which some joint moves more than ``max_step``.
-
-    A joint cannot jump: such a step is a switch between branches.
-
-    >>> jump_counts(np.array([[[0.0, 0.1, 2.0, 2.1]]]), 0.5).tolist()
-    [1]
-    """
-    steps = np.abs(wrapped_difference(pop[:, :, 1:], pop[:, :, :-1])).max(axis=1)
-    return (steps > max_step).sum(axis=1)
-
-
 def curve_distance(pop: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """Mean absolute wrapped angle difference between each individual and each reference.
+    """Mean absolute joint-angle difference between each individual and each reference.
 
     ``pop`` is ``(n, M, K)``, ``ref`` is ``(r, M, K)``; the result is ``(n, r)`` radians.
     """
-    diff = wrapped_difference(pop[:, None], ref[None])
-    return np.abs(diff).mean(axis=(2, 3))
+    return np.abs(pop[:, None] - ref[None]).mean(axis=(2, 3))

@@ -15,8 +15,9 @@ from typing import Callable
 import numpy as np
 
 from cgaplan.cga import CGA, CGAConfig, RunResult
-from cgaplan.cga.operators import curve_distance, wrapped_difference
-from cgaplan.objective.reference import evaluate
+from cgaplan.cga.operators import curve_distance
+from cgaplan.objective.criteria import Criteria
+from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
 from cgaplan.model.problem import Problem
 
@@ -27,52 +28,78 @@ POLISH_ELIGIBLE_FACTOR = 50.0  # polish, and report, candidates within this many
 
 @dataclass
 class Solution:
-    """One distinct solution with the criteria of the paper's Tables 1–5."""
+    """One distinct solution: a joint path ``(M, N_k)`` and its criteria (the paper's Tables 1–5)."""
 
     joint_path: np.ndarray  # (M, N_k) radians
-    fitness: float
-    total_deviation_m: float
-    max_deviation_m: float
-    penalty: float
-    dmin_all_m: float
-    dmin_all_point: int  # 1-based
-    dmin_all_center_m: float
-    dmin_all_center_point: int  # 1-based
-    collisions: int
-    within_limits: bool
-    within_tolerance: bool
-    max_joint_step_rad: float
-    continuous: bool
+    criteria: Criteria
     found_generation: int = 0
     selected: bool = False
     polish: dict | None = None
-    cga: dict | None = None  # the CGA's own figures, before polish
+    cga: dict | None = None  # the CGA's own criteria, before polish
+
+    @property
+    def fitness(self) -> float:
+        return self.criteria.fitness
+
+    @property
+    def total_deviation_m(self) -> float:
+        return self.criteria.total_deviation_m
+
+    @property
+    def max_deviation_m(self) -> float:
+        return self.criteria.max_deviation_m
+
+    @property
+    def penalty(self) -> float:
+        return self.criteria.penalty
+
+    @property
+    def dmin_all_m(self) -> float:
+        return self.criteria.dmin_all_m
+
+    @property
+    def dmin_all_center_m(self) -> float:
+        return self.criteria.dmin_all_center_m
+
+    @property
+    def collisions(self) -> int:
+        return self.criteria.collisions
+
+    @property
+    def within_limits(self) -> bool:
+        return self.criteria.within_limits
+
+    @property
+    def within_tolerance(self) -> bool:
+        return self.criteria.within_tolerance
+
+    @property
+    def max_joint_step_rad(self) -> float:
+        return self.criteria.max_joint_step_rad
+
+    @property
+    def continuous(self) -> bool:
+        return self.criteria.continuous
 
     @property
     def collision_free(self) -> bool:
-        return self.collisions == 0
+        return self.criteria.collision_free
 
     @property
     def valid(self) -> bool:
-        return self.within_tolerance and self.collision_free and self.within_limits and self.continuous
+        return self.criteria.valid
+
+    @property
+    def dmin_all_point(self) -> int:
+        """1-based, as written out."""
+        return self.criteria.dmin_all_knot + 1
+
+    @property
+    def dmin_all_center_point(self) -> int:
+        return self.criteria.dmin_all_center_knot + 1
 
     def summary(self) -> dict:
-        return {
-            "fitness": self.fitness,
-            "total_deviation_m": self.total_deviation_m,
-            "max_deviation_m": self.max_deviation_m,
-            "penalty": self.penalty,
-            "dmin_all_m": self.dmin_all_m,
-            "dmin_all_point": self.dmin_all_point,
-            "dmin_all_center_m": self.dmin_all_center_m,
-            "dmin_all_center_point": self.dmin_all_center_point,
-            "collisions": self.collisions,
-            "collision_free": self.collision_free,
-            "within_limits": self.within_limits,
-            "within_tolerance": self.within_tolerance,
-            "max_joint_step_rad": self.max_joint_step_rad,
-            "continuous": self.continuous,
-        }
+        return self.criteria.to_json()
 
     def to_json(self) -> dict:
         out = {"selected": self.selected, **self.summary(), "found_generation": self.found_generation,
@@ -81,31 +108,11 @@ class Solution:
         return out
 
 
-def assess(problem: Problem, joint_path: np.ndarray, found_generation: int = 0) -> Solution:
-    """All criteria of one joint path ``(M, N_k)``, from the numpy reference objective."""
-    q = np.asarray(joint_path, dtype=float)
-    ev = evaluate(problem, q[None])
-    lim = problem.limits
-    inside = bool(np.all((q >= lim[:, :1] - 1e-12) & (q <= lim[:, 1:] + 1e-12)))
-    steps = np.abs(wrapped_difference(q[:, 1:], q[:, :-1]))
-    max_step = float(steps.max()) if steps.size else 0.0
-    return Solution(
-        joint_path=q.copy(),
-        fitness=float(ev.fitness[0]),
-        total_deviation_m=float(ev.total_deviation[0]),
-        max_deviation_m=float(ev.max_deviation[0]),
-        penalty=float(ev.penalty[0]),
-        dmin_all_m=float(ev.dmin_all[0]),
-        dmin_all_point=int(ev.dmin_point[0]) + 1,
-        dmin_all_center_m=float(ev.dcentre_all[0]),
-        dmin_all_center_point=int(ev.dcentre_point[0]) + 1,
-        collisions=int(ev.n_col[0]),
-        within_limits=inside,
-        within_tolerance=bool(ev.max_deviation[0] <= problem.tolerance),
-        max_joint_step_rad=max_step,
-        continuous=max_step <= problem.max_joint_step,
-        found_generation=found_generation,
-    )
+def assess(problem: Problem, joint_path: np.ndarray, found_generation: int = 0,
+           jump_penalty: float = 0.0) -> Solution:
+    """All criteria of one joint path ``(M, N_k)``, from the run's objective on the numpy reference."""
+    c = Objective(problem, jump_penalty, backend="numpy").criteria(joint_path)
+    return Solution(np.asarray(joint_path, dtype=float).copy(), c, found_generation)
 
 
 def distinct(curves: list[np.ndarray], radius: float) -> list[int]:
@@ -118,11 +125,11 @@ def distinct(curves: list[np.ndarray], radius: float) -> list[int]:
     return kept
 
 
-def try_polish(problem: Problem, sol: Solution) -> Solution:
+def try_polish(problem: Problem, sol: Solution, jump_penalty: float = 0.0) -> Solution:
     """Polish one solution; keep the result only if it stays on its branch and as safe."""
     t0 = time.perf_counter()
     out = polish_path(problem, sol.joint_path)
-    new = assess(problem, out.joint_path, sol.found_generation)
+    new = assess(problem, out.joint_path, sol.found_generation, jump_penalty)
     reason = None
     if out.max_change_rad > POLISH_MAX_CHANGE:
         reason = "would leave its branch"
@@ -217,10 +224,10 @@ def solve(problem: Problem, config: CGAConfig, seed: int = 0, *, polish: bool | 
     run = CGA(problem, config, rng, evaluate=evaluator, progress=progress).run()
     cands = sorted(run.candidates, key=lambda c: -c.values["fitness"])
     keep = distinct([c.joint_path for c in cands], config.niche_radius)
-    sols = [assess(problem, cands[k].joint_path, cands[k].found_generation) for k in keep]
+    sols = [assess(problem, cands[k].joint_path, cands[k].found_generation, config.jump_penalty) for k in keep]
     near_path = POLISH_ELIGIBLE_FACTOR * problem.tolerance
     if polish:
-        sols = [try_polish(problem, s) if s.max_deviation_m <= near_path and s.within_limits else s
+        sols = [try_polish(problem, s, config.jump_penalty) if s.max_deviation_m <= near_path and s.within_limits else s
                 for s in sols]
     # islands abandoned far from the path are search history, not solution branches
     near = [s for s in sols if s.max_deviation_m <= near_path]

@@ -1,0 +1,51 @@
+"""Continuity of a joint path: knot-to-knot steps that no joint can follow.
+
+A step is the difference of the angles the robot is commanded at two
+consecutive knots, never the wrapped one: a joint with a range beyond 2 pi
+that goes from -3.7 to 2.6 rad turns almost a full turn, even though both
+angles are nearly the same pose.  Wrapping is only right when a whole branch is
+shifted by 2 pi k to fit the limits (:func:`cgaplan.analysis.ik.fit_limits`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+def joint_steps(pop: np.ndarray) -> np.ndarray:
+    """Largest joint step between consecutive knots, ``(..., N_k - 1)`` from ``(..., M, N_k)``.
+
+    >>> joint_steps(np.array([[0.0, 0.1, 2.0], [0.0, -0.3, -0.3]])).round(6).tolist()
+    [0.3, 1.9]
+    """
+    return np.abs(np.diff(pop, axis=-1)).max(axis=-2)
+
+
+def jump_counts(pop: np.ndarray, max_step: float) -> np.ndarray:
+    """Number of knot-to-knot steps in which some joint moves more than ``max_step`` (numpy reference).
+
+    >>> jump_counts(np.array([[[0.0, 0.1, 2.0, 2.1]]]), 0.5).tolist()
+    [1]
+    >>> jump_counts(np.array([[[-3.1, 3.1]]]), 0.5).tolist()   # a full turn is a jump
+    [1]
+    """
+    return (joint_steps(pop) > max_step).sum(axis=-1)
+
+
+@njit(cache=True, parallel=True)
+def jump_counts_fused(pop, max_step):
+    """:func:`jump_counts`, compiled (it runs on every evaluation)."""
+    n_p, m, n_k = pop.shape
+    out = np.zeros(n_p, dtype=np.int64)
+    for p in prange(n_p):
+        cnt = 0
+        for i in range(n_k - 1):
+            big = False
+            for h in range(m):
+                if abs(pop[p, h, i + 1] - pop[p, h, i]) > max_step:
+                    big = True
+            if big:
+                cnt += 1
+        out[p] = cnt
+    return out

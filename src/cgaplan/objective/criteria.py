@@ -1,0 +1,105 @@
+"""The one definition of what counts as a solution, and the criteria of one joint path.
+
+Everything that decides "valid" (the engine's tolerance stopping rule, the
+planner's selection, the report, batch summaries, the benchmarks) calls
+:func:`acceptable` or reads :attr:`Criteria.valid`, which calls it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+
+def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_limits=True,
+               require_clearance: bool = True):
+    """A solution: on the path within tolerance, without a jump, within the limits and
+    (unless ``require_clearance`` is off, as in the paper's own stopping rule) collision-free.
+
+    Works on scalars and on arrays (one value per individual) alike.
+
+    >>> bool(acceptable(0.0005, 0, 0, 0.001))
+    True
+    >>> acceptable(np.array([0.0005, 0.002, 0.0005]), np.array([0, 0, 3]), 0, 0.001).tolist()
+    [True, False, False]
+    >>> bool(acceptable(0.0005, 3, 0, 0.001, require_clearance=False))
+    True
+    """
+    ok = (np.asarray(max_deviation_m) <= tolerance_m) & (np.asarray(jumps) == 0) & np.asarray(within_limits)
+    if require_clearance:
+        ok = ok & (np.asarray(collisions) == 0)
+    return ok
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """The criteria of the paper's Tables 1–5 for one joint path, plus continuity.
+
+    Knot numbers are 0-based here; outputs write them 1-based (``dmin_all_point``).
+    """
+
+    fitness: float
+    total_deviation_m: float
+    max_deviation_m: float
+    penalty: float
+    dmin_all_m: float
+    dmin_all_knot: int
+    dmin_all_center_m: float
+    dmin_all_center_knot: int
+    collisions: int
+    jumps: int
+    max_joint_step_rad: float
+    within_limits: bool
+    tolerance_m: float
+
+    @property
+    def within_tolerance(self) -> bool:
+        return self.max_deviation_m <= self.tolerance_m
+
+    @property
+    def collision_free(self) -> bool:
+        return self.collisions == 0
+
+    @property
+    def continuous(self) -> bool:
+        return self.jumps == 0
+
+    @property
+    def valid(self) -> bool:
+        return bool(acceptable(self.max_deviation_m, self.collisions, self.jumps, self.tolerance_m,
+                               self.within_limits))
+
+    def to_json(self) -> dict[str, Any]:
+        """The criteria as written out: point numbers 1-based, verdicts spelled out."""
+        return {
+            "fitness": self.fitness,
+            "total_deviation_m": self.total_deviation_m,
+            "max_deviation_m": self.max_deviation_m,
+            "penalty": self.penalty,
+            "dmin_all_m": self.dmin_all_m,
+            "dmin_all_point": self.dmin_all_knot + 1,
+            "dmin_all_center_m": self.dmin_all_center_m,
+            "dmin_all_center_point": self.dmin_all_center_knot + 1,
+            "collisions": self.collisions,
+            "collision_free": self.collision_free,
+            "within_limits": self.within_limits,
+            "within_tolerance": self.within_tolerance,
+            "jumps": self.jumps,
+            "max_joint_step_rad": self.max_joint_step_rad,
+            "continuous": self.continuous,
+            "tolerance_m": self.tolerance_m,
+            "valid": self.valid,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> "Criteria":
+        names = {f.name for f in fields(cls)}
+        values = {k: v for k, v in data.items() if k in names}
+        values["dmin_all_knot"] = int(data["dmin_all_point"]) - 1
+        values["dmin_all_center_knot"] = int(data["dmin_all_center_point"]) - 1
+        return cls(**values)
+
+    def replace(self, **changes) -> "Criteria":
+        return Criteria(**{**asdict(self), **changes})
