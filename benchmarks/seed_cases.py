@@ -73,7 +73,7 @@ def main() -> None:
         safest = max(r["dmin_all_m"] for r in rows if r["joint_limit_feasible"] and r["collision_free"])
         res = []
         for seed in range(args.seeds):
-            r = solve(prob, sc.config(args.preset, **over), seed=seed, preset=args.preset)
+            r = solve(prob, sc.config(args.preset, **over), seed=seed)
             s = r.selected
             cga = s.cga or s.summary()
             on_safest = abs(s.dmin_all_m - safest) <= 1e-4

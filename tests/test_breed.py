@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cgaplan.cga import make_config
-from cgaplan.cga.breed import breed_fused, breed_reference, draw_breeding
+from cgaplan.cga.breed import breed_fused, breed_params, breed_reference, draw_breeding
 
 VARIANTS = [
     {},  # the default preset
@@ -31,11 +31,11 @@ def test_fused_equals_reference(over, m):
     pa = rng.integers(0, n_p, n_pairs)
     pb = (pa + n_p // 2) % n_p
     take = np.stack([np.arange(n_pairs), -1 - np.arange(n_pairs)], axis=1).ravel()[:n_c]
-    draws = draw_breeding(rng, n_pairs, n_c, m, n_k, cfg, n_k / 6)
-    widths = (cfg.mutation_sigma_min, n_k / 6, cfg.mutation_sigma_log)
+    draws = draw_breeding(rng, n_pairs, n_c, m, n_k, cfg.operators, n_k / 6)
+    params = breed_params(cfg.operators, n_k / 6, 0.9)
     err = dev + rng.random((n_p, n_k)) * 0.05 * (rng.random((n_p, n_k)) < 0.2)
-    ref = breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits, err=err)
-    fast = breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits, err=err)
+    ref = breed_reference(pop, dev, err, pa, pb, take, draws, params, limits)
+    fast = breed_fused(pop, dev, err, pa, pb, take, draws, params, limits)
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
     assert np.all(fast >= limits[:, :1] - 1e-15) and np.all(fast <= limits[:, 1:] + 1e-15)
 
@@ -80,14 +80,14 @@ def test_fused_breeding_does_not_depend_on_thread_count():
     cfg = make_config("default")
     pa, pb = rng.integers(0, n_p, 40), rng.integers(0, n_p, 40)
     take = np.stack([np.arange(40), -1 - np.arange(40)], axis=1).ravel()
-    draws = draw_breeding(rng, 40, 80, m, n_k, cfg, n_k / 6)
-    widths = (cfg.mutation_sigma_min, n_k / 6, cfg.mutation_sigma_log)
+    draws = draw_breeding(rng, 40, 80, m, n_k, cfg.operators, n_k / 6)
+    params = breed_params(cfg.operators, n_k / 6, 0.9)
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
-        one = breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits)
+        one = breed_fused(pop, dev, dev, pa, pb, take, draws, params, limits)
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-        many = breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, 0.9, limits)
+        many = breed_fused(pop, dev, dev, pa, pb, take, draws, params, limits)
     finally:
         numba.set_num_threads(before)
     np.testing.assert_array_equal(one, many)

@@ -39,7 +39,7 @@ def test_seed_case_selects_the_safest_feasible_branch(seed_problems, name):
     paths = [s.joint_path for s in res.solutions]
     for i in range(len(paths)):
         for j in range(i):
-            assert curve_distance(paths[i][None], paths[j][None])[0, 0] >= res.config.niche_radius
+            assert curve_distance(paths[i][None], paths[j][None])[0, 0] >= res.config.islands.niche_radius
 
 
 def test_same_seed_same_json(seed_problems):
@@ -68,15 +68,15 @@ def test_no_early_stop_runs_exactly_max_generations(seed_problems):
 
 def test_elitism_keeps_best_fitness_monotone(seed_problems):
     res = solve(seed_problems["puma-path1"], make_config("paper", max_generations=40, population=100),
-                seed=2, preset="paper")
+                seed=2)
     f = np.array(res.run.history.best_fitness)
     assert np.all(np.diff(f) >= -1e-15)
 
 
 def test_paper_preset_runs_as_printed(seed_problems):
     cfg = make_config("paper", max_generations=30, population=60)
-    assert cfg.mutation_amplitude == "range" and cfg.niches == 1 and cfg.p_ci == 0.9
-    res = solve(seed_problems["2r-path2"], cfg, seed=0, preset="paper")
+    assert cfg.operators.mutation_amplitude == "range" and cfg.islands.niches == 1 and cfg.operators.p_ci == 0.9
+    res = solve(seed_problems["2r-path2"], cfg, seed=0)
     assert res.polish_enabled is False and res.selected.polish is None
 
 

@@ -18,7 +18,7 @@ import yaml
 from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
                       field_validator, model_validator)
 
-from cgaplan.cga.config import CGAConfig, make_config
+from cgaplan.cga.config import HOME, SECTIONS, PlannerConfig, make_config, merge_params
 from cgaplan.model.paths import SEED_PATHS, knots_from_rate, read_csv_points, resample
 from cgaplan.model.problem import TASK_AXES, PenaltyWeights, Problem
 from cgaplan.model.robot import BUILTIN_ROBOTS, DHRow, Robot
@@ -209,7 +209,7 @@ class Scenario(_Strict):
     @field_validator("cga")
     @classmethod
     def _cga(cls, v):
-        unknown = sorted(set(v) - set(CGAConfig.model_fields))
+        unknown = sorted(set(v) - set(HOME) - set(PlannerConfig.model_fields) | ({"preset"} & set(v)))
         if unknown:
             raise ValueError(f"unknown CGA parameter {unknown[0]!r}")
         return v
@@ -273,11 +273,16 @@ class Scenario(_Strict):
             max_joint_step=self.max_joint_step,
         )
 
-    def config(self, preset: str = "default", **overrides) -> CGAConfig:
+    def config(self, preset: str = "default", **overrides) -> PlannerConfig:
         try:
-            return make_config(preset, **{**self.cga, **overrides})
+            return make_config(preset, **merge_params(self.cga, overrides))
         except ValidationError as exc:
-            raise ScenarioError(_one_line(exc, prefix="cga")) from None
+            message = _one_line(exc, prefix="cga")
+            # name the key as the file wrote it: flat names have no section in the file
+            for section, model in SECTIONS.items():
+                for name in set(model.model_fields) & set(self.cga):
+                    message = message.replace(f"cga.{section}.{name}:", f"cga.{name}:")
+            raise ScenarioError(message) from None
         except ValueError as exc:
             raise ScenarioError(f"cga: {exc}") from None
 

@@ -4,7 +4,7 @@ The paper reports every result as the average of 12 runs with different seeds
 (§5); this module is the machinery behind ``cgaplan batch`` and ``cgaplan
 reproduce``.  Scenario files are read and compiled on the client and each run is
 sent as data (a compiled :class:`~cgaplan.problem.Problem` and a
-:class:`~cgaplan.cga.CGAConfig`), so the workers need ``cgaplan`` installed but
+:class:`~cgaplan.cga.PlannerConfig`), so the workers need ``cgaplan`` installed but
 no shared filesystem.  Without a scheduler address a local cluster is started:
 one process per core, one thread each (the kernel is told to use one thread
 too, so runs do not fight over cores), no dashboard.
@@ -50,8 +50,7 @@ class RunSpec:
     seed: int
     preset: str = "default"
     problem: object | None = None  # cgaplan.problem.Problem
-    config: object | None = None  # cgaplan.cga.CGAConfig
-    polish: bool | None = None
+    config: object | None = None  # cgaplan.cga.PlannerConfig
     with_history: bool = False
     error: str | None = None
 
@@ -70,7 +69,7 @@ def failure(spec: RunSpec, message: str) -> dict:
 
 
 def plan_specs(refs: Iterable[str], seeds: Iterable[int], preset: str = "default", overrides: dict | None = None,
-               polish: bool | None = None, with_history: bool = False) -> list[RunSpec]:
+               with_history: bool = False) -> list[RunSpec]:
     """Read and compile every scenario here, on the client; one spec per (scenario, seed)."""
     from cgaplan.scenario import ScenarioError, load_scenario
 
@@ -87,7 +86,7 @@ def plan_specs(refs: Iterable[str], seeds: Iterable[int], preset: str = "default
         except Exception as exc:  # noqa: BLE001 - one bad scenario must not stop the batch
             specs += [RunSpec(ref, s, preset, error=one_line(exc)) for s in seeds]
             continue
-        specs += [RunSpec(ref, s, preset, problem, config, polish, with_history) for s in seeds]
+        specs += [RunSpec(ref, s, preset, problem, config, with_history) for s in seeds]
     return specs
 
 
@@ -114,8 +113,7 @@ def run_one(spec: RunSpec) -> dict:
     before = numba.get_num_threads()
     try:
         set_threads(1)  # one Dask thread per core already: more kernel threads would only contend
-        result = solve(writable(spec.problem), spec.config, seed=spec.seed, polish=spec.polish,
-                       preset=spec.preset)
+        result = solve(writable(spec.problem), spec.config, seed=spec.seed)
         data = result.to_json(include_history=spec.with_history)
     except Exception as exc:  # noqa: BLE001 - a failed run must never stop the others
         return failure(spec, one_line(exc))

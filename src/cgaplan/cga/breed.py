@@ -10,64 +10,112 @@ whichever is used, and the tests hold the two equal.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
 from cgaplan.cga import operators as op
+from cgaplan.cga.config import OperatorsConfig
 
 AMPLITUDES = {"range": 0, "log-uniform": 1, "deviation": 2}
 REPAIR_CODES = {"none": 0, "clip": 1, "rescale": 2}
 
 
+class BreedParams(NamedTuple):
+    """The scalar parameters of crossover, mutation and repair, built once per run from the
+    config (:func:`breed_params`); numba reads them as one typed tuple."""
+
+    knotwise_radius: float
+    p_mi: float
+    p_mj: float
+    sigma_min: float
+    sigma_max: float
+    sigma_log: bool
+    amplitude: int  # AMPLITUDES
+    min_amplitude: float
+    weighted: bool  # bump centres drawn by the error per knot
+    coupled: bool
+    reach: float
+    decade_lo: float
+    decade_hi: float
+    repair: int  # REPAIR_CODES
+
+
+class BreedDraws(NamedTuple):
+    """All the randomness of one generation's crossover and mutation (:func:`draw_breeding`)."""
+
+    c_mu: np.ndarray
+    c_sigma: np.ndarray
+    crossed: np.ndarray
+    knotwise: np.ndarray
+    u_centre: np.ndarray
+    jitter: np.ndarray
+    u_sigma: np.ndarray
+    u_mag: np.ndarray
+    u_dir: np.ndarray
+    u_child: np.ndarray
+    u_joint: np.ndarray
+
+    def mutation(self) -> dict:
+        """The mutation draws, as :func:`.operators.mutation_steps` takes them."""
+        return {k: getattr(self, k) for k in
+                ("u_centre", "jitter", "u_sigma", "u_mag", "u_dir", "u_child", "u_joint")}
+
+
+def breed_params(ops: OperatorsConfig, sigma_max: float, reach: float, repair: bool = True) -> BreedParams:
+    """:class:`BreedParams` from the operators' config; ``repair=False`` leaves the limits to the caller."""
+    return BreedParams(
+        knotwise_radius=float(ops.knotwise_radius), p_mi=float(ops.p_mi), p_mj=float(ops.p_mj),
+        sigma_min=float(ops.mutation_sigma_min), sigma_max=float(sigma_max),
+        sigma_log=bool(ops.mutation_sigma_log), amplitude=AMPLITUDES[ops.mutation_amplitude],
+        min_amplitude=float(ops.mutation_min_amplitude), weighted=ops.mutation_centre == "deviation",
+        coupled=bool(ops.mutation_coupled), reach=float(reach),
+        decade_lo=float(ops.mutation_decades[0]), decade_hi=float(ops.mutation_decades[1]),
+        repair=REPAIR_CODES[ops.repair] if repair else 0)
+
+
 def draw_breeding(rng: np.random.Generator, n_pairs: int, n_children: int, m: int, n_k: int,
-                  cfg, sigma_max: float) -> dict:
+                  ops: OperatorsConfig, sigma_max: float) -> BreedDraws:
     """All the randomness of one generation's crossover and mutation, drawn up front."""
-    mu, sigma, crossed = op.draw_crossover(rng, n_pairs, m, n_k, cfg.p_ci, cfg.p_cj, sigma_max)
-    knotwise = rng.random(n_pairs) < cfg.knotwise_rate
-    return {"c_mu": mu, "c_sigma": sigma, "crossed": crossed, "knotwise": knotwise,
-            **op.draw_mutation(rng, n_children, m, cfg.mutation_coupled)}
+    mu, sigma, crossed = op.draw_crossover(rng, n_pairs, m, n_k, ops.p_ci, ops.p_cj, sigma_max)
+    knotwise = rng.random(n_pairs) < ops.knotwise_rate
+    return BreedDraws(mu, sigma, crossed, knotwise, **op.draw_mutation(rng, n_children, m, ops.mutation_coupled))
 
 
-def breed_reference(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repair=True, err=None):
+_AMPLITUDE_NAMES = {v: k for k, v in AMPLITUDES.items()}
+_REPAIR_NAMES = {v: k for k, v in REPAIR_CODES.items()}
+
+
+def breed_reference(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits):
     """Children of pairs ``(pa[j], pb[j])``; child ``t`` of ``take`` is pair ``t``'s first child
     (t >= 0) or pair ``-1 - t``'s second.  Plain numpy: the reference for :func:`breed_fused`.
 
     ``dev`` is E(i) per individual and knot (the knot-wise crossover compares it);
-    ``err`` (default ``dev``) is what mutation aims at and scales its steps by."""
-    err = dev if err is None else err
-    c1, c2 = op.apply_crossover(pop[pa], pop[pb], draws["c_mu"], draws["c_sigma"], draws["crossed"])
-    kw = draws["knotwise"]
+    ``err`` is what mutation aims at and scales its steps by."""
+    c1, c2 = op.apply_crossover(pop[pa], pop[pb], draws.c_mu, draws.c_sigma, draws.crossed)
+    kw = draws.knotwise
     if kw.any():
         k1, k2 = op.knotwise_crossover(pop[pa[kw]], pop[pb[kw]], dev[pa[kw]], dev[pb[kw]],
-                                       cfg.knotwise_radius)
+                                       params.knotwise_radius)
         c1[kw], c2[kw] = k1, k2
     kids = np.concatenate([c1, c2[::-1]])[take]
-    kid_dev = np.concatenate([err[pa], err[pb][::-1]])[take]  # each child's first parent's error
-    weights = kid_dev if cfg.mutation_centre == "deviation" else None
-    mu, sigma, d = op.mutation_steps(kids, draws, cfg.p_mi, cfg.p_mj, widths, cfg.mutation_amplitude,
-                                     cfg.mutation_min_amplitude, weights, cfg.mutation_coupled,
-                                     kid_dev, reach, cfg.mutation_decades)
+    kid_err = np.concatenate([err[pa], err[pb][::-1]])[take]  # each child's first parent's error
+    widths = (params.sigma_min, params.sigma_max, params.sigma_log)
+    mu, sigma, d = op.mutation_steps(kids, draws.mutation(), params.p_mi, params.p_mj, widths,
+                                     _AMPLITUDE_NAMES[params.amplitude], params.min_amplitude,
+                                     kid_err if params.weighted else None, params.coupled,
+                                     kid_err, params.reach, (params.decade_lo, params.decade_hi))
     kids = kids + d[..., None] * op.gaussian_bumps(mu, sigma, pop.shape[2])
-    return op.REPAIRS[cfg.repair](kids, limits) if repair else kids
+    return op.REPAIRS[_REPAIR_NAMES[params.repair]](kids, limits) if params.repair else kids
 
 
-def breed_fused(pop, dev, pa, pb, take, draws, cfg, widths, reach, limits, repair=True, err=None):
+def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits):
     """The same children as :func:`breed_reference`, from one numba kernel."""
-    n_c = len(take)
-    out = np.empty((n_c, pop.shape[1], pop.shape[2]))
-    err = dev if err is None else err
+    out = np.empty((len(take), pop.shape[1], pop.shape[2]))
     _breed(np.ascontiguousarray(pop), np.ascontiguousarray(dev), np.ascontiguousarray(err),
-           pa.astype(np.int64),
-           pb.astype(np.int64), take.astype(np.int64), draws["knotwise"], draws["c_mu"],
-           draws["c_sigma"], draws["crossed"], float(cfg.knotwise_radius),
-           draws["u_centre"], draws["jitter"], draws["u_sigma"], draws["u_mag"], draws["u_dir"],
-           draws["u_child"], draws["u_joint"], cfg.p_mi, cfg.p_mj, float(widths[0]),
-           float(widths[1]), bool(widths[2]), AMPLITUDES[cfg.mutation_amplitude],
-           cfg.mutation_min_amplitude, cfg.mutation_centre == "deviation", cfg.mutation_coupled,
-           float(reach), float(cfg.mutation_decades[0]), float(cfg.mutation_decades[1]),
-           np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]),
-           REPAIR_CODES[cfg.repair] if repair else 0, out)
+           pa.astype(np.int64), pb.astype(np.int64), take.astype(np.int64), draws, params,
+           np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
     return out
 
 
@@ -151,10 +199,14 @@ def _extent(curve):
 
 
 @njit(cache=True, parallel=True)
-def _breed(pop, dev, err, pa, pb, take, kw, c_mu, c_sigma, crossed, radius,
-           u_centre, jitter, u_sigma, u_mag, u_dir, u_child, u_joint,
-           p_mi, p_mj, s_min, s_max, s_log, amp_mode, min_amp, weighted, coupled, reach,
-           dec_lo, dec_hi, lo, hi, repair, out):
+def _breed(pop, dev, err, pa, pb, take, draws, params, lo, hi, out):
+    kw, c_mu, c_sigma, crossed = draws.knotwise, draws.c_mu, draws.c_sigma, draws.crossed
+    u_centre, jitter, u_sigma, u_mag = draws.u_centre, draws.jitter, draws.u_sigma, draws.u_mag
+    u_dir, u_child, u_joint = draws.u_dir, draws.u_child, draws.u_joint
+    radius, p_mi, p_mj = params.knotwise_radius, params.p_mi, params.p_mj
+    s_min, s_max, s_log = params.sigma_min, params.sigma_max, params.sigma_log
+    amp_mode, min_amp, weighted, coupled = params.amplitude, params.min_amplitude, params.weighted, params.coupled
+    reach, dec_lo, dec_hi, repair = params.reach, params.decade_lo, params.decade_hi, params.repair
     n_c = take.shape[0]
     m = pop.shape[1]
     n_k = pop.shape[2]

@@ -1,16 +1,33 @@
-"""CGA parameters and the two presets, ``paper`` and ``default``."""
+"""Every parameter of a run, nested by concern, and the presets as whole named configs.
+
+A :class:`PlannerConfig` is validated once, frozen, and reported as it ran
+(``model_dump()``), whatever the entry point: ``preset`` names the preset it was
+made from, the other fields are the values that ran.  Scenario files may give
+parameters nested (``cga: {termination: {max_generations: 500}}``) or, as files
+written for earlier versions do, flat (``cga: {max_generations: 500}``): every
+parameter name is unique across the sections, so a flat name has one home.
+"""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
-class CGAConfig(BaseModel):
-    """Every parameter of the CGA (§4–5).  Unspecified ones come from a preset."""
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+
+class ObjectiveConfig(_Section):
+    """What the run optimises beyond eq. 15 (see :class:`cgaplan.objective.objective.Objective`)."""
+
+    jump_penalty: float = Field(0.0, ge=0, description=(
+        "added to P for each knot step above the scenario's max_joint_step (0: eq. 15 as printed)"))
+
+
+class OperatorsConfig(_Section):
+    """Population, selection, crossover, mutation and repair (§4–5)."""
 
     population: int = Field(500, ge=2, description="N_p")
     init: Literal["tanh", "gaussian", "mixed"] = "tanh"
@@ -39,29 +56,11 @@ class CGAConfig(BaseModel):
     differential_rate: float = Field(0.0, ge=0, le=1,
                                      description="share of children given a differential bump")
     repair: Literal["clip", "rescale"] = "rescale"
-    niches: int = Field(1, ge=1, description="islands searching at once (1: one population, as printed)")
-    niche_radius: float = Field(0.3, gt=0, description="radians, mean joint-angle distance")
-    niche_patience: int = Field(0, ge=0,
-                                description="generations a niche may go without improving")
-    watch_factor: float = Field(50.0, ge=0, description=(
-        "a niche within this many tolerances of the path that is safer than the best "
-        "solution keeps the run going"))
-    jump_penalty: float = Field(0.0, ge=0, description=(
-        "added to P for each knot step above the scenario's max_joint_step (0: eq. 15 as printed)"))
-    immigration_window: int = Field(400, ge=1)
+    immigration_window: int = Field(400, ge=1, description="generations (single population)")
     immigration_threshold: float = Field(0.01, ge=0)
-    max_generations: int = Field(10000, ge=1)
-    stall_window: int = Field(1000, ge=1)
-    stall_threshold: float = Field(0.01, ge=0)
-    target_fitness: float = Field(0.99, gt=0, le=1)
-    early_stop: bool = True
-    kernel: Literal["numba", "numpy"] = Field("numba", description=(
-        "compiled kernels, or the plain numpy reference of the same maths"))
-    stop_needs_clearance: bool = Field(True, description=(
-        "the tolerance criterion also asks for no collision (the paper's asks deviation only)"))
 
     @model_validator(mode="after")
-    def _check(self) -> "CGAConfig":
+    def _check(self) -> "OperatorsConfig":
         if not self.mutation_decades[0] < self.mutation_decades[1]:
             raise ValueError("mutation_decades: the first must be below the second")
         if self.elite_fraction * self.population >= self.population - 1:
@@ -69,33 +68,133 @@ class CGAConfig(BaseModel):
         return self
 
 
-PRESETS: dict[str, dict] = {
-    # The paper's parameters and operators as printed (§5).
-    "paper": {"stop_needs_clearance": False},
-    # Ours: the same operators plus log-uniform step sizes, deviation-guided bump
-    # centres, a differential bump, and niches that keep several branches alive.
-    "default": {
-        "population": 300,
-        "mutation_amplitude": "deviation",
-        "mutation_coupled": True,
-        "mutation_centre": "deviation",
-        "mutation_sigma_min": 0.4,
-        "mutation_sigma_log": True,
-        "knotwise_rate": 0.5,
-        "knotwise_elite": True,
-        "extend_rate": 0.1,
-        "niches": 4,
-        "jump_penalty": 0.5,
-        "niche_patience": 40,
-        "immigration_window": 100,
-        "stall_window": 500,
-        "max_generations": 2000,
-        "target_fitness": 1.0,
-    },
+class IslandsConfig(_Section):
+    """Islands that search for distinct solution branches at once (1: one population, as printed)."""
+
+    niches: int = Field(1, ge=1, description="islands searching at once")
+    niche_radius: float = Field(0.3, gt=0, description="radians, mean joint-angle distance")
+    niche_patience: int = Field(0, ge=0,
+                                description="generations an island may go without improving")
+    watch_factor: float = Field(50.0, ge=0, description=(
+        "an island within this many tolerances of the path that is safer than the best "
+        "solution keeps the run going"))
+
+
+class TerminationConfig(_Section):
+    """The stopping rules of §5."""
+
+    max_generations: int = Field(10000, ge=1)
+    stall_window: int = Field(1000, ge=1)
+    stall_threshold: float = Field(0.01, ge=0)
+    target_fitness: float = Field(0.99, gt=0, le=1)
+    early_stop: bool = True
+    stop_needs_clearance: bool = Field(True, description=(
+        "the tolerance criterion also asks for no collision (the paper's asks deviation only)"))
+
+
+class PolishConfig(_Section):
+    """Damped least squares after the CGA, and when its result is accepted."""
+
+    enabled: bool = True
+    max_clearance_loss_m: float = Field(0.001, ge=0, description="polish may not cost more D_minAll")
+    max_change_rad: float = Field(0.1, gt=0, description="per knot: a bigger change would mean another branch")
+    eligible_factor: float = Field(50.0, gt=0, description=(
+        "polish, and report, candidates within this many tolerances of the path"))
+
+
+SECTIONS: dict[str, type[_Section]] = {
+    "objective": ObjectiveConfig, "operators": OperatorsConfig, "islands": IslandsConfig,
+    "termination": TerminationConfig, "polish": PolishConfig,
+}
+# every parameter name has one section: what lets flat (older) files keep working
+HOME = {name: section for section, model in SECTIONS.items() for name in model.model_fields}
+
+
+class PlannerConfig(BaseModel):
+    """A whole run's parameters.  Build one with :func:`make_config`."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    preset: str = "custom"
+    objective: ObjectiveConfig = ObjectiveConfig()
+    operators: OperatorsConfig = OperatorsConfig()
+    islands: IslandsConfig = IslandsConfig()
+    termination: TerminationConfig = TerminationConfig()
+    polish: PolishConfig = PolishConfig()
+    kernel: Literal["numba", "numpy"] = Field("numba", description=(
+        "compiled kernels, or the plain numpy reference of the same maths"))
+
+
+def nest(params: dict[str, Any]) -> dict[str, Any]:
+    """Flat parameter names moved into their sections; nested sections kept as given.
+
+    >>> nest({"population": 8, "termination": {"stall_window": 5}, "kernel": "numpy"})
+    {'operators': {'population': 8}, 'termination': {'stall_window': 5}, 'kernel': 'numpy'}
+    """
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        if key in HOME:
+            out.setdefault(HOME[key], {})[key] = value
+        elif key in SECTIONS and isinstance(value, dict):
+            out.setdefault(key, {}).update(value)
+        else:
+            out[key] = value
+    return out
+
+
+def merge_params(*layers: dict[str, Any]) -> dict[str, Any]:
+    """Parameter mappings (flat or nested) merged left to right, nested by section.
+
+    >>> merge_params({"termination": {"stall_window": 5, "max_generations": 9}}, {"max_generations": 3})
+    {'termination': {'stall_window': 5, 'max_generations': 3}}
+    """
+    out: dict[str, Any] = {}
+    for layer in layers:
+        out = _merge(out, nest(layer))
+    return out
+
+
+def _merge(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = {**out[key], **value}
+        else:
+            out[key] = value
+    return out
+
+
+PRESETS: dict[str, PlannerConfig] = {
+    # The paper's parameters and operators as printed (§5); no polish, the paper has none.
+    "paper": PlannerConfig(preset="paper", termination=TerminationConfig(stop_needs_clearance=False),
+                           polish=PolishConfig(enabled=False)),
+    # Ours: the same operators plus log-uniform step sizes, deviation-guided bump centres,
+    # knot-wise crossover and elite, continuation, a continuity penalty, and islands that
+    # keep several branches alive (docs/paper-notes.md says why each is there).
+    "default": PlannerConfig(
+        preset="default",
+        objective=ObjectiveConfig(jump_penalty=0.5),
+        operators=OperatorsConfig(
+            population=300, mutation_amplitude="deviation", mutation_coupled=True,
+            mutation_centre="deviation", mutation_sigma_min=0.4, mutation_sigma_log=True,
+            knotwise_rate=0.5, knotwise_elite=True, extend_rate=0.1, immigration_window=100),
+        islands=IslandsConfig(niches=4, niche_patience=40),
+        termination=TerminationConfig(stall_window=500, max_generations=2000, target_fitness=1.0),
+    ),
 }
 
 
-def make_config(preset: str = "default", **overrides) -> CGAConfig:
+def make_config(preset: str = "default", **overrides: Any) -> PlannerConfig:
+    """The named preset with ``overrides`` (flat names or nested sections) applied, validated once.
+
+    >>> make_config("paper", max_generations=50).termination.max_generations
+    50
+    >>> make_config("default").preset, make_config("default").polish.enabled
+    ('default', True)
+    """
     if preset not in PRESETS:
         raise ValueError(f"preset: unknown preset {preset!r} (choose from {', '.join(PRESETS)})")
-    return CGAConfig(**{**PRESETS[preset], **overrides})
+    if "preset" in overrides:
+        raise ValueError("preset: give the preset by name, not as a parameter")
+    base = PRESETS[preset].model_dump()
+    return PlannerConfig.model_validate(_merge(base, nest(overrides)))

@@ -31,8 +31,8 @@ from cgaplan.objective.objective import Objective
 from cgaplan.objective.reference import Evaluation
 from cgaplan.model.problem import Problem
 from cgaplan.cga import operators as op
-from cgaplan.cga.breed import breed_fused, breed_reference, draw_breeding, extend_branch
-from cgaplan.cga.config import CGAConfig
+from cgaplan.cga.breed import breed_fused, breed_params, breed_reference, draw_breeding, extend_branch
+from cgaplan.cga.config import PlannerConfig
 
 ANCHOR_CANDIDATES = 16
 ANCHOR_SPREAD = 0.15  # share of each joint's range that an island's end points scatter by
@@ -107,22 +107,24 @@ def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = Tru
 
 
 class CGA:
-    def __init__(self, problem: Problem, config: CGAConfig, rng: np.random.Generator,
+    def __init__(self, problem: Problem, config: PlannerConfig, rng: np.random.Generator,
                  evaluate: Callable[[np.ndarray], Evaluation] | None = None,
                  progress: Callable[[int, dict], None] | None = None):
-        self.evaluate = evaluate or Objective(problem, config.jump_penalty, config.kernel)
+        self.evaluate = evaluate or Objective(problem, config.objective.jump_penalty, config.kernel)
         self.problem = problem
         self.cfg = config
         self.rng = rng
         self.progress = progress
-        self.needs_clearance = config.stop_needs_clearance
+        self.needs_clearance = config.termination.stop_needs_clearance
         self.limits = problem.limits
         self.n_k = problem.n_knots
-        self.sigma_max = max(1.0, config.sigma_max_fraction * self.n_k)
-        self.widths = (config.mutation_sigma_min, self.sigma_max, config.mutation_sigma_log)
-        self.repair = op.REPAIRS[config.repair]
+        self.sigma_max = max(1.0, config.operators.sigma_max_fraction * self.n_k)
+        self.widths = (config.operators.mutation_sigma_min, self.sigma_max, config.operators.mutation_sigma_log)
+        self.repair = op.REPAIRS[config.operators.repair]
         rows = problem.robot.rows
         self.reach = float(sum(np.hypot(r.a, r.d) for r in rows) + np.linalg.norm(problem.robot.tool))
+        self.breed_params = breed_params(config.operators, self.sigma_max, self.reach)
+        self.breed_late = breed_params(config.operators, self.sigma_max, self.reach, repair=False)
         # distances between curves on a subsample of knots: branches differ everywhere
         self.sub = np.unique(np.linspace(0, self.n_k - 1, min(self.n_k, 16)).round().astype(int))
         self.islands: list[Island] = []
@@ -130,13 +132,13 @@ class CGA:
     def _layout(self) -> list[Island]:
         """Equal shares of the population, one per island (each at least 2 individuals)."""
         cfg = self.cfg
-        n = min(cfg.niches, cfg.population // 2) if cfg.niches > 1 else 1
-        bounds = np.linspace(0, cfg.population, n + 1).round().astype(int)
+        n = min(cfg.islands.niches, cfg.operators.population // 2) if cfg.islands.niches > 1 else 1
+        bounds = np.linspace(0, cfg.operators.population, n + 1).round().astype(int)
         return [Island(int(a), int(b), 0) for a, b in zip(bounds[:-1], bounds[1:])]
 
     # --- making individuals -----------------------------------------------------
     def _immigrants(self, n: int) -> np.ndarray:
-        return self.repair(op.random_curves(self.rng, n, self.limits, self.n_k, self.cfg.init,
+        return self.repair(op.random_curves(self.rng, n, self.limits, self.n_k, self.cfg.operators.init,
                                             self.sigma_max), self.limits)
 
     def _anchored(self, n: int, known: list[np.ndarray]) -> np.ndarray:
@@ -170,13 +172,13 @@ class CGA:
             idx = np.arange(isl.start, isl.stop)
             members = idx[np.argsort(-ev.fitness[idx], kind="stable")]
             size = len(members)
-            n_e = min(size, max(1, int(round(cfg.elite_fraction * size))))
+            n_e = min(size, max(1, int(round(cfg.operators.elite_fraction * size))))
             elites.append(members[:n_e])
             n_c = size - n_e
             if n_c <= 0:
                 ends.append(None)
                 continue
-            pool = op.rank_based_pool(members, cfg.selection_ratio)
+            pool = op.rank_based_pool(members, cfg.operators.selection_ratio)
             n_pairs = (n_c + 1) // 2
             pa.append(rng.choice(pool, size=n_pairs))
             pb.append(rng.choice(pool, size=n_pairs))
@@ -187,31 +189,31 @@ class CGA:
             db.append(rng.choice(pool, size=n_c))
             n_kids += n_c
             ends.append(n_kids - 1)
-            if cfg.knotwise_elite:
+            if cfg.operators.knotwise_elite:
                 composites.append(op.knotwise_elite(pop[pool], ev.point_deviation[pool],
                                                     ev.knot_clearance[pool],
                                                     self.problem.safety_distance,
-                                                    cfg.knotwise_radius))
+                                                    cfg.operators.knotwise_radius))
         kids = None
         if pa:
             pa, pb, take, da, db = (np.concatenate(v) for v in (pa, pb, take, da, db))
             m = pop.shape[1]
-            draws = draw_breeding(rng, len(pa), len(take), m, self.n_k, cfg, self.sigma_max)
+            draws = draw_breeding(rng, len(pa), len(take), m, self.n_k, cfg.operators, self.sigma_max)
             breed = breed_fused if cfg.kernel == "numba" else breed_reference
-            late = cfg.differential_rate > 0  # the differential bump comes before the repair
+            late = cfg.operators.differential_rate > 0  # the differential bump comes before the repair
             # mutation aims at, and scales its steps by, how far each knot is from being
             # right: off the path (E(i)) or closer than epsilon to an obstacle, both in metres
             err = ev.point_deviation + np.maximum(self.problem.safety_distance - ev.knot_clearance, 0.0)
-            kids = breed(pop, ev.point_deviation, pa, pb, take, draws, cfg, self.widths,
-                         self.reach, self.limits, repair=not late, err=err)
+            kids = breed(pop, ev.point_deviation, err, pa, pb, take, draws,
+                         self.breed_late if late else self.breed_params, self.limits)
             kid_err = np.concatenate([err[pa], err[pb][::-1]])[take]  # each child's first parent's
             if late:
-                weights = kid_err if cfg.mutation_centre == "deviation" else None
-                kids = op.differential_bump(rng, kids, pop[da], pop[db], cfg.differential_rate,
+                weights = kid_err if cfg.operators.mutation_centre == "deviation" else None
+                kids = op.differential_bump(rng, kids, pop[da], pop[db], cfg.operators.differential_rate,
                                             self.widths, weights)
                 kids = self.repair(kids, self.limits)
-            if cfg.extend_rate > 0:
-                picks = np.flatnonzero(rng.random(len(kids)) < cfg.extend_rate)
+            if cfg.operators.extend_rate > 0:
+                picks = np.flatnonzero(rng.random(len(kids)) < cfg.operators.extend_rate)
                 if len(picks):
                     extend_branch(kids, kid_err, picks, rng.random(len(picks)))
                     kids[picks] = self.repair(kids[picks], self.limits)
@@ -229,7 +231,7 @@ class CGA:
     def run(self) -> RunResult:
         cfg, prob = self.cfg, self.problem
         t0 = time.perf_counter()
-        n_p = cfg.population
+        n_p = cfg.operators.population
         islands = self.islands = self._layout()
         multi = len(islands) > 1
         if multi:
@@ -281,23 +283,23 @@ class CGA:
 
                 # termination (§5), checked on the state just evaluated
                 explored = (not multi) or fresh_done >= len(islands)
-                if solutions and cfg.early_stop and explored and \
+                if solutions and cfg.termination.early_stop and explored and \
                         not self._safer_pending(ev, leaders, max(s.values["dmin_all"] for s in solutions)):
                     termination = "tolerance"
                     break
-                if cfg.early_stop and bv["fitness"] >= cfg.target_fitness:
+                if cfg.termination.early_stop and bv["fitness"] >= cfg.termination.target_fitness:
                     termination = "target-fitness"
                     break
-                if gen >= cfg.max_generations:
+                if gen >= cfg.termination.max_generations:
                     termination = "max-generations"
                     break
                 # stall (§5): the best so far has not improved enough in a window.  With
                 # islands the best so far includes what recycled islands found, and a run
                 # with no solution yet goes on searching (fresh islands) to max_generations
-                w = cfg.stall_window
+                w = cfg.termination.stall_window
                 ever = max(best_trace[-1], max((s.values["fitness"] for s in solutions), default=0.0))
                 best_ever.append(max(ever, best_ever[-1]) if best_ever else ever)
-                if cfg.early_stop and gen >= w and best_ever[-1] - best_ever[-1 - w] < cfg.stall_threshold \
+                if cfg.termination.early_stop and gen >= w and best_ever[-1] - best_ever[-1 - w] < cfg.termination.stall_threshold \
                         and (solutions or not multi):
                     termination = "stall"
                     break
@@ -321,9 +323,9 @@ class CGA:
                     known.append(new_pop[isl.start])
                     islands[i] = Island(isl.start, isl.stop, gen + 1, last_progress=gen + 1)
                 # the paper's extinction and immigration, for a single population
-                w = cfg.immigration_window
+                w = cfg.operators.immigration_window
                 if not multi and gen >= w and gen % w == 0 and \
-                        best_trace[-1] - best_trace[-1 - w] < cfg.immigration_threshold:
+                        best_trace[-1] - best_trace[-1 - w] < cfg.operators.immigration_threshold:
                     new_pop = self._extinction(pop, ev, best, n_p)
                 pop = new_pop
                 ev = self.evaluate(pop)
@@ -350,7 +352,7 @@ class CGA:
         if not others:
             return False
         d = op.curve_distance(curve[None][:, :, self.sub], np.stack(others)[:, :, self.sub])
-        return bool((d < self.cfg.niche_radius).any())
+        return bool((d < self.cfg.islands.niche_radius).any())
 
     def _to_retire(self, pop, ev, leaders, solutions, archive, gen) -> list[int]:
         """Indices of the islands to recycle this generation (archiving what they found)."""
@@ -369,10 +371,10 @@ class CGA:
             if self._near(pop[k], others):
                 retire.append(i)  # duplicate of a better island or a known solution
                 continue
-            if isl.within_since is not None and gen - isl.within_since >= cfg.niche_patience:
+            if isl.within_since is not None and gen - isl.within_since >= cfg.islands.niche_patience:
                 retire.append(i)  # done: its solution is kept
                 continue
-            if isl.within_since is None and gen - isl.last_progress >= cfg.niche_patience:
+            if isl.within_since is None and gen - isl.last_progress >= cfg.islands.niche_patience:
                 archive.append(Candidate(pop[k].copy(), v, gen, "archive"))
                 retire.append(i)  # stuck (another branch's limits, an obstacle, ...)
                 continue
@@ -382,7 +384,7 @@ class CGA:
     def _safer_pending(self, ev, leaders, best_dmin: float) -> bool:
         """Is an island close to the path, not yet within tolerance, but safer?"""
         tol = self.problem.tolerance
-        watch = self.cfg.watch_factor * tol
+        watch = self.cfg.islands.watch_factor * tol
         for k in leaders:
             v = _values(ev, k)
             if v["max_deviation"] <= watch and v["dmin_all"] > best_dmin and \
@@ -397,8 +399,8 @@ class CGA:
         n_imm = n_new // 2
         src = np.repeat(pop[best][None], n_new - n_imm, axis=0)
         dev = np.repeat(ev.point_deviation[best][None], n_new - n_imm, axis=0)
-        mutated = op.mutate(self.rng, src, 1.0, cfg.p_mj, self.widths, cfg.mutation_amplitude,
-                            cfg.mutation_min_amplitude,
-                            dev if cfg.mutation_centre == "deviation" else None,
-                            cfg.mutation_coupled, dev, self.reach, cfg.mutation_decades)
+        mutated = op.mutate(self.rng, src, 1.0, cfg.operators.p_mj, self.widths, cfg.operators.mutation_amplitude,
+                            cfg.operators.mutation_min_amplitude,
+                            dev if cfg.operators.mutation_centre == "deviation" else None,
+                            cfg.operators.mutation_coupled, dev, self.reach, cfg.operators.mutation_decades)
         return np.concatenate([pop[best][None], self._immigrants(n_imm), self.repair(mutated, self.limits)])

@@ -127,10 +127,12 @@ def solve(
         overrides["max_generations"] = max_generations
     if no_early_stop:
         overrides["early_stop"] = False
+    if polish is not None:
+        overrides["polish"] = {"enabled": polish}
     config = sc.config(preset, **overrides)
     set_threads(threads)
-    with _Progress(config.max_generations, problem.name) as progress:
-        result = plan(problem, config, seed=seed, polish=polish, preset=preset, progress=progress)
+    with _Progress(config.termination.max_generations, problem.name) as progress:
+        result = plan(problem, config, seed=seed, progress=progress)
     data = result.to_json()
     if json_out is not None:
         write_json(json_out, data)

@@ -14,16 +14,12 @@ from typing import Callable
 
 import numpy as np
 
-from cgaplan.cga import CGA, CGAConfig, RunResult
+from cgaplan.cga import CGA, PlannerConfig, RunResult
 from cgaplan.cga.operators import curve_distance
 from cgaplan.objective.criteria import Criteria
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
 from cgaplan.model.problem import Problem
-
-POLISH_MAX_CLEARANCE_LOSS = 0.001  # metres: polish may not cost more D_minAll than this
-POLISH_MAX_CHANGE = 0.1  # radians per knot: a bigger change would mean another branch
-POLISH_ELIGIBLE_FACTOR = 50.0  # polish, and report, candidates within this many tolerances of the path
 
 
 @dataclass
@@ -125,18 +121,18 @@ def distinct(curves: list[np.ndarray], radius: float) -> list[int]:
     return kept
 
 
-def try_polish(problem: Problem, sol: Solution, jump_penalty: float = 0.0) -> Solution:
+def try_polish(problem: Problem, sol: Solution, config: PlannerConfig) -> Solution:
     """Polish one solution; keep the result only if it stays on its branch and as safe."""
     t0 = time.perf_counter()
     out = polish_path(problem, sol.joint_path)
-    new = assess(problem, out.joint_path, sol.found_generation, jump_penalty)
+    new = assess(problem, out.joint_path, sol.found_generation, config.objective.jump_penalty)
     reason = None
-    if out.max_change_rad > POLISH_MAX_CHANGE:
+    if out.max_change_rad > config.polish.max_change_rad:
         reason = "would leave its branch"
     elif new.collisions > sol.collisions:
         reason = "would touch an obstacle"
-    elif new.dmin_all_m < sol.dmin_all_m - POLISH_MAX_CLEARANCE_LOSS:
-        reason = "would lose more than 1 mm of clearance"
+    elif new.dmin_all_m < sol.dmin_all_m - config.polish.max_clearance_loss_m:
+        reason = f"would lose more than {config.polish.max_clearance_loss_m * 1e3:g} mm of clearance"
     elif not new.within_limits:
         reason = "would leave the joint limits"
     elif new.max_deviation_m >= sol.max_deviation_m:
@@ -164,7 +160,7 @@ class PlanResult:
     scenario: str
     seed: int
     preset: str
-    config: CGAConfig
+    config: PlannerConfig
     problem: Problem
     run: RunResult
     solutions: list[Solution]
@@ -214,20 +210,20 @@ class PlanResult:
         return out
 
 
-def solve(problem: Problem, config: CGAConfig, seed: int = 0, *, polish: bool | None = None,
-          preset: str = "default", progress: Callable[[int, dict], None] | None = None,
+def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
+          progress: Callable[[int, dict], None] | None = None,
           evaluator=None) -> PlanResult:
     """Plan one scenario: the whole pipeline behind ``cgaplan solve``."""
     t0 = time.perf_counter()
-    polish = (preset != "paper") if polish is None else polish
+    polish = config.polish.enabled
     rng = np.random.default_rng(seed)
     run = CGA(problem, config, rng, evaluate=evaluator, progress=progress).run()
     cands = sorted(run.candidates, key=lambda c: -c.values["fitness"])
-    keep = distinct([c.joint_path for c in cands], config.niche_radius)
-    sols = [assess(problem, cands[k].joint_path, cands[k].found_generation, config.jump_penalty) for k in keep]
-    near_path = POLISH_ELIGIBLE_FACTOR * problem.tolerance
+    keep = distinct([c.joint_path for c in cands], config.islands.niche_radius)
+    sols = [assess(problem, cands[k].joint_path, cands[k].found_generation, config.objective.jump_penalty) for k in keep]
+    near_path = config.polish.eligible_factor * problem.tolerance
     if polish:
-        sols = [try_polish(problem, s, config.jump_penalty) if s.max_deviation_m <= near_path and s.within_limits else s
+        sols = [try_polish(problem, s, config) if s.max_deviation_m <= near_path and s.within_limits else s
                 for s in sols]
     # islands abandoned far from the path are search history, not solution branches
     near = [s for s in sols if s.max_deviation_m <= near_path]
@@ -242,7 +238,7 @@ def solve(problem: Problem, config: CGAConfig, seed: int = 0, *, polish: bool | 
     # most useful first: valid ones by clearance, then the rest by fitness
     sols.sort(key=lambda s: (not s.valid, -s.dmin_all_m if s.valid else -s.fitness))
     return PlanResult(
-        scenario=problem.name, seed=seed, preset=preset, config=config, problem=problem,
+        scenario=problem.name, seed=seed, preset=config.preset, config=config, problem=problem,
         run=run, solutions=sols, selected=chosen, polish_enabled=polish,
         wall_time_s=time.perf_counter() - t0, extra={"candidates_discarded": discarded},
     )
