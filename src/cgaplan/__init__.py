@@ -1,3 +1,21 @@
-"""cgaplan: collision-free Cartesian path planning with a continuous genetic algorithm."""
+"""cgaplan: collision-free Cartesian path planning with a continuous genetic algorithm.
 
-__version__ = "0.1.0"
+``cgaplan.plan(scenario, seed=0)`` is the one-call entry point (:mod:`cgaplan.api`);
+``cgaplan.Scenario`` is the scenario schema.  Both are loaded on first use, so that
+``import cgaplan`` (and the command line's start-up) stays light.
+"""
+
+from typing import Any
+
+__version__ = "0.2.0"
+__all__ = ["Scenario", "ScenarioError", "plan", "__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "plan":
+        from cgaplan.api import plan
+        return plan
+    if name in ("Scenario", "ScenarioError"):
+        from cgaplan import scenario
+        return getattr(scenario, name)
+    raise AttributeError(f"module 'cgaplan' has no attribute {name!r}")

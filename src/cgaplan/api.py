@@ -1,0 +1,45 @@
+"""The one-call entry point: ``cgaplan.plan(scenario, seed=0, preset="default", **parameters)``.
+
+>>> import cgaplan
+>>> plan = cgaplan.plan("2r-path2", seed=0)            # doctest: +SKIP
+>>> plan.success, plan.joint_path.shape                 # doctest: +SKIP
+(True, (100, 2))
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from cgaplan.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+
+
+def plan(scenario: str | Path | Scenario | Mapping[str, Any], *, seed: int = 0, preset: str = "default",
+         threads: int | None = None, progress: Callable[[int, dict], None] | None = None,
+         base_dir: str | Path | None = None, **parameters: Any):
+    """Plan one scenario and return the plan record (see :mod:`cgaplan.records`).
+
+    ``scenario`` is a built-in name (``cgaplan scenarios`` lists them), a scenario file
+    (.yaml, .yml, .json, .toml), a :class:`~cgaplan.scenario.Scenario`, or the same keys as
+    a mapping.  ``preset`` names a whole configuration (``paper`` or ``default``);
+    ``parameters`` override any of its values, flat (``max_generations=500``) or nested
+    (``termination={"max_generations": 500}``), exactly as a scenario's ``cga:`` key does.
+    The plan's ``preset`` and ``config`` report what ran.  Bad input raises
+    :class:`~cgaplan.scenario.ScenarioError` with a one-line message naming the field.
+    """
+    from cgaplan.objective.kernel import set_threads
+    from cgaplan.planner.plan import solve
+
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"seed: must be an integer >= 0, not {seed!r}")
+    if isinstance(scenario, Scenario):
+        sc, base = scenario, None
+    elif isinstance(scenario, Mapping):
+        sc, base = parse_scenario(dict(scenario)), None
+    else:
+        sc, base = load_scenario(scenario)
+    problem = sc.compile(Path(base_dir) if base_dir is not None else base)
+    config = sc.config(preset, **parameters)
+    if threads is not None:
+        set_threads(threads)
+    return solve(problem, config, seed=seed, progress=progress)
