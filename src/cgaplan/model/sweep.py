@@ -1,0 +1,404 @@
+"""Certified checks of the motion *between* knots (the swept check).
+
+A controller moves the joints linearly from one knot to the next, so a joint
+path ``(M, N_k)`` stands for the whole motion ``q_i + s (q_{i+1} - q_i)``,
+``s`` in [0, 1], on every interval ``[i, i+1]``.  Checking the knots alone can
+miss an obstacle the tool sweeps through between two of them.
+
+The checks here are certified by a bound, never by a number of samples:
+
+* every chain point lies within a constant distance ``R[n, k]`` of the axis of
+  each joint ``k`` (:func:`point_reach_radii`), so along a straight joint move
+  ``dq`` it travels at most ``sum_k |dq_k| R[n, k]`` (:func:`displacement_bound`);
+* a link's clearance to a static world, and the tool's deviation from the
+  desired path, change by at most that much, so a branch and bound on the
+  interval parameter (:func:`certified_minimum`) brackets the least clearance
+  (:func:`swept_clearance`) or the largest deviation
+  (:func:`max_deviation_between_knots`) between a value actually attained and
+  a bound at most ``resolution_m`` away.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from cgaplan.model.geometry import cylisphere_sphere_distance
+from cgaplan.model.kinematics import chain_points
+from cgaplan.model.robot import Robot
+from cgaplan.objective.reference import point_deviation
+
+LinkClearance = Callable[[np.ndarray], np.ndarray]
+"""Points ``(..., n_points, 3)`` -> clearance of each link to the static world ``(..., n_links)``."""
+
+
+def point_frames(robot: Robot) -> np.ndarray:
+    """Index of the D-H frame each chain point belongs to, ``(n_points,)``.
+
+    The tool point belongs to the last frame.
+
+    >>> from cgaplan.model.robot import puma560
+    >>> point_frames(puma560()).tolist()
+    [0, 3, 4]
+    """
+    frames = list(robot.link_frames) + ([robot.n_rows] if robot.has_tool else [])
+    return np.array(frames, dtype=np.int64)
+
+
+def point_reach_radii(robot: Robot) -> np.ndarray:
+    """R[n, k]: an upper bound, over every configuration, of the distance from chain point n to joint k's axis.
+
+    Shape ``(n_points, M)``.  ``R[n, k] = 0`` where joint ``k`` does not move
+    point ``n`` (the point comes before the joint in the chain).
+
+    Why it is an upper bound: the distance from a point to a line is at most
+    its distance to any one point X of the line, and the distance between two
+    points of the chain is at most the length of the chain of constant
+    translations joining them.  Each D-H row translates by ``a`` and ``d``
+    along perpendicular axes, a constant length ``sqrt(a^2 + d^2)`` whatever
+    the angles; the tool offset adds its own length.  For the joint of row
+    ``j`` the point X is:
+
+    * standard convention (``Rz(theta) Tz(d) Tx(a) Rx(alpha)``): the axis is
+      ``z_{j-1}`` through origin ``O_{j-1}``; take X = ``O_{j-1} + d z_{j-1}``,
+      so row ``j`` itself contributes only ``|a_j|``;
+    * modified convention (``Rx(alpha) Tx(a) Rz(theta) Tz(d)``): the axis is
+      ``z_j`` and passes through ``O_j``; take X = ``O_j``, so row ``j``
+      contributes nothing.
+
+    Later rows ``i > j`` up to the point's frame add ``sqrt(a_i^2 + d_i^2)``.
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> point_reach_radii(planar_2r()).tolist()   # base, elbow, tool
+    [[0.0, 0.0], [0.5, 0.0], [1.0, 0.5]]
+    """
+    rows = robot.rows
+    row_length = np.array([np.hypot(row.a, row.d) for row in rows])
+    reach_to_frame = np.concatenate([[0.0], np.cumsum(row_length)])  # from frame 0 to frame f
+    joint_frame = np.array(robot.joint_rows, dtype=np.int64) + 1  # D-H frame number of row j
+    if robot.convention == "standard":
+        own = np.array([abs(rows[r].a) for r in robot.joint_rows])
+    else:
+        own = np.zeros(robot.n_joints)
+    frames = point_frames(robot)
+    tool_length = np.zeros(len(frames))
+    if robot.has_tool:
+        tool_length[-1] = float(np.linalg.norm(robot.tool))
+    reach = (
+        own[None, :]
+        + reach_to_frame[frames][:, None]
+        - reach_to_frame[joint_frame][None, :]
+        + tool_length[:, None]
+    )
+    return np.where(frames[:, None] >= joint_frame[None, :], reach, 0.0)
+
+
+def displacement_bound(radii: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Upper bound of the path length travelled by each chain point along a straight joint move ``dq``.
+
+    ``radii`` is :func:`point_reach_radii` ``(n_points, M)``, ``dq`` is
+    ``(..., M)`` (radians); the result is ``(..., n_points)`` in metres:
+    ``sum_k |dq_k| R[n, k]``.  The velocity of a point is the sum over joints
+    of ``qdot_k`` times the point's offset from axis ``k`` turned a quarter,
+    each of length at most ``R[n, k]``; along a straight move ``qdot = dq``
+    per unit of the parameter, and lengths of a sum add at most.
+
+    A point of a link, ``(1 - t) P1 + t P2``, has velocity ``(1 - t) V1 + t V2``,
+    so it travels at most the larger of its two end points' bounds
+    (:func:`link_displacement_bound`).
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> displacement_bound(point_reach_radii(planar_2r()), np.array([0.2, -0.1])).round(12).tolist()
+    [0.0, 0.1, 0.25]
+    """
+    return np.abs(np.asarray(dq, dtype=float)) @ np.asarray(radii, dtype=float).T
+
+
+def link_displacement_bound(point_bound: np.ndarray) -> np.ndarray:
+    """Bound of the motion of every point of each link: the larger of its two end points' bounds.
+
+    ``point_bound`` is ``(..., n_points)``; the result is ``(..., n_links)``.
+
+    >>> link_displacement_bound(np.array([0.0, 0.1, 0.25])).tolist()
+    [0.1, 0.25]
+    """
+    return np.maximum(point_bound[..., :-1], point_bound[..., 1:])
+
+
+def cone_lower_bound(f_a: np.ndarray, f_b: np.ndarray, drop: np.ndarray) -> np.ndarray:
+    """Least value on [a, b] of a function with end values ``f_a``, ``f_b`` that changes by at most ``drop`` over it.
+
+    The function lies above both cones ``f_a - drop (s - a)/(b - a)`` and
+    ``f_b - drop (b - s)/(b - a)``; their upper envelope bottoms out at
+    ``(f_a + f_b - drop)/2`` when ``|f_a - f_b| <= drop``.  Otherwise (only
+    possible by rounding) the end values themselves are the safe answer.
+
+    >>> cone_lower_bound(np.array([1.0, 1.0]), np.array([0.5, 0.0]), np.array([1.0, 0.5])).tolist()
+    [0.25, 0.0]
+    """
+    return np.minimum(np.minimum(f_a, f_b), 0.5 * (f_a + f_b - drop))
+
+
+@dataclass(frozen=True)
+class CertifiedMinimum:
+    """Least value of a function along a piecewise-parameterised motion.
+
+    The true least value lies in ``[lower_bound, attained]``; ``attained`` is
+    the value at interval ``interval``, parameter ``parameter``.
+    ``within_resolution`` is False when the work limits stopped the search
+    early: ``lower_bound`` is then still a valid lower bound, only further
+    than the resolution from ``attained``.
+    """
+
+    lower_bound: float
+    attained: float
+    interval: int
+    parameter: float
+    evaluations: int
+    within_resolution: bool
+
+
+def _knot_location(knot: int, n_knots: int) -> tuple[int, float]:
+    """Knot index as (interval, parameter): knot i is s = 0 of interval i; the last knot is s = 1 of the last."""
+    if knot < n_knots - 1 or n_knots == 1:
+        return knot, 0.0
+    return n_knots - 2, 1.0
+
+
+def certified_minimum(
+    values_at: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    knot_values: np.ndarray,
+    slopes: np.ndarray,
+    resolution: float,
+    max_depth: int = 40,
+    max_evaluations: int = 1_000_000,
+) -> CertifiedMinimum:
+    """Branch and bound for the least value, over all channels and all of ``[0, 1]`` on every interval.
+
+    ``knot_values`` ``(N_k, C)``: the function's channels at the knots;
+    ``values_at(interval (K,), s (K,)) -> (K, C)`` evaluates it inside
+    intervals; ``slopes`` ``(N_k - 1, C)``: on interval ``i`` channel ``c``
+    changes by at most ``slopes[i, c] |s - s'|``.
+
+    Every sub-interval whose cone bound (:func:`cone_lower_bound`) lies more
+    than ``resolution`` below the least value found so far is bisected, all
+    of them at once.  A sub-interval changing by ``D`` over its length has a
+    bound at least ``min(f_a, f_b) - D/2``, so none stays open once ``D <=
+    2 resolution``: the search ends with the true minimum in ``[lower_bound,
+    attained]`` and ``attained - lower_bound <= resolution``.  ``max_depth``
+    bisections and ``max_evaluations`` evaluations bound the work; hitting
+    either still returns a valid lower bound (the least bound of the open
+    sub-intervals), with ``within_resolution = False``.
+
+    >>> f = lambda i, s: np.abs(s - 0.3)[:, None]      # one interval, minimum 0 at s = 0.3
+    >>> m = certified_minimum(f, np.array([[0.3], [0.7]]), np.array([[1.0]]), 1e-3)
+    >>> -1e-3 <= m.lower_bound <= 0.0 <= m.attained <= 1e-3, m.interval
+    (True, 0)
+    """
+    knot_values = np.asarray(knot_values, dtype=float)
+    n_knots = knot_values.shape[0]
+    knot_least = knot_values.min(axis=1, initial=np.inf)
+    best_knot = int(np.argmin(knot_least))
+    attained = float(knot_least[best_knot])
+    interval, parameter = _knot_location(best_knot, n_knots)
+    evaluations = n_knots
+    floor = np.inf  # least bound of the sub-intervals closed so far
+    within_resolution = True
+
+    idx = np.arange(n_knots - 1)
+    a = np.zeros(n_knots - 1)
+    b = np.ones(n_knots - 1)
+    f_a, f_b = knot_values[:-1], knot_values[1:]
+    for depth in range(max_depth + 1):
+        bound = cone_lower_bound(f_a, f_b, slopes[idx] * (b - a)[:, None]).min(axis=1, initial=np.inf)
+        open_ = bound < attained - resolution
+        floor = min(floor, float(bound[~open_].min(initial=np.inf)))
+        n_open = int(np.count_nonzero(open_))
+        if n_open == 0:
+            break
+        if depth == max_depth or evaluations + n_open > max_evaluations:
+            floor = min(floor, float(bound[open_].min()))
+            within_resolution = False
+            break
+        idx, a, b, f_a, f_b = idx[open_], a[open_], b[open_], f_a[open_], f_b[open_]
+        mid = 0.5 * (a + b)
+        f_mid = np.asarray(values_at(idx, mid), dtype=float)
+        evaluations += n_open
+        mid_least = f_mid.min(axis=1, initial=np.inf)
+        j = int(np.argmin(mid_least))
+        if mid_least[j] < attained:
+            attained, interval, parameter = float(mid_least[j]), int(idx[j]), float(mid[j])
+        idx = np.concatenate([idx, idx])
+        a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
+        f_a, f_b = np.concatenate([f_a, f_mid]), np.concatenate([f_mid, f_b])
+    return CertifiedMinimum(
+        lower_bound=min(attained, floor),
+        attained=attained,
+        interval=interval,
+        parameter=parameter,
+        evaluations=evaluations,
+        within_resolution=within_resolution,
+    )
+
+
+def sphere_link_clearance(robot_link_radii, centres, radii) -> LinkClearance:
+    """Callback for :func:`swept_clearance`: each link's least eq. 10 distance ``D_m - (R_L + R_O)`` to spheres.
+
+    ``robot_link_radii`` ``(n_links,)``, ``centres`` ``(O, 3)``, ``radii``
+    ``(O,)``, all in metres.  With no sphere every clearance is infinite.
+
+    >>> clear = sphere_link_clearance([0.1], [[0.5, 1.0, 0.0]], [0.2])
+    >>> clear(np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]])).round(12).tolist()
+    [0.7]
+    """
+    link_r = np.asarray(robot_link_radii, dtype=float)
+    centre = np.asarray(centres, dtype=float).reshape(-1, 3)
+    obstacle_r = np.asarray(radii, dtype=float).reshape(-1)
+
+    def clearance(points: np.ndarray) -> np.ndarray:
+        p1 = points[..., :-1, None, :]
+        p2 = points[..., 1:, None, :]
+        d = cylisphere_sphere_distance(p1, p2, link_r[:, None], centre, obstacle_r)
+        return d.min(axis=-1, initial=np.inf)
+
+    return clearance
+
+
+def _interpolated(joint_path: np.ndarray, interval: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Joint vectors ``q_i + s (q_{i+1} - q_i)`` for intervals ``i`` and parameters ``s``: ``(K, M)``."""
+    q0 = joint_path[:, interval].T
+    q1 = joint_path[:, interval + 1].T
+    return q0 + s[:, None] * (q1 - q0)
+
+
+@dataclass(frozen=True)
+class SweptClearance:
+    """Least clearance over the whole motion, knots and everything in between.
+
+    ``dmin_swept_m`` is a certified lower bound; ``attained_m`` is the
+    clearance actually reached at interval ``interval`` (0-based knot index
+    ``i`` of ``[i, i+1]``), parameter ``parameter``; the truth lies between.
+    """
+
+    dmin_swept_m: float
+    attained_m: float
+    interval: int
+    parameter: float
+    evaluations: int  # forward-kinematics evaluations
+    within_resolution: bool
+
+
+def swept_clearance(
+    robot: Robot,
+    joint_path: np.ndarray,
+    link_clearance: LinkClearance,
+    resolution_m: float = 1e-4,
+    max_depth: int = 40,
+    max_evaluations: int = 1_000_000,
+) -> SweptClearance:
+    """Certified least clearance of the links along the joint-interpolated motion of ``joint_path`` ``(M, N_k)``.
+
+    ``link_clearance`` must be 1-Lipschitz in the links' positions: moving
+    every point of a link by at most ``delta`` changes its clearance by at
+    most ``delta`` (true of any distance to a static set, eq. 10 included).
+    On interval ``i`` every point of link ``l`` moves by at most
+    ``|s - s'|`` times the link's :func:`displacement_bound` for the whole
+    step, which is the slope :func:`certified_minimum` needs.  The result is
+    at most ``resolution_m`` below the clearance actually attained.
+    """
+    joint_path = np.asarray(joint_path, dtype=float)
+    radii = point_reach_radii(robot)
+    slopes = link_displacement_bound(displacement_bound(radii, np.diff(joint_path, axis=1).T))
+
+    def values_at(interval: np.ndarray, s: np.ndarray) -> np.ndarray:
+        return link_clearance(chain_points(robot, _interpolated(joint_path, interval, s)))
+
+    knot_values = link_clearance(chain_points(robot, joint_path.T))
+    m = certified_minimum(values_at, knot_values, slopes, resolution_m, max_depth, max_evaluations)
+    return SweptClearance(
+        dmin_swept_m=m.lower_bound,
+        attained_m=m.attained,
+        interval=m.interval,
+        parameter=m.parameter,
+        evaluations=m.evaluations,
+        within_resolution=m.within_resolution,
+    )
+
+
+@dataclass(frozen=True)
+class SweptDeviation:
+    """Largest deviation E of the tool from the desired path over the whole motion.
+
+    ``max_deviation_m`` is a certified upper bound; ``attained_m`` is the
+    deviation actually reached at interval ``interval``, parameter
+    ``parameter``; the truth lies between.
+    """
+
+    max_deviation_m: float
+    attained_m: float
+    interval: int
+    parameter: float
+    evaluations: int  # forward-kinematics evaluations
+    within_resolution: bool
+
+
+def deviation_slopes(radii: np.ndarray, joint_path: np.ndarray, desired_task: np.ndarray) -> np.ndarray:
+    """Per interval, a bound of how much E (eq. 13, L1) can change over the whole step: ``(N_k - 1,)``.
+
+    The desired point moves by ``||d_{i+1} - d_i||_1``; the tool point
+    travels at most its :func:`displacement_bound` ``B`` in the Euclidean
+    norm, which is at most ``sqrt(N) B`` in the L1 norm over ``N`` tracked
+    coordinates.
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> r = point_reach_radii(planar_2r())
+    >>> deviation_slopes(r, np.array([[0.0, 0.2], [0.0, -0.1]]), np.array([[0.0, 0.0], [0.03, 0.04]])).round(12).tolist()
+    [0.423553390593]
+    """
+    tool_bound = displacement_bound(radii, np.diff(joint_path, axis=1).T)[:, -1]
+    desired_step = np.abs(np.diff(desired_task, axis=0)).sum(axis=1)
+    return desired_step + np.sqrt(desired_task.shape[1]) * tool_bound
+
+
+def max_deviation_between_knots(
+    robot: Robot,
+    joint_path: np.ndarray,
+    desired_task: np.ndarray,
+    task_index,
+    resolution_m: float = 1e-5,
+    max_depth: int = 40,
+    max_evaluations: int = 1_000_000,
+) -> SweptDeviation:
+    """Certified largest deviation E(s) of the interpolated tool point from the interpolated desired path.
+
+    ``joint_path`` ``(M, N_k)``; ``desired_task`` ``(N_k, N)``: the desired
+    knots on the tracked coordinates ``task_index``.  Between knots the
+    desired point is the linear interpolation of the desired knots at the
+    same parameter; E is eq. 13's L1 norm (:func:`point_deviation`).  The
+    result is at most ``resolution_m`` above the deviation actually attained.
+    """
+    joint_path = np.asarray(joint_path, dtype=float)
+    desired_task = np.asarray(desired_task, dtype=float)
+    task = np.asarray(task_index, dtype=np.int64)
+    slopes = deviation_slopes(point_reach_radii(robot), joint_path, desired_task)[:, None]
+
+    def negative_deviation(q: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        tool = chain_points(robot, q)[..., -1, :][..., task]
+        return -point_deviation(desired, tool)[:, None]
+
+    def values_at(interval: np.ndarray, s: np.ndarray) -> np.ndarray:
+        d0, d1 = desired_task[interval], desired_task[interval + 1]
+        return negative_deviation(_interpolated(joint_path, interval, s), d0 + s[:, None] * (d1 - d0))
+
+    knot_values = negative_deviation(joint_path.T, desired_task)
+    m = certified_minimum(values_at, knot_values, slopes, resolution_m, max_depth, max_evaluations)
+    return SweptDeviation(
+        max_deviation_m=-m.lower_bound,
+        attained_m=-m.attained,
+        interval=m.interval,
+        parameter=m.parameter,
+        evaluations=m.evaluations,
+        within_resolution=m.within_resolution,
+    )
