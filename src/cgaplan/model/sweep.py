@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from cgaplan.model.geometry import cylisphere_sphere_distance
 from cgaplan.model.kinematics import chain_points
@@ -32,6 +33,11 @@ from cgaplan.objective.reference import point_deviation
 
 LinkClearance = Callable[[np.ndarray], np.ndarray]
 """Points ``(..., n_points, 3)`` -> clearance of each link to the static world ``(..., n_links)``."""
+
+IntervalBound = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+"""``(interval (K,), width (K,), f_a (K, C), f_b (K, C)) -> (K, C)``: for sub-intervals of the
+parameter of the given widths, with the function's channels ``f_a``, ``f_b`` at their ends,
+the least value each channel can take on them."""
 
 
 def point_frames(robot: Robot) -> np.ndarray:
@@ -48,18 +54,20 @@ def point_frames(robot: Robot) -> np.ndarray:
 
 
 def point_reach_radii(robot: Robot) -> np.ndarray:
-    """R[n, k]: an upper bound, over every configuration, of the distance from chain point n to joint k's axis.
+    """R[n, k]: a bound, valid in every configuration, of the distance from chain point n to joint k's axis.
 
-    Shape ``(n_points, M)``.  ``R[n, k] = 0`` where joint ``k`` does not move
-    point ``n`` (the point comes before the joint in the chain).
+    Shape ``(n_points, M)``, metres.  ``R[n, k] = 0`` where joint ``k`` does
+    not move point ``n`` (the point comes before the joint in the chain).
 
     Why it is an upper bound: the distance from a point to a line is at most
-    its distance to any one point X of the line, and the distance between two
-    points of the chain is at most the length of the chain of constant
-    translations joining them.  Each D-H row translates by ``a`` and ``d``
-    along perpendicular axes, a constant length ``sqrt(a^2 + d^2)`` whatever
-    the angles; the tool offset adds its own length.  For the joint of row
-    ``j`` the point X is:
+    its distance to any one point ``X_k`` of the line, and the distance
+    between two points of the chain is at most the length of the chain of
+    constant translations joining them.  Each D-H row translates by ``a`` and
+    ``d`` along perpendicular axes, a constant length ``sqrt(a^2 + d^2)``
+    whatever the angles; the tool offset adds its own length.  So R bounds
+    the distance to ``X_k`` itself too, a point fixed to the link before
+    joint k, which :func:`acceleration_bound` relies on.  For the joint of
+    row ``j`` the point ``X_k`` is:
 
     * standard convention (``Rz(theta) Tz(d) Tx(a) Rx(alpha)``): the axis is
       ``z_{j-1}`` through origin ``O_{j-1}``; take X = ``O_{j-1} + d z_{j-1}``,
@@ -101,9 +109,10 @@ def displacement_bound(radii: np.ndarray, dq: np.ndarray) -> np.ndarray:
     ``radii`` is :func:`point_reach_radii` ``(n_points, M)``, ``dq`` is
     ``(..., M)`` (radians); the result is ``(..., n_points)`` in metres:
     ``sum_k |dq_k| R[n, k]``.  The velocity of a point is the sum over joints
-    of ``qdot_k`` times the point's offset from axis ``k`` turned a quarter,
-    each of length at most ``R[n, k]``; along a straight move ``qdot = dq``
-    per unit of the parameter, and lengths of a sum add at most.
+    of ``qdot_k w_k x (p - X_k)`` (``w_k`` the unit axis), of length
+    ``|qdot_k|`` times the point's distance to the axis, at most
+    ``R[n, k]``; along a straight move ``qdot = dq`` per unit of the
+    parameter, and the length of a sum is at most the sum of the lengths.
 
     A point of a link, ``(1 - t) P1 + t P2``, has velocity ``(1 - t) V1 + t V2``,
     so it travels at most the larger of its two end points' bounds
@@ -114,6 +123,32 @@ def displacement_bound(radii: np.ndarray, dq: np.ndarray) -> np.ndarray:
     [0.0, 0.1, 0.25]
     """
     return np.abs(np.asarray(dq, dtype=float)) @ np.asarray(radii, dtype=float).T
+
+
+def acceleration_bound(radii: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Upper bound of ``|d^2 p / ds^2|`` of each chain point along ``q(s) = q_0 + s dq``, ``(..., n_points)``.
+
+    With ``w_k`` joint k's unit axis, ``r_k = p - X_k`` (``X_k`` the point of
+    the axis that :func:`point_reach_radii` measures from, fixed to the link
+    before the joint) and ``W_k = sum_{l<k} dq_l w_l`` the angular velocity of
+    that link, ``p' = sum_k dq_k w_k x r_k``, ``w_k' = W_k x w_k`` and
+    ``r_k' = W_k x r_k + sum_{l>=k} dq_l w_l x r_l``.  So ``p''`` is
+    ``sum_k dq_k ((W_k x w_k) x r_k + w_k x (W_k x r_k) + w_k x sum_{l>=k}
+    dq_l w_l x r_l)``, and the first two terms add up to ``W_k x (w_k x r_k)``
+    (Jacobi identity).
+    With ``a = |dq|`` and ``C_k = a_1 + ... + a_k``::
+
+        |p''| <= sum_k a_k ((C_k - a_k) R[n, k] + sum_{l>=k} a_l R[n, l])
+              =  sum_k a_k R[n, k] (2 C_k - a_k).
+
+    A single joint gives the centripetal ``dq^2 R`` of a circle, exactly:
+
+    >>> acceleration_bound(np.array([[0.0], [1.0]]), np.array([0.5])).tolist()
+    [0.0, 0.25]
+    """
+    a = np.abs(np.asarray(dq, dtype=float))
+    weight = a * (2.0 * np.cumsum(a, axis=-1) - a)
+    return weight @ np.asarray(radii, dtype=float).T
 
 
 def link_displacement_bound(point_bound: np.ndarray) -> np.ndarray:
@@ -128,7 +163,7 @@ def link_displacement_bound(point_bound: np.ndarray) -> np.ndarray:
 
 
 def cone_lower_bound(f_a: np.ndarray, f_b: np.ndarray, drop: np.ndarray) -> np.ndarray:
-    """Least value on [a, b] of a function with end values ``f_a``, ``f_b`` that changes by at most ``drop`` over it.
+    """Least value on [a, b] of a function with end values ``f_a``, ``f_b`` changing by at most ``drop``.
 
     The function lies above both cones ``f_a - drop (s - a)/(b - a)`` and
     ``f_b - drop (b - s)/(b - a)``; their upper envelope bottoms out at
@@ -161,7 +196,7 @@ class CertifiedMinimum:
 
 
 def _knot_location(knot: int, n_knots: int) -> tuple[int, float]:
-    """Knot index as (interval, parameter): knot i is s = 0 of interval i; the last knot is s = 1 of the last."""
+    """Knot index as (interval, parameter): knot i is s = 0 of interval i, the last knot s = 1 of the last."""
     if knot < n_knots - 1 or n_knots == 1:
         return knot, 0.0
     return n_knots - 2, 1.0
@@ -170,30 +205,33 @@ def _knot_location(knot: int, n_knots: int) -> tuple[int, float]:
 def certified_minimum(
     values_at: Callable[[np.ndarray, np.ndarray], np.ndarray],
     knot_values: np.ndarray,
-    slopes: np.ndarray,
+    bound: IntervalBound,
     resolution: float,
     max_depth: int = 40,
     max_evaluations: int = 1_000_000,
 ) -> CertifiedMinimum:
     """Branch and bound for the least value, over all channels and all of ``[0, 1]`` on every interval.
 
-    ``knot_values`` ``(N_k, C)``: the function's channels at the knots;
+    ``knot_values`` ``(N_k, C)``: the function's channels at the knots (an
+    interval's ends are its two knots, so the function is continuous there);
     ``values_at(interval (K,), s (K,)) -> (K, C)`` evaluates it inside
-    intervals; ``slopes`` ``(N_k - 1, C)``: on interval ``i`` channel ``c``
-    changes by at most ``slopes[i, c] |s - s'|``.
+    intervals; ``bound`` gives, for sub-intervals of the parameter, the least
+    value each channel can take on them (see :data:`IntervalBound`).
 
-    Every sub-interval whose cone bound (:func:`cone_lower_bound`) lies more
-    than ``resolution`` below the least value found so far is bisected, all
-    of them at once.  A sub-interval changing by ``D`` over its length has a
-    bound at least ``min(f_a, f_b) - D/2``, so none stays open once ``D <=
-    2 resolution``: the search ends with the true minimum in ``[lower_bound,
-    attained]`` and ``attained - lower_bound <= resolution``.  ``max_depth``
-    bisections and ``max_evaluations`` evaluations bound the work; hitting
-    either still returns a valid lower bound (the least bound of the open
-    sub-intervals), with ``within_resolution = False``.
+    Every sub-interval whose bound lies more than ``resolution`` below the
+    least value found so far is bisected, all of them at once.  The bounds
+    used here are at least ``min(f_a, f_b) - D/2`` on a sub-interval over
+    which the function changes by at most ``D`` (:func:`cone_lower_bound`),
+    so none stays open once ``D <= 2 resolution``: the search ends with the
+    true minimum in ``[lower_bound, attained]`` and ``attained - lower_bound
+    <= resolution``.  ``max_depth`` bisections and ``max_evaluations``
+    evaluations bound the work; hitting either still returns a valid lower
+    bound (the least bound of the open sub-intervals), with
+    ``within_resolution = False``.
 
     >>> f = lambda i, s: np.abs(s - 0.3)[:, None]      # one interval, minimum 0 at s = 0.3
-    >>> m = certified_minimum(f, np.array([[0.3], [0.7]]), np.array([[1.0]]), 1e-3)
+    >>> slope_1 = lambda i, h, f_a, f_b: cone_lower_bound(f_a, f_b, h[:, None])
+    >>> m = certified_minimum(f, np.array([[0.3], [0.7]]), slope_1, 1e-3)
     >>> -1e-3 <= m.lower_bound <= 0.0 <= m.attained <= 1e-3, m.interval
     (True, 0)
     """
@@ -212,14 +250,14 @@ def certified_minimum(
     b = np.ones(n_knots - 1)
     f_a, f_b = knot_values[:-1], knot_values[1:]
     for depth in range(max_depth + 1):
-        bound = cone_lower_bound(f_a, f_b, slopes[idx] * (b - a)[:, None]).min(axis=1, initial=np.inf)
-        open_ = bound < attained - resolution
-        floor = min(floor, float(bound[~open_].min(initial=np.inf)))
+        least = bound(idx, b - a, f_a, f_b).min(axis=1, initial=np.inf)
+        open_ = least < attained - resolution
+        floor = min(floor, float(least[~open_].min(initial=np.inf)))
         n_open = int(np.count_nonzero(open_))
         if n_open == 0:
             break
         if depth == max_depth or evaluations + n_open > max_evaluations:
-            floor = min(floor, float(bound[open_].min()))
+            floor = min(floor, float(least[open_].min()))
             within_resolution = False
             break
         idx, a, b, f_a, f_b = idx[open_], a[open_], b[open_], f_a[open_], f_b[open_]
@@ -243,8 +281,10 @@ def certified_minimum(
     )
 
 
-def sphere_link_clearance(robot_link_radii, centres, radii) -> LinkClearance:
-    """Callback for :func:`swept_clearance`: each link's least eq. 10 distance ``D_m - (R_L + R_O)`` to spheres.
+def sphere_link_clearance(
+    robot_link_radii: npt.ArrayLike, centres: npt.ArrayLike, radii: npt.ArrayLike
+) -> LinkClearance:
+    """Callback for :func:`swept_clearance`: each link's least eq. 10 ``D_m - (R_L + R_O)`` over spheres.
 
     ``robot_link_radii`` ``(n_links,)``, ``centres`` ``(O, 3)``, ``radii``
     ``(O,)``, all in metres.  With no sphere every clearance is infinite.
@@ -279,7 +319,8 @@ class SweptClearance:
 
     ``dmin_swept_m`` is a certified lower bound; ``attained_m`` is the
     clearance actually reached at interval ``interval`` (0-based knot index
-    ``i`` of ``[i, i+1]``), parameter ``parameter``; the truth lies between.
+    ``i`` of ``[i, i+1]``), parameter ``parameter`` (0 or 1 at a knot); the
+    truth lies between.
     """
 
     dmin_swept_m: float
@@ -298,7 +339,7 @@ def swept_clearance(
     max_depth: int = 40,
     max_evaluations: int = 1_000_000,
 ) -> SweptClearance:
-    """Certified least clearance of the links along the joint-interpolated motion of ``joint_path`` ``(M, N_k)``.
+    """Certified least clearance of the links along the joint-interpolated motion of ``joint_path`` (M, N_k).
 
     ``link_clearance`` must be 1-Lipschitz in the links' positions: moving
     every point of a link by at most ``delta`` changes its clearance by at
@@ -312,11 +353,14 @@ def swept_clearance(
     radii = point_reach_radii(robot)
     slopes = link_displacement_bound(displacement_bound(radii, np.diff(joint_path, axis=1).T))
 
+    def bound(interval: np.ndarray, width: np.ndarray, f_a: np.ndarray, f_b: np.ndarray) -> np.ndarray:
+        return cone_lower_bound(f_a, f_b, slopes[interval] * width[:, None])
+
     def values_at(interval: np.ndarray, s: np.ndarray) -> np.ndarray:
         return link_clearance(chain_points(robot, _interpolated(joint_path, interval, s)))
 
     knot_values = link_clearance(chain_points(robot, joint_path.T))
-    m = certified_minimum(values_at, knot_values, slopes, resolution_m, max_depth, max_evaluations)
+    m = certified_minimum(values_at, knot_values, bound, resolution_m, max_depth, max_evaluations)
     return SweptClearance(
         dmin_swept_m=m.lower_bound,
         attained_m=m.attained,
@@ -344,34 +388,79 @@ class SweptDeviation:
     within_resolution: bool
 
 
-def deviation_slopes(radii: np.ndarray, joint_path: np.ndarray, desired_task: np.ndarray) -> np.ndarray:
-    """Per interval, a bound of how much E (eq. 13, L1) can change over the whole step: ``(N_k - 1,)``.
+def chord_bulge(curvature: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """Largest distance of a curve from its chord over a parameter span ``width`` if ``|e''| <= curvature``.
 
-    The desired point moves by ``||d_{i+1} - d_i||_1``; the tool point
-    travels at most its :func:`displacement_bound` ``B`` in the Euclidean
-    norm, which is at most ``sqrt(N) B`` in the L1 norm over ``N`` tracked
-    coordinates.
+    Interpolation error: ``|e(s) - chord(s)| <= curvature (s - a)(b - s) / 2
+    <= curvature width^2 / 8`` (for a vector curve, apply the scalar bound
+    to the component along the error).  A unit circle swept through 0.5 rad
+    (curvature 0.25 per unit parameter squared) has sagitta
+    ``1 - cos(0.25) = 0.0311 <= 0.03125``:
+
+    >>> float(chord_bulge(np.array(0.25), np.array(1.0)))
+    0.03125
+    """
+    return np.asarray(curvature) * np.asarray(width) ** 2 / 8.0
+
+
+def deviation_upper_bound(
+    e_a: np.ndarray, e_b: np.ndarray, change: np.ndarray, bulge: np.ndarray
+) -> np.ndarray:
+    """Largest deviation E on a sub-interval given its end values ``e_a``, ``e_b``: the smaller of two bounds.
+
+    * E changes by at most ``change`` over the sub-interval: the cone bound
+      (:func:`cone_lower_bound`, mirrored).
+    * The error vector ``desired - tool`` strays at most ``bulge`` (in the L1
+      norm) from its chord, and E, a norm, is convex, so it is at most
+      ``max(e_a, e_b)`` on the chord and ``bulge`` more off it.
+
+    The first is what makes the bisection converge; the second, quadratic in
+    the width, is what makes it fast on a path that follows the desired one.
+
+    >>> deviation_upper_bound(np.array([0.0, 0.0]), np.array([0.0, 0.002]), np.array([0.1, 0.001]),
+    ...                       np.array([0.001, 0.01])).round(12).tolist()
+    [0.001, 0.002]
+    """
+    return np.minimum(-cone_lower_bound(-e_a, -e_b, change), np.maximum(e_a, e_b) + bulge)
+
+
+def deviation_rates(
+    radii: np.ndarray, joint_path: np.ndarray, desired_task: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per interval ``(N_k - 1,)``: the slope of E and the curvature of the error vector, both in L1.
+
+    Slope: the desired point moves by ``||d_{i+1} - d_i||_1`` over the step;
+    the tool point travels at most its :func:`displacement_bound` ``B`` in the
+    Euclidean norm, at most ``sqrt(N) B`` in the L1 norm over ``N`` tracked
+    coordinates.  Curvature: the desired path is straight, so the error
+    vector's second derivative is the tool's, at most ``sqrt(N)`` times
+    :func:`acceleration_bound` in L1.
 
     >>> from cgaplan.model.robot import planar_2r
     >>> r = point_reach_radii(planar_2r())
-    >>> deviation_slopes(r, np.array([[0.0, 0.2], [0.0, -0.1]]), np.array([[0.0, 0.0], [0.03, 0.04]])).round(12).tolist()
-    [0.423553390593]
+    >>> q, d = np.array([[0.0, 0.2], [0.0, -0.1]]), np.array([[0.0, 0.0], [0.03, 0.04]])
+    >>> slope, curv = deviation_rates(r, q, d)
+    >>> # slope 0.07 + sqrt(2) (0.2 * 1.0 + 0.1 * 0.5); curvature sqrt(2) (0.2 * 0.2 * 1.0 + 0.1 * 0.5 * 0.5)
+    >>> slope.round(12).tolist(), curv.round(12).tolist()
+    ([0.423553390593], [0.091923881554])
     """
-    tool_bound = displacement_bound(radii, np.diff(joint_path, axis=1).T)[:, -1]
+    dq = np.diff(joint_path, axis=1).T
+    root_n = np.sqrt(desired_task.shape[1])
     desired_step = np.abs(np.diff(desired_task, axis=0)).sum(axis=1)
-    return desired_step + np.sqrt(desired_task.shape[1]) * tool_bound
+    slope = desired_step + root_n * displacement_bound(radii, dq)[:, -1]
+    return slope, root_n * acceleration_bound(radii, dq)[:, -1]
 
 
 def max_deviation_between_knots(
     robot: Robot,
     joint_path: np.ndarray,
     desired_task: np.ndarray,
-    task_index,
+    task_index: npt.ArrayLike,
     resolution_m: float = 1e-5,
     max_depth: int = 40,
     max_evaluations: int = 1_000_000,
 ) -> SweptDeviation:
-    """Certified largest deviation E(s) of the interpolated tool point from the interpolated desired path.
+    """Certified largest deviation E of the interpolated tool point from the interpolated desired path.
 
     ``joint_path`` ``(M, N_k)``; ``desired_task`` ``(N_k, N)``: the desired
     knots on the tracked coordinates ``task_index``.  Between knots the
@@ -382,7 +471,13 @@ def max_deviation_between_knots(
     joint_path = np.asarray(joint_path, dtype=float)
     desired_task = np.asarray(desired_task, dtype=float)
     task = np.asarray(task_index, dtype=np.int64)
-    slopes = deviation_slopes(point_reach_radii(robot), joint_path, desired_task)[:, None]
+    slope, curvature = deviation_rates(point_reach_radii(robot), joint_path, desired_task)
+
+    def bound(interval: np.ndarray, width: np.ndarray, f_a: np.ndarray, f_b: np.ndarray) -> np.ndarray:
+        # f is -E: the least -E is minus the largest E
+        change = (slope[interval] * width)[:, None]
+        bulge = chord_bulge(curvature[interval], width)[:, None]
+        return -deviation_upper_bound(-f_a, -f_b, change, bulge)
 
     def negative_deviation(q: np.ndarray, desired: np.ndarray) -> np.ndarray:
         tool = chain_points(robot, q)[..., -1, :][..., task]
@@ -393,7 +488,7 @@ def max_deviation_between_knots(
         return negative_deviation(_interpolated(joint_path, interval, s), d0 + s[:, None] * (d1 - d0))
 
     knot_values = negative_deviation(joint_path.T, desired_task)
-    m = certified_minimum(values_at, knot_values, slopes, resolution_m, max_depth, max_evaluations)
+    m = certified_minimum(values_at, knot_values, bound, resolution_m, max_depth, max_evaluations)
     return SweptDeviation(
         max_deviation_m=-m.lower_bound,
         attained_m=-m.attained,
