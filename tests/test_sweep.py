@@ -47,6 +47,11 @@ def random_robot(rng, n_joints=None):
     )
 
 
+def one_joint_arm():
+    """A 1 m arm turning about z: its tip runs a unit circle."""
+    return Robot(name="1r", rows=(DHRow(a=1.0),))
+
+
 def random_path(rng, robot, step_rad=0.3):
     n_knots = int(rng.integers(3, 7))
     q0 = rng.uniform(-np.pi, np.pi, robot.n_joints)
@@ -89,8 +94,7 @@ def test_puma_reach_radii_by_hand():
 
 
 def test_one_joint_arm_of_length_one_turning_half_a_radian_moves_half_a_metre():
-    arm = Robot(name="1r", rows=(DHRow(a=1.0),))
-    radii = point_reach_radii(arm)
+    radii = point_reach_radii(one_joint_arm())
     np.testing.assert_allclose(radii, [[0.0], [1.0]])
     np.testing.assert_allclose(displacement_bound(radii, np.array([0.5])), [0.0, 0.5])
     # tight here: the tip runs an arc of radius 1 through 0.5 rad; its acceleration is the centripetal 0.5^2
@@ -264,6 +268,32 @@ def test_two_r_tool_passes_through_a_sphere_that_every_knot_clears():
     q = joint_path[:, 4] + s[:, None] * (joint_path[:, 5] - joint_path[:, 4])
     fine = clearance(chain_points(robot, q)).min()
     assert result.dmin_swept_m <= fine <= result.dmin_swept_m + 1e-4 + 1e-6
+
+
+def test_clearance_is_tight_where_the_tip_runs_through_a_sphere_centre():
+    # a 1 m arm turning 0.5 rad; a 10 mm sphere centred on the tip's circle at s0 = 100/399 (no dyadic
+    # point, so no bisection lands on it): the least clearance is -0.01 exactly, and there the clearance
+    # changes as fast as the tip moves, so the cone bound is as tight as it can be
+    arm, resolution_m = one_joint_arm(), 1e-4
+    angle = 0.5 * 100 / 399
+    clearance = sphere_link_clearance([0.0], [[math.cos(angle), math.sin(angle), 0.0]], [0.01])
+    result = swept_clearance(arm, np.array([[0.0, 0.5]]), clearance, resolution_m)
+    assert -0.01 - resolution_m <= result.dmin_swept_m <= -0.01 + 1e-12
+    assert result.attained_m - result.dmin_swept_m <= resolution_m
+
+
+def test_deviation_is_tight_on_a_circle_against_the_closed_form():
+    # the tip of a 1 m arm from -0.2 to 0.3 rad, tracked in x only, desired path the chord between the
+    # knots: E(s) = cos(-0.2 + 0.5 s) - chord(s), largest where 0.5 sin(-0.2 + 0.5 s) = cos(-0.2) - cos(0.3);
+    # x'' = -0.25 cos(angle) is within 5 % of the curvature bound 0.25, so the chord bound is nearly tight
+    arm, resolution_m = one_joint_arm(), 1e-7
+    joint_path = np.array([[-0.2, 0.3]])
+    desired = np.cos(joint_path.T)
+    result = max_deviation_between_knots(arm, joint_path, desired, (0,), resolution_m)
+    s_star = (math.asin((math.cos(-0.2) - math.cos(0.3)) / 0.5) + 0.2) / 0.5
+    truth = math.cos(-0.2 + 0.5 * s_star) - ((1 - s_star) * math.cos(-0.2) + s_star * math.cos(0.3))
+    assert truth - 1e-12 <= result.max_deviation_m <= truth + resolution_m
+    assert result.parameter == pytest.approx(s_star, abs=1e-3)
 
 
 def test_no_obstacle_means_infinite_clearance(rng):
