@@ -203,6 +203,11 @@ def test_certified_minimum_of_a_known_function():
     assert m.parameter == pytest.approx(0.3, abs=2e-6)
 
 
+def test_resolution_must_be_positive():
+    with pytest.raises(ValueError, match="resolution"):
+        certified_minimum(lambda i, s: s[:, None], np.array([[0.0], [1.0]]), lambda i, h, a, b: a, 0.0)
+
+
 def test_depth_limit_returns_a_valid_but_looser_bound():
     f = lambda i, s: np.abs(s - 0.3)[:, None]
     slope_1 = lambda i, h, f_a, f_b: cone_lower_bound(f_a, f_b, h[:, None])

@@ -235,6 +235,8 @@ def certified_minimum(
     >>> -1e-3 <= m.lower_bound <= 0.0 <= m.attained <= 1e-3, m.interval
     (True, 0)
     """
+    if not resolution > 0.0:
+        raise ValueError(f"resolution: must be positive, not {resolution}")
     knot_values = np.asarray(knot_values, dtype=float)
     n_knots = knot_values.shape[0]
     knot_least = knot_values.min(axis=1, initial=np.inf)
