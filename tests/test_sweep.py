@@ -8,7 +8,7 @@ import pytest
 from cgaplan.analysis.ik import ik_2r
 from cgaplan.model.kinematics import chain_points
 from cgaplan.model.robot import DHRow, Robot, planar_2r, puma560
-from cgaplan.model.sweep import (
+from cgaplan.objective.sweep import (
     acceleration_bound,
     certified_minimum,
     chord_bulge,
@@ -123,7 +123,7 @@ def test_deviation_rates_by_hand():
 def test_module_examples():
     import doctest
 
-    import cgaplan.model.sweep as sweep
+    import cgaplan.objective.sweep as sweep
 
     assert doctest.testmod(sweep).failed == 0
 

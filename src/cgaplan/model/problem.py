@@ -39,6 +39,8 @@ class Problem:
     penalty: PenaltyWeights = field(default_factory=PenaltyWeights)
     update_rate_hz: float | None = None
     max_joint_step: float = math.pi / 6  # radians per knot; a larger step is a jump
+    # the interpolated tool point's largest deviation between knots must stay below this (off: None)
+    between_knots_tolerance: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "desired", np.ascontiguousarray(self.desired, dtype=float))

@@ -7,6 +7,7 @@ planner's selection, the report, batch summaries, the benchmarks) calls
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -14,9 +15,15 @@ import numpy as np
 
 
 def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_limits=True,
-               require_clearance: bool = True):
+               require_clearance: bool = True, dmin_swept_m=np.inf,
+               max_deviation_between_knots_m=0.0, between_knots_tolerance_m: float | None = None):
     """A solution: on the path within tolerance, without a jump, within the limits and
-    (unless ``require_clearance`` is off, as in the paper's own stopping rule) collision-free.
+    (unless ``require_clearance`` is off, as in the paper's own stopping rule) collision-free,
+    at the knots (``collisions``) and over the whole motion between them (``dmin_swept_m``,
+    a certified lower bound of the least clearance, must be positive).  With a
+    ``between_knots_tolerance_m``, the interpolated tool point must also stay that close
+    to the path.  The engine's stopping rule sees knots only and leaves the swept
+    figures at their defaults; the planner's assessment gives them.
 
     Works on scalars and on arrays (one value per individual) alike.
 
@@ -29,7 +36,9 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
     """
     ok = (np.asarray(max_deviation_m) <= tolerance_m) & (np.asarray(jumps) == 0) & np.asarray(within_limits)
     if require_clearance:
-        ok = ok & (np.asarray(collisions) == 0)
+        ok = ok & (np.asarray(collisions) == 0) & (np.asarray(dmin_swept_m) > 0)
+    if between_knots_tolerance_m is not None:
+        ok = ok & (np.asarray(max_deviation_between_knots_m) <= between_knots_tolerance_m)
     return ok
 
 
@@ -53,6 +62,12 @@ class Criteria:
     max_joint_step_rad: float
     within_limits: bool
     tolerance_m: float
+    # the whole motion, joint-interpolated between knots (cgaplan.objective.sweep); NaN: not
+    # assessed, which no solution passes
+    dmin_swept_m: float = math.nan
+    dmin_swept_interval: int = 0  # 0-based knot i of the interval [i, i + 1]
+    max_deviation_between_knots_m: float = math.nan
+    between_knots_tolerance_m: float | None = None
 
     @property
     def within_tolerance(self) -> bool:
@@ -69,7 +84,9 @@ class Criteria:
     @property
     def valid(self) -> bool:
         return bool(acceptable(self.max_deviation_m, self.collisions, self.jumps, self.tolerance_m,
-                               self.within_limits))
+                               self.within_limits, dmin_swept_m=self.dmin_swept_m,
+                               max_deviation_between_knots_m=self.max_deviation_between_knots_m,
+                               between_knots_tolerance_m=self.between_knots_tolerance_m))
 
     def to_json(self) -> dict[str, Any]:
         """The criteria as written out: point numbers 1-based, verdicts spelled out."""
@@ -90,6 +107,10 @@ class Criteria:
             "max_joint_step_rad": self.max_joint_step_rad,
             "continuous": self.continuous,
             "tolerance_m": self.tolerance_m,
+            "dmin_swept_m": self.dmin_swept_m,
+            "dmin_swept_interval": self.dmin_swept_interval + 1,
+            "max_deviation_between_knots_m": self.max_deviation_between_knots_m,
+            "between_knots_tolerance_m": self.between_knots_tolerance_m,
             "valid": self.valid,
         }
 
@@ -99,6 +120,7 @@ class Criteria:
         values = {k: v for k, v in data.items() if k in names}
         values["dmin_all_knot"] = int(data["dmin_all_point"]) - 1
         values["dmin_all_center_knot"] = int(data["dmin_all_center_point"]) - 1
+        values["dmin_swept_interval"] = int(data["dmin_swept_interval"]) - 1
         return cls(**values)
 
     def replace(self, **changes) -> "Criteria":

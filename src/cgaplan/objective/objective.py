@@ -12,11 +12,15 @@ from typing import Callable, Literal
 import numpy as np
 
 from cgaplan.model.problem import Problem
+from cgaplan.objective.sweep import max_deviation_between_knots, sphere_link_clearance, swept_clearance
 from cgaplan.objective.continuity import joint_steps, jump_counts, jump_counts_fused
 from cgaplan.objective.criteria import Criteria
 from cgaplan.objective.reference import Evaluation, evaluate, fitness
 
 Backend = Literal["numba", "numpy"]
+# the swept clearance is certified to within this of the truth (never above it): a tenth
+# of a millimetre, far below any safety distance a cell uses, in a few milliseconds
+SWEPT_RESOLUTION_M = 1e-4
 
 
 class Objective:
@@ -53,9 +57,15 @@ class Objective:
         return ev
 
     def criteria(self, joint_path: np.ndarray) -> Criteria:
-        """All criteria of one joint path ``(M, N_k)``."""
+        """All criteria of one joint path ``(M, N_k)``, the motion between knots included."""
         q = np.asarray(joint_path, dtype=float)
         ev = self(q[None])
+        pr = self.problem
+        swept = swept_clearance(pr.robot, q, sphere_link_clearance(pr.link_radii, pr.obstacle_centres,
+                                                                   pr.obstacle_radii),
+                                resolution_m=SWEPT_RESOLUTION_M)
+        between = max_deviation_between_knots(pr.robot, q, pr.desired_task, pr.task_index,
+                                              resolution_m=min(1e-5, pr.tolerance / 10))
         lim = self.problem.limits
         inside = bool(np.all((q >= lim[:, :1] - 1e-12) & (q <= lim[:, 1:] + 1e-12)))
         steps = joint_steps(q)
@@ -73,4 +83,8 @@ class Objective:
             max_joint_step_rad=float(steps.max()) if steps.size else 0.0,
             within_limits=inside,
             tolerance_m=self.problem.tolerance,
+            dmin_swept_m=swept.dmin_swept_m,
+            dmin_swept_interval=swept.interval,
+            max_deviation_between_knots_m=between.max_deviation_m,
+            between_knots_tolerance_m=pr.between_knots_tolerance,
         )
