@@ -17,7 +17,8 @@ from cgaplan.objective.kernel import FastEvaluator, set_threads
 from cgaplan.model.kinematics import population_points
 from cgaplan.objective.reference import evaluate
 from cgaplan.model.problem import PenaltyWeights, Problem
-from cgaplan.model.robot import DHRow, Robot, planar_2r, puma560
+from cgaplan.model.robot import (ChainPoint, DHRow, Link, Robot, SerialChain, matrix4, planar_2r,
+                                 pose_matrix, puma560)
 
 FLOAT_FIELDS = ("fitness", "total_deviation", "max_deviation", "penalty", "dmin_all",
                 "dcentre_all", "point_deviation", "knot_clearance")
@@ -46,6 +47,30 @@ def random_robot(rng: np.random.Generator) -> Robot:
     radius = (tuple(rng.uniform(0.0, 0.05, probe.n_links)) if rng.random() < 0.5
               else (float(rng.uniform(0.0, 0.05)),))
     return Robot("random", probe.rows, probe.convention, link_radius=radius, tool=tool, base=base)
+
+
+def random_chain_robot(rng: np.random.Generator) -> Robot:
+    """A general chain: random rigid constants and tool, points on any frames (in chain order),
+    links between any two points (spheres included)."""
+    m = int(rng.integers(1, 7))
+
+    def rigid():
+        return matrix4(pose_matrix(rng.uniform(-0.3, 0.3, 3), rng.uniform(-np.pi, np.pi, 3)))
+
+    n_pts = int(rng.integers(1, 10))
+    points = tuple(ChainPoint(int(j), tuple(rng.uniform(-0.3, 0.3, 3)))
+                   for j in np.sort(rng.integers(0, m + 1, n_pts)))
+    # each link from its point on the earlier frame, as builders make them: a segment clamped at
+    # its P2 end recomputes it as P1 + (P2 - P1), which rounds differently from knot to knot,
+    # so a fixed P2 would make near-ties over knots that the two sides may break differently
+    ends = np.sort(rng.integers(0, n_pts, (int(rng.integers(0, 8)), 2)), axis=1)
+    links = tuple(Link(int(a), int(b), float(rng.uniform(0, 0.05))) for a, b in ends)
+    lo = rng.uniform(-3.5, 0.0, m)
+    chain = SerialChain(constants=tuple(rigid() for _ in range(m + 1)),
+                        limits_rad=tuple(zip(lo, lo + rng.uniform(0.5, 6.0, m))),
+                        points=points, links=links, offsets_rad=tuple(rng.uniform(-np.pi, np.pi, m)),
+                        tool=rigid())
+    return Robot("chain", given_chain=chain)
 
 
 def random_case(rng: np.random.Generator, robot: Robot | None = None, n_obs: int | None = None,
@@ -171,16 +196,24 @@ def test_input_layout_and_shape_checks():
         fe(pop[:, :, :-1])
 
 
+@pytest.mark.parametrize("seed", range(30))
+def test_general_chains_match_reference(seed):
+    rng = np.random.default_rng(500 + seed)
+    problem, pop = random_case(rng, robot=random_chain_robot(rng))
+    assert_matches(FastEvaluator(problem)(pop), evaluate(problem, pop))
+
+
 def test_compiled_chain_reproduces_fk():
-    # the joint-step form base C_0 Rz C_1 ... is the same chain as the D-H rows
+    # the joint-step form C_0 Rz C_1 ... read back by hand is the robot's FK
     rng = np.random.default_rng(13)
-    for _ in range(20):
-        robot = random_robot(rng)
-        k_, c_, pt_joint, pt_v, const = kernel.compile_chain(robot)
+    for n in range(30):
+        robot = random_robot(rng) if n % 2 else random_chain_robot(rng)
+        k_, c_, pt_joint, pt_v, link_ends = kernel.compile_chain(robot)
+        ends = [(lk.start, lk.end) for lk in robot.chain.links]
+        np.testing.assert_array_equal(link_ends, np.array(ends, dtype=np.int64).reshape(-1, 2))
         q = rng.uniform(-3, 3, robot.n_joints)
-        offs = [robot.rows[j].offset for j in robot.joint_rows]
+        offs = robot.chain.offsets_rad
         frames = [np.eye(4)]
-        frames[0][:3, 3] = robot.base
         g = frames[0]
         for k in range(robot.n_joints):
             cst = np.eye(4)
@@ -192,7 +225,7 @@ def test_compiled_chain_reproduces_fk():
             rz[:2, :2] = [[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]]
             g = (cst if k == 0 else g @ cst) @ rz
             frames.append(g)
-        pts = [const[n] if pt_joint[n] == 0 else frames[pt_joint[n]][:3, :3] @ pt_v[n]
-               + frames[pt_joint[n]][:3, 3] for n in range(len(pt_joint))]
+        pts = [frames[pt_joint[n]][:3, :3] @ pt_v[n] + frames[pt_joint[n]][:3, 3]
+               for n in range(len(pt_joint))]
         from cgaplan.model.kinematics import chain_points
         np.testing.assert_allclose(np.array(pts), chain_points(robot, q), atol=1e-13)

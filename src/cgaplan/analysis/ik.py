@@ -80,14 +80,15 @@ def branch_paths(robot: Robot, desired: np.ndarray) -> list[tuple[str, np.ndarra
     them (not yet fitted to the limits).
     """
     if robot.name == "planar-2r":
-        l1, l2 = robot.rows[0].a, robot.rows[1].a
+        r = robot.dh_rows()
+        l1, l2 = r[0].a, r[1].a
         out = []
         for label, elbow in (("elbow-up", +1), ("elbow-down", -1)):
             t1, t2 = ik_2r(desired[:, 0], desired[:, 1], l1, l2, elbow)
             out.append((label, np.vstack([t1, t2])))
         return out
     if robot.name == "puma560":
-        r = robot.rows
+        r = robot.dh_rows()
         a2, d3, a3, d4 = r[2].a, r[2].d, r[3].a, r[3].d
         out = []
         for sh_label, sh in (("right", +1), ("left", -1)):

@@ -239,20 +239,23 @@ def bench_success(plan: Plan, threads: int | None = None) -> list[dict]:
 
 # --- (d) the roboticstoolbox baseline ---------------------------------------------------
 def _rtb_robot(robot):
-    """The 3-joint PUMA as a roboticstoolbox chain; the fixed row 4 becomes its tool."""
+    """The robot's chain ``C_0 Rz C_1 ... Rz C_M T_tool`` as a roboticstoolbox ETS robot.
+
+    Joint offsets are folded into the constant before each joint, so both take the same
+    joint vector; the tool point is the ETS end.
+    """
     import roboticstoolbox as rtb
-    from spatialmath import SE3
 
-    from cgaplan.model.kinematics import dh_transform
+    from cgaplan.model.kinematics import rot_z
 
-    if robot.convention != "modified" or not robot.rows[-1].fixed == 0.0:
-        raise ValueError("robot: the baseline expects the built-in PUMA 560")
-    joints = [r for r in robot.rows if r.is_joint]
-    fixed = robot.rows[-1]
-    links = [rtb.RevoluteMDH(a=r.a, alpha=r.alpha, d=r.d, offset=r.offset, qlim=list(r.limits))
-             for r in joints]
-    tool = dh_transform(fixed.alpha, fixed.a, fixed.d, fixed.fixed, "modified")
-    return rtb.DHRobot(links, tool=SE3(tool, check=False), name="puma560-wrist")
+    chain = robot.chain
+    consts = chain.constants_array()
+    ets = rtb.ETS()
+    for k in range(chain.n_joints):
+        ets *= rtb.ET.SE3(consts[k] @ rot_z(chain.offsets_rad[k]))
+        ets *= rtb.ET.Rz(qlim=list(chain.limits_rad[k]))
+    ets *= rtb.ET.SE3(consts[-1] @ chain.tool_array())
+    return rtb.Robot(ets, name=f"{robot.name}-chain")
 
 
 def bench_rtb(names=("puma-path1", "puma-path2"), seed: int = 0) -> list[dict]:

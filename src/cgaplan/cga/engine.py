@@ -128,8 +128,7 @@ class CGA:
         self.sigma_max = max(1.0, config.sigma_max_fraction * self.n_k)
         self.widths = (config.mutation_sigma_min, self.sigma_max, config.mutation_sigma_log)
         self.repair = op.REPAIRS[config.repair]
-        rows = problem.robot.rows
-        self.reach = float(sum(np.hypot(r.a, r.d) for r in rows) + np.linalg.norm(problem.robot.tool))
+        self.reach = problem.robot.reach_m
         # distances between curves on a subsample of knots: branches differ everywhere
         self.sub = np.unique(np.linspace(0, self.n_k - 1, min(self.n_k, 16)).round().astype(int))
         self.islands: list[Island] = []

@@ -1,88 +1,97 @@
-"""Forward kinematics (eq. 12) for whole populations, plain numpy.
+"""Forward kinematics (eq. 12) for whole populations, plain numpy, from the general chain.
 
 This is the reference implementation: the compiled kernel in
-:mod:`cgaplan.kernel` computes the same quantities and is tested against it.
+:mod:`cgaplan.objective.kernel` computes the same quantities and is tested against it.
+Every robot, D-H or URDF, is read through its :class:`~cgaplan.model.robot.SerialChain`
+``C_0 Rz(q_1 + o_1) C_1 ... Rz(q_M + o_M) C_M`` and tool transform.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator
 
 import numpy as np
 
 from cgaplan.model.robot import Robot
 
 
-def dh_transform(alpha, a, d, theta, convention: str) -> np.ndarray:
-    """Homogeneous transform of one D-H row, broadcast over ``theta``.
+def rot_z(angle_rad) -> np.ndarray:
+    """``Rz(angle)`` as 4x4 transforms, broadcast over ``angle_rad``: shape ``(..., 4, 4)``.
 
-    Standard: ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``.
-    Modified (Craig): ``Rx(alpha) Tx(a) Rz(theta) Tz(d)``.
+    >>> np.round(rot_z(np.pi / 2)[:3, :3] @ [1.0, 0.0, 0.0], 12).tolist()
+    [0.0, 1.0, 0.0]
+    """
+    angle_rad = np.asarray(angle_rad, dtype=float)
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    t = np.zeros(angle_rad.shape + (4, 4))
+    t[..., 0, 0] = c
+    t[..., 0, 1] = -s
+    t[..., 1, 0] = s
+    t[..., 1, 1] = c
+    t[..., 2, 2] = 1.0
+    t[..., 3, 3] = 1.0
+    return t
 
-    >>> T = dh_transform(0.0, 0.5, 0.0, np.pi / 2, "standard")
-    >>> np.round(T[:3, 3], 12).tolist()
+
+def joint_frames(robot: Robot, q: np.ndarray) -> Iterator[np.ndarray]:
+    """The frames ``G_0 .. G_M`` for joint vectors ``q`` (..., M), one at a time, each ``(..., 4, 4)``.
+
+    ``G_0`` is the world; ``G_k = C_0 Rz(q_1 + o_1) ... C_{k-1} Rz(q_k + o_k)`` is the frame
+    just after joint ``k``, in which the chain points attached to joint ``k`` are constant.
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> g = list(joint_frames(planar_2r(), np.array([np.pi / 2, 0.0])))
+    >>> np.round(g[2][:3, 3], 12).tolist()   # joint 2 sits at the end of link 1
     [0.0, 0.5, 0.0]
     """
-    theta = np.asarray(theta, dtype=float)
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    T = np.zeros(theta.shape + (4, 4))
-    T[..., 3, 3] = 1.0
-    if convention == "standard":
-        T[..., 0, 0] = ct
-        T[..., 0, 1] = -st * ca
-        T[..., 0, 2] = st * sa
-        T[..., 0, 3] = a * ct
-        T[..., 1, 0] = st
-        T[..., 1, 1] = ct * ca
-        T[..., 1, 2] = -ct * sa
-        T[..., 1, 3] = a * st
-        T[..., 2, 1] = sa
-        T[..., 2, 2] = ca
-        T[..., 2, 3] = d
-    elif convention == "modified":
-        T[..., 0, 0] = ct
-        T[..., 0, 1] = -st
-        T[..., 0, 3] = a
-        T[..., 1, 0] = st * ca
-        T[..., 1, 1] = ct * ca
-        T[..., 1, 2] = -sa
-        T[..., 1, 3] = -sa * d
-        T[..., 2, 0] = st * sa
-        T[..., 2, 1] = ct * sa
-        T[..., 2, 2] = ca
-        T[..., 2, 3] = ca * d
-    else:
-        raise ValueError(f"convention: unknown D-H convention {convention!r}")
-    return T
+    chain = robot.chain
+    q = np.asarray(q, dtype=float)
+    batch = q.shape[:-1]
+    consts = chain.constants_array()
+    yield np.broadcast_to(np.eye(4), batch + (4, 4))
+    g = np.broadcast_to(consts[0], batch + (4, 4))
+    for k in range(chain.n_joints):
+        if k:
+            g = g @ consts[k]
+        g = g @ rot_z(q[..., k] + chain.offsets_rad[k])
+        yield g
 
 
 def chain_points(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """Chain points (distinct frame origins, then the tool point) for joint vectors ``q``.
+    """Chain points for joint vectors ``q``: each point's constant vector carried by its frame.
 
     ``q`` has shape ``(..., M)``; the result has shape ``(..., n_points, 3)``.
-    The last point is the tracked end-effector point.
+    The last point is the tracked end-effector point.  For a D-H robot the points
+    are the distinct frame origins, then the tool point.
 
     >>> from cgaplan.model.robot import planar_2r
     >>> np.round(chain_points(planar_2r(), np.array([0.0, np.pi / 2])), 12).tolist()
     [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, 0.5, 0.0]]
     """
     q = np.asarray(q, dtype=float)
-    batch = q.shape[:-1]
-    T = np.broadcast_to(np.eye(4), batch + (4, 4)).copy()
-    T[..., :3, 3] = robot.base
-    points = [T[..., :3, 3].copy()]
-    k = 0
-    for j, row in enumerate(robot.rows, start=1):
-        if row.is_joint:
-            theta = q[..., k] + row.offset
-            k += 1
-        else:
-            theta = np.full(batch, row.fixed)
-        T = T @ dh_transform(row.alpha, row.a, row.d, theta, robot.convention)
-        if j in robot.link_frames:
-            points.append(T[..., :3, 3].copy())
-    if robot.has_tool:
-        points.append(T[..., :3, :3] @ np.asarray(robot.tool) + T[..., :3, 3])
-    return np.stack(points, axis=-2)
+    joints = robot.chain.point_joints
+    v = robot.chain.point_vectors_m
+    out = np.empty(q.shape[:-1] + (len(joints), 3))
+    for k, g in enumerate(joint_frames(robot, q)):
+        on = joints == k
+        if on.any():
+            out[..., on, :] = np.einsum("...ij,nj->...ni", g[..., :3, :3], v[on]) + g[..., None, :3, 3]
+    return out
+
+
+def tool_frame(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """The tool frame ``G_M C_M T_tool`` in the world for joint vectors ``q`` (..., M): ``(..., 4, 4)``.
+
+    Its origin is the tracked point; its rotation is the tool's orientation.
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> t = tool_frame(planar_2r(), np.array([np.pi / 2, 0.0]))
+    >>> np.round(t[:3, 3], 12).tolist(), np.round(t[:3, 0], 12).tolist()
+    ([0.0, 1.0, 0.0], [0.0, 1.0, 0.0])
+    """
+    chain = robot.chain
+    *_, end = joint_frames(robot, q)
+    return end @ (chain.constants_array()[-1] @ chain.tool_array())
 
 
 def end_effector(robot: Robot, q: np.ndarray) -> np.ndarray:

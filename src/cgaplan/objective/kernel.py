@@ -4,15 +4,14 @@ penalty and fitness (eq. 13–19) in one pass over the population.
 Same maths as :func:`cgaplan.objective.evaluate` (the reference it is tested
 against, to 1e-12), laid out for speed:
 
-* The D-H chain is compiled once, in Python, into *joint steps*.  Every revolute
-  row is ``P Rz(theta) Q`` with constant ``P`` and ``Q`` (standard: ``P = I``,
-  ``Q = Tz(d) Tx(a) Rx(alpha)``; modified: ``P = Rx(alpha) Tx(a)``, ``Q = Tz(d)``),
-  ``theta = q + offset``, and fixed rows are constants, so the whole chain is
-  ``base C_0 Rz(q_1) C_1 Rz(q_2) ... Rz(q_M) C_M`` with constant ``C_k``.  A joint
-  step is then one constant 3x4 product and a plane rotation, with no per-row
-  branching on the convention or on fixed rows; every chain point (frame
-  origin, tool point) is ``G_k v`` for the frame ``G_k`` just after joint ``k`` and
-  a constant ``v``, and points before the first joint are constants.
+* The robot's general chain (:class:`cgaplan.model.robot.SerialChain`, which D-H
+  rows and URDF files are both turned into) is ``C_0 Rz(q_1) C_1 Rz(q_2) ... Rz(q_M) C_M``
+  with constant ``C_k``, the base folded into ``C_0``.  A joint step is then one
+  constant 3x4 product and a plane rotation, with no branching on how the robot
+  was described; every chain point (frame origin, capsule end, tool point) is
+  ``G_k v`` for the frame ``G_k`` just after joint ``k`` and a constant ``v``, and
+  points before the first joint are constants.  A link joins any two chain
+  points.
 * Each thread works on a block of individuals and, per individual, on tiles of
   ``TILE`` knots held in small scratch rows (structure of arrays), so that every
   stage is a straight loop over knots that LLVM turns into SIMD code.
@@ -170,10 +169,11 @@ def _deviation(nt, d, pts, row, e):
 
 
 @njit(**_JIT)
-def _link(nt, pts, l, lk):
-    """Link ``l``'s direction P2 - P1 and 1 / |P2 - P1|^2 (eq. 5), shared by every obstacle."""
-    a = 3 * l
-    b = a + 3
+def _link(nt, pts, p1, p2, lk):
+    """The direction P2 - P1 of the link from chain point ``p1`` to ``p2`` and 1 / |P2 - P1|^2 (eq. 5),
+    shared by every obstacle."""
+    a = 3 * p1
+    b = 3 * p2
     for i in range(nt):
         ux = pts[b, i] - pts[a, i]
         uy = pts[b + 1, i] - pts[a + 1, i]
@@ -186,9 +186,10 @@ def _link(nt, pts, l, lk):
 
 
 @njit(**_JIT)
-def _clearance(nt, pts, l, lk, cx, cy, cz, rad, km, kd):
-    """Eq. 5–10 for link ``l`` and one obstacle: fold D_min and D_m into ``km``, ``kd``."""
-    a = 3 * l
+def _clearance(nt, pts, p1, lk, cx, cy, cz, rad, km, kd):
+    """Eq. 5–10 for the link from chain point ``p1`` (direction in ``lk``) and one obstacle:
+    fold D_min and D_m into ``km``, ``kd``."""
+    a = 3 * p1
     for i in range(nt):
         x1 = pts[a, i]
         y1 = pts[a + 1, i]
@@ -209,13 +210,13 @@ def _clearance(nt, pts, l, lk, cx, cy, cz, rad, km, kd):
 
 
 @njit(parallel=True, **_JIT)
-def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, centres, obs_r, link_r,
+def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, centres, obs_r, link_r,
               eps, p_min, w_d, w_nc,
               fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt):
     n_p, n_j, n_k = pop.shape
     n_pts = pt_joint.shape[0]
     n_obs = centres.shape[0]
-    n_links = n_pts - 1
+    n_links = link_ends.shape[0]
     n_task = task_idx.shape[0]
     last = n_pts - 1
     n_blocks = (n_p + BLOCK - 1) // BLOCK
@@ -230,7 +231,7 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, cent
             if pt_joint[n] == 0:
                 for ax in range(3):
                     for i in range(TILE):
-                        pts[3 * n + ax, i] = const_pts[n, ax]
+                        pts[3 * n + ax, i] = pt_v[n, ax]
         for p in range(blk * BLOCK, min(n_p, (blk + 1) * BLOCK)):
             e_sum = 0.0
             e_max = 0.0
@@ -265,9 +266,10 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, cent
                 for t in range(n_task):
                     _deviation(nt, des[t, i0:i0 + nt], pts, 3 * last + task_idx[t], e)
                 for l in range(n_links):
-                    _link(nt, pts, l, lk)
+                    p1 = link_ends[l, 0]
+                    _link(nt, pts, p1, link_ends[l, 1], lk)
                     for o in range(n_obs):
-                        _clearance(nt, pts, l, lk, centres[o, 0], centres[o, 1], centres[o, 2],
+                        _clearance(nt, pts, p1, lk, centres[o, 0], centres[o, 1], centres[o, 2],
                                    link_r[l] + obs_r[o], km, kd)
                 # eq. 14 and the D_minAll / N_col statistics of eq. 16-18
                 for i in range(nt):
@@ -300,63 +302,19 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, const_pts, des, task_idx, cent
             dc_pt[p] = dc_best_i
 
 
-def _row_parts(robot: Robot, j: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(P, Q)`` with row ``j``'s transform ``P Rz(theta) Q``; a fixed row's angle is folded into ``P``."""
-    from cgaplan.model.kinematics import dh_transform
-
-    row = robot.rows[j]
-    ca, sa = math.cos(row.alpha), math.sin(row.alpha)
-    angle = 0.0 if row.is_joint else row.fixed
-    rz = dh_transform(0.0, 0.0, 0.0, angle, "standard")
-    if robot.convention == "standard":
-        q = np.array([[1.0, 0.0, 0.0, row.a], [0.0, ca, -sa, 0.0], [0.0, sa, ca, row.d],
-                      [0.0, 0.0, 0.0, 1.0]])
-        return rz, q
-    pre = np.array([[1.0, 0.0, 0.0, row.a], [0.0, ca, -sa, 0.0], [0.0, sa, ca, 0.0],
-                    [0.0, 0.0, 0.0, 1.0]])
-    q = np.eye(4)
-    q[2, 3] = row.d
-    return pre @ rz, q
-
-
 def compile_chain(robot: Robot):
-    """The chain as joint steps: ``(K, C, pt_joint, pt_v, const_pts)``.
+    """The robot's chain as joint steps: ``(K, C, pt_joint, pt_v, link_ends)``.
 
-    ``K`` (12,) is ``base C_0``; ``C[k]`` (M, 12) the constant between joints ``k``
-    and ``k + 1`` (``C[0]`` unused); each as R row-major then p.  Chain point ``n``
-    is ``G_{pt_joint[n]} pt_v[n]``, or ``const_pts[n]`` when ``pt_joint[n] == 0``.
+    ``K`` (12,) is ``C_0`` (base included); ``C[k]`` (M, 12) the constant between joints
+    ``k`` and ``k + 1`` (``C[0]`` unused); each as R row-major then p.  Chain point ``n``
+    is ``G_{pt_joint[n]} pt_v[n]``, a constant world point when ``pt_joint[n] == 0``;
+    link ``l`` joins chain points ``link_ends[l]``.
     """
-    def flat(t):
-        return np.concatenate([t[:3, :3].ravel(), t[:3, 3]])
-
-    frames = set(robot.link_frames)
-    acc = np.eye(4)
-    acc[:3, 3] = robot.base
-    k = 0
-    consts = []
-    pt_joint = [0]
-    pt_v = [np.zeros(3)]
-    const_pts = [np.asarray(robot.base, dtype=float)]
-    for j, row in enumerate(robot.rows, start=1):
-        pre, post = _row_parts(robot, j - 1)
-        if row.is_joint:
-            consts.append(acc @ pre)
-            acc = post
-            k += 1
-        else:
-            acc = acc @ pre @ post
-        if j in frames:
-            pt_joint.append(k)
-            pt_v.append(acc[:3, 3].copy())
-            const_pts.append(acc[:3, 3].copy())
-    if robot.has_tool:
-        tip = acc[:3, :3] @ np.asarray(robot.tool, dtype=float) + acc[:3, 3]
-        pt_joint.append(k)
-        pt_v.append(tip)
-        const_pts.append(tip)
-    return (np.ascontiguousarray(flat(consts[0])), np.ascontiguousarray([flat(c) for c in consts]),
-            np.asarray(pt_joint, dtype=np.int64), np.ascontiguousarray(pt_v, dtype=float),
-            np.ascontiguousarray(const_pts, dtype=float))
+    chain = robot.chain
+    consts = chain.constants_array()
+    flat = np.concatenate([consts[:-1, :3, :3].reshape(-1, 9), consts[:-1, :3, 3]], axis=1)
+    return (np.ascontiguousarray(flat[0]), np.ascontiguousarray(flat), chain.point_joints,
+            np.ascontiguousarray(chain.point_vectors_m), np.ascontiguousarray(chain.link_ends))
 
 
 class FastEvaluator:
@@ -365,14 +323,14 @@ class FastEvaluator:
     def __init__(self, problem: Problem):
         robot = problem.robot
         self.problem = problem
-        self.K, self.C, self.pt_joint, self.pt_v, self.const_pts = compile_chain(robot)
-        self.offsets = np.array([robot.rows[j].offset for j in robot.joint_rows], dtype=float)
+        self.K, self.C, self.pt_joint, self.pt_v, self.link_ends = compile_chain(robot)
+        self.offsets = np.array(robot.chain.offsets_rad, dtype=float)
         self.des = np.ascontiguousarray(problem.desired_task.T)
         self.task_idx = np.ascontiguousarray(problem.task_index)
         self.centres = np.ascontiguousarray(problem.obstacle_centres, dtype=float)
         self.obs_r = np.ascontiguousarray(problem.obstacle_radii, dtype=float)
         self.link_r = np.ascontiguousarray(problem.link_radii, dtype=float)
-        if self.link_r.shape[0] != self.pt_joint.shape[0] - 1:
+        if self.link_r.shape[0] != self.link_ends.shape[0]:
             raise ValueError("link_radius: one radius per link is needed")
         self.w = problem.penalty
         self.n_joints = robot.n_joints
@@ -388,7 +346,7 @@ class FastEvaluator:
         e_pt = np.empty((n_p, n_k))
         c_pt = np.empty((n_p, n_k))
         pr, w = self.problem, self.w
-        _evaluate(pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v, self.const_pts, self.des,
+        _evaluate(pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v, self.link_ends, self.des,
                   self.task_idx, self.centres, self.obs_r, self.link_r,
                   float(pr.safety_distance), float(w.p_min), float(w.w_dmin), float(w.w_nc),
                   f[0], f[1], f[2], f[3], f[4], ints[0], ints[1], f[5], ints[2], e_pt, c_pt)

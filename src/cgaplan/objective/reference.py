@@ -81,8 +81,9 @@ def clearance(problem: Problem, population: np.ndarray):
     Returns ``(dmin, dm)``, each ``(N_p, N_k, L, O)``.
     """
     pts = population_points(problem.robot, population)
-    p1 = pts[:, :, :-1, None, :]
-    p2 = pts[:, :, 1:, None, :]
+    ends = problem.robot.chain.link_ends  # each link joins two chain points
+    p1 = pts[:, :, ends[:, 0], None, :]
+    p2 = pts[:, :, ends[:, 1], None, :]
     c = problem.obstacle_centres[None, None, None, :, :]
     dm = centre_distance(p1, p2, c)
     dmin = dm - (problem.link_radii[:, None] + problem.obstacle_radii[None, :])
