@@ -203,6 +203,26 @@ def test_general_chains_match_reference(seed):
     assert_matches(FastEvaluator(problem)(pop), evaluate(problem, pop))
 
 
+def test_urdf_robots_match_reference():
+    # capsules fitted to collision meshes (irb140) and frame-origin segments (PUMA file)
+    pytest.importorskip("yourdfpy")
+    rtbdata = pytest.importorskip("rtbdata")
+    from pathlib import Path
+
+    from cgaplan.model.urdf import robot_from_urdf
+
+    xacro = Path(rtbdata.__file__).parent / "xacro"
+    robots = [robot_from_urdf(xacro / "abb_irb140_description/urdf/irb140.urdf", tip_link="tool0"),
+              robot_from_urdf(xacro / "unimation_puma560_description/urdf/puma560_robot.urdf",
+                              link_radius=0.05)]
+    rng = np.random.default_rng(14)
+    for robot in robots:
+        problem, pop = random_case(rng, robot=robot, n_obs=4, n_k=129, n_p=9)
+        ev = FastEvaluator(problem)(pop)
+        assert_matches(ev, evaluate(problem, pop))
+        assert ev.n_col.sum() > 0  # obstacles placed on the chain do touch the capsules
+
+
 def test_compiled_chain_reproduces_fk():
     # the joint-step form C_0 Rz C_1 ... read back by hand is the robot's FK
     rng = np.random.default_rng(13)
