@@ -23,7 +23,8 @@ from roboticstoolbox.models.URDF.URDFRobot import URDF_file  # noqa: E402
 
 from cgaplan.model.geometry import centre_distance  # noqa: E402
 from cgaplan.model.kinematics import chain_points, end_effector, tool_frame  # noqa: E402
-from cgaplan.model.urdf import (CONTINUOUS_LIMITS_RAD, Pose, box_capsule, points_capsule,  # noqa: E402
+from cgaplan.model.robot import Pose  # noqa: E402
+from cgaplan.model.urdf import (CONTINUOUS_LIMITS_RAD, box_capsule, points_capsule,  # noqa: E402
                                 resolve_mesh, robot_from_urdf)
 
 XACRO = Path(rtbdata.__file__).parent / "xacro"
@@ -44,12 +45,17 @@ def oracle(rel: str, packages):
     return rtb.Robot(elinks, name=name)
 
 
-def oracle_q(ref, path: Path, robot, q: np.ndarray) -> np.ndarray:
-    """Our joint vectors in roboticstoolbox's joint order (matched through the child link names)."""
+def oracle_links(ref, path: Path, robot) -> list:
+    """roboticstoolbox's link moved by each of our joints (matched through the child link names)."""
     joints = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False).joint_map
+    return [ref.link_dict[joints[name].child] for name in robot.joint_names]
+
+
+def oracle_q(ref, path: Path, robot, q: np.ndarray) -> np.ndarray:
+    """Our joint vectors in roboticstoolbox's joint order."""
     out = np.zeros(q.shape[:-1] + (ref.n,))
-    for k, name in enumerate(robot.joint_names):
-        out[..., ref.link_dict[joints[name].child].jindex] = q[..., k]
+    for k, link in enumerate(oracle_links(ref, path, robot)):
+        out[..., link.jindex] = q[..., k]
     return out
 
 
@@ -71,11 +77,12 @@ def test_tool_frame_matches_roboticstoolbox(rel, tip, packages):
     plain = robot_from_urdf(path, tip_link=tip)
     with_tool = robot_from_urdf(path, tip_link=tip, tool=tool)
     ref = oracle(rel, packages)
-    base = ref.base_link.name
-    end = tip or plain_tip(path)
+    if tip is None:
+        (leaf,) = ref.ee_links  # the file has one leaf, which our default tip must be
+        tip = leaf.name
     rng = np.random.default_rng(len(rel))
     q = random_q(plain, rng, 25)
-    want = np.array(ref.fkine(oracle_q(ref, path, plain, q), end=end, start=base).A)
+    want = np.array(ref.fkine(oracle_q(ref, path, plain, q), end=tip, start=ref.base_link.name).A)
     tool_t = (SE3.Trans(*tool.xyz_m) * SE3.RPY(tool.rpy_rad, order="zyx")).A
     for robot, expect in ((plain, want), (with_tool, want @ tool_t)):
         got = tool_frame(robot, q)
@@ -83,20 +90,8 @@ def test_tool_frame_matches_roboticstoolbox(rel, tip, packages):
         assert rotation_angle(got[:, :3, :3], expect[:, :3, :3]).max() <= TOL
         # the tracked point is the tool frame's origin
         np.testing.assert_allclose(end_effector(robot, q), got[:, :3, 3], rtol=0, atol=1e-12)
-    limits = [(ref.link_dict[j.child].qlim) for j in chain_joints(path, plain)]
+    limits = [link.qlim for link in oracle_links(ref, path, plain)]
     np.testing.assert_array_equal(plain.limits, np.array(limits))
-
-
-def plain_tip(path: Path) -> str:
-    model = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
-    parents = {j.parent for j in model.robot.joints}
-    (leaf,) = [link.name for link in model.robot.links if link.name not in parents]
-    return leaf
-
-
-def chain_joints(path: Path, robot):
-    joints = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False).joint_map
-    return [joints[name] for name in robot.joint_names]
 
 
 def test_frame_origin_links_follow_the_link_frames():
@@ -273,11 +268,11 @@ def test_points_capsule_of_a_round_cluster_is_one_sphere():
 
 def test_tip_defaults_and_tree_errors():
     irb = XACRO / PUBLISHED[1][0]
-    with pytest.raises(ValueError, match=r"irb140\.urdf.*leaves \['base', 'tool0'\].*tip_link"):
+    with pytest.raises(ValueError, match=r"irb140\.urdf: base_link 'base_link' has leaf links \['base', 'tool0'\] below it: give tip_link"):
         robot_from_urdf(irb)
-    with pytest.raises(ValueError, match=r"irb140\.urdf.*tip_link 'nowhere'.*no such link"):
+    with pytest.raises(ValueError, match=r"irb140\.urdf: tip_link 'nowhere' is not a link of the file"):
         robot_from_urdf(irb, tip_link="nowhere")
-    with pytest.raises(ValueError, match=r"irb140\.urdf.*tip_link 'link_2'.*not below base_link 'link_4'"):
+    with pytest.raises(ValueError, match=r"irb140\.urdf: tip_link 'link_2' is not below base_link 'link_4'"):
         robot_from_urdf(irb, base_link="link_4", tip_link="link_2")
     # a sub-chain: from link_2 to link_4 there are joints 3 and 4
     sub = robot_from_urdf(irb, base_link="link_2", tip_link="link_4")
@@ -299,32 +294,32 @@ def write_urdf(tmp_path: Path, joint_type: str, extra: str = "") -> Path:
 @pytest.mark.parametrize("kind", ["prismatic", "planar", "floating"])
 def test_unsupported_joints_are_named(tmp_path, kind):
     path = write_urdf(tmp_path, kind, '<limit lower="0" upper="0.1" effort="1" velocity="1"/>')
-    with pytest.raises(ValueError, match=rf"two\.urdf: .*{kind} joint 'second' is not supported") as err:
+    with pytest.raises(ValueError, match=rf"two\.urdf: {kind} joint 'second' is not supported") as err:
         robot_from_urdf(path)
     assert "\n" not in str(err.value)
 
 
 def test_joint_errors(tmp_path):
-    with pytest.raises(ValueError, match=r"two\.urdf: revolute joint 'second': has no <limit>"):
+    with pytest.raises(ValueError, match=r"two\.urdf: revolute joint 'second' has no <limit>"):
         robot_from_urdf(write_urdf(tmp_path, "revolute"))
     mimic = '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="first"/>'
-    with pytest.raises(ValueError, match=r"two\.urdf: revolute joint 'second': mimics 'first'"):
+    with pytest.raises(ValueError, match=r"two\.urdf: revolute joint 'second' mimics 'first'"):
         robot_from_urdf(write_urdf(tmp_path, "revolute", mimic))
     bad = '<limit lower="1" upper="-1" effort="1" velocity="1"/>'
-    with pytest.raises(ValueError, match=r"joint 'second': <limit> lower 1.0 upper -1.0"):
+    with pytest.raises(ValueError, match=r"two\.urdf: revolute joint 'second' has <limit> lower 1.0 upper -1.0"):
         robot_from_urdf(write_urdf(tmp_path, "revolute", bad))
     ok = robot_from_urdf(write_urdf(tmp_path, "continuous"))
     np.testing.assert_array_equal(ok.limits, [[-1.0, 1.0], [-2 * np.pi, 2 * np.pi]])
 
 
 def test_file_errors(tmp_path):
-    with pytest.raises(ValueError, match=r"missing\.urdf: robot: cannot read"):
+    with pytest.raises(ValueError, match=r"missing\.urdf: <robot> cannot be read"):
         robot_from_urdf(tmp_path / "missing.urdf")
     broken = tmp_path / "broken.urdf"
     broken.write_text("<robot name='x'><link name='a'></robot>")
-    with pytest.raises(ValueError, match=r"broken\.urdf: robot: cannot read"):
+    with pytest.raises(ValueError, match=r"broken\.urdf: <robot> cannot be read"):
         robot_from_urdf(broken)
     path = tmp_path / "mesh.urdf"
     path.write_text(shapes_text("meshes/none.stl"))
-    with pytest.raises(ValueError, match=r"mesh\.urdf: link 'hand' <collision> 2 mesh 'meshes/none.stl'"):
+    with pytest.raises(ValueError, match=r"mesh\.urdf: link 'hand' <collision> 2 mesh 'meshes/none.stl' cannot be loaded"):
         robot_from_urdf(path)

@@ -103,6 +103,17 @@ def pose_matrix(xyz_m, rpy_rad) -> np.ndarray:
     return t
 
 
+@dataclass(frozen=True)
+class Pose:
+    """A transform given as a URDF ``<origin>``: translation ``xyz_m`` then roll-pitch-yaw ``rpy_rad``."""
+
+    xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def matrix(self) -> np.ndarray:
+        return pose_matrix(self.xyz_m, self.rpy_rad)
+
+
 def rotation_z_to(axis) -> np.ndarray:
     """A rotation ``R_u`` (3x3) taking the z axis to the unit vector along ``axis``.
 

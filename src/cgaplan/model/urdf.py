@@ -32,22 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cgaplan.model.robot import (ChainPoint, Link, Robot, SerialChain, matrix4, pose_matrix,
+from cgaplan.model.robot import (ChainPoint, Link, Pose, Robot, SerialChain, matrix4,
                                  revolute_about, vector3)
 
 CONTINUOUS_LIMITS_RAD = (-2.0 * math.pi, 2.0 * math.pi)
 _MOVING = ("revolute", "continuous")
-
-
-@dataclass(frozen=True)
-class Pose:
-    """A transform given as URDF ``<origin>``: translation ``xyz_m`` then roll-pitch-yaw ``rpy_rad``."""
-
-    xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def matrix(self) -> np.ndarray:
-        return pose_matrix(self.xyz_m, self.rpy_rad)
 
 
 @dataclass(frozen=True)
@@ -163,8 +152,8 @@ def resolve_mesh(filename: str, urdf_path: Path) -> Path:
 
 
 def _fail(path: Path, element: str, message: str) -> ValueError:
-    text = f"{path}: {element}: {message}"
-    return ValueError(" ".join(text.split()))
+    """One line: the file, then the element and what is wrong with it."""
+    return ValueError(" ".join(f"{path}: {element} {message}".split()))
 
 
 def _load(path: Path):
@@ -187,7 +176,7 @@ def _load(path: Path):
         return yourdfpy.URDF.load(io.BytesIO(text), build_scene_graph=False, load_meshes=False,
                                   build_collision_scene_graph=False, load_collision_meshes=False)
     except Exception as exc:  # yourdfpy and the XML parser raise many kinds; one message for all
-        raise _fail(path, "robot", f"cannot read the URDF ({type(exc).__name__}: {exc})") from None
+        raise _fail(path, "<robot>", f"cannot be read ({type(exc).__name__}: {exc})") from None
 
 
 def _joint_path(path: Path, model, base_link: str | None, tip_link: str | None) -> list:
@@ -200,24 +189,24 @@ def _joint_path(path: Path, model, base_link: str | None, tip_link: str | None) 
     if base_link is None:
         roots = [name for name in links if name not in parent_joint]
         if len(roots) != 1:
-            raise _fail(path, "robot", f"expected one root link, found {roots}: give base_link")
+            raise _fail(path, "<robot>", f"has root links {roots}, not one: give base_link")
         base_link = roots[0]
     for role, name in (("base_link", base_link), ("tip_link", tip_link)):
         if name is not None and name not in model.link_map:
-            raise _fail(path, f"{role} {name!r}", f"no such link (links: {links})")
+            raise _fail(path, f"{role} {name!r}", f"is not a link of the file (links: {links})")
     if tip_link is None:
         leaves, stack, seen = [], [base_link], set()
         while stack:
             name = stack.pop()
             if name in seen:
-                raise _fail(path, f"link {name!r}", "the joints form a loop")
+                raise _fail(path, f"link {name!r}", "is reached twice: the joints form a loop")
             seen.add(name)
             below = children.get(name, [])
             leaves += [] if below else [name]
             stack += [j.child for j in below]
         if len(leaves) != 1:
             raise _fail(path, f"base_link {base_link!r}",
-                        f"the tree has leaves {sorted(leaves)}: give tip_link")
+                        f"has leaf links {sorted(leaves)} below it: give tip_link")
         tip_link = leaves[0]
     joints: list = []
     name = tip_link
@@ -227,7 +216,7 @@ def _joint_path(path: Path, model, base_link: str | None, tip_link: str | None) 
         joints.append(parent_joint[name])
         name = parent_joint[name].parent
     if not joints:
-        raise _fail(path, f"tip_link {tip_link!r}", "is base_link: no chain between them")
+        raise _fail(path, f"tip_link {tip_link!r}", "is base_link: there is no chain between them")
     return joints[::-1]
 
 
@@ -240,7 +229,7 @@ def _limits(path: Path, joint) -> tuple[float, float]:
     lo = 0.0 if joint.limit.lower is None else float(joint.limit.lower)  # URDF: defaults 0
     hi = 0.0 if joint.limit.upper is None else float(joint.limit.upper)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-        raise _fail(path, element, f"<limit> lower {lo} upper {hi} is not an interval")
+        raise _fail(path, element, f"has <limit> lower {lo} upper {hi}, not an interval")
     return lo, hi
 
 
@@ -265,7 +254,7 @@ def _geometry_capsule(path: Path, link_name: str, n: int, collision) -> Capsule:
             vertices = np.asarray(mesh.vertices, dtype=np.float64)
         except Exception as exc:  # missing file, unknown format, broken mesh
             raise _fail(path, f"{element} mesh {g.mesh.filename!r}",
-                        f"cannot load ({type(exc).__name__}: {exc})") from None
+                        f"cannot be loaded ({type(exc).__name__}: {exc})") from None
         if vertices.size == 0:
             raise _fail(path, f"{element} mesh {g.mesh.filename!r}", "has no vertices")
         scale = np.ones(3) if g.mesh.scale is None else np.asarray(g.mesh.scale, dtype=np.float64)
@@ -311,7 +300,7 @@ def robot_from_urdf(path: str | Path, base_link: str | None = None, tip_link: st
     joints = _joint_path(path, model, base_link, tip_link)
     radius = 0.0 if link_radius is None else float(link_radius)
     if not (math.isfinite(radius) and radius >= 0.0):
-        raise _fail(path, "link_radius", f"{link_radius} is not a radius >= 0")
+        raise _fail(path, f"link_radius {link_radius}", "is not a radius >= 0")
 
     acc = np.eye(4)  # the current link's frame in G_k
     k = 0
@@ -330,24 +319,19 @@ def robot_from_urdf(path: str | Path, base_link: str | None = None, tip_link: st
             try:
                 pre, acc = revolute_about(j.axis, acc @ origin, np.eye(4))
             except ValueError as exc:
-                raise _fail(path, element, f"<axis>: {exc}") from None
+                raise _fail(path, element, f"has a bad <axis> ({exc})") from None
             consts.append(pre)
             limits.append(_limits(path, j))
             names.append(j.name)
             k += 1
         else:
-            raise _fail(path, element, f"{j.type} joint {j.name!r} is not supported "
-                        "(only revolute, continuous and fixed joints)")
+            raise _fail(path, element, "is not supported (only revolute, continuous and fixed joints)")
         frames.append((j.child, k, acc))
     if not consts:
-        raise _fail(path, f"link {frames[-1][0]!r}", f"no revolute or continuous joint above it "
+        raise _fail(path, f"tip_link {frames[-1][0]!r}", f"has no revolute or continuous joint above it "
                     f"from {frames[0][0]!r}")
     consts.append(acc)
     tool_t = np.eye(4) if tool is None else tool.matrix()
-    try:
-        tool4 = matrix4(tool_t)
-    except ValueError as exc:
-        raise _fail(path, "tool", str(exc)) from None
 
     body = _Body()
     m = len(consts) - 1
@@ -372,6 +356,6 @@ def robot_from_urdf(path: str | Path, base_link: str | None = None, tip_link: st
         body.points.append(body.points[tracked])  # the tracked point goes last
     chain = SerialChain(constants=tuple(matrix4(c) for c in consts), limits_rad=tuple(limits),
                         points=tuple(body.points), links=tuple(body.links),
-                        joint_names=tuple(names), tool=tool4)
+                        joint_names=tuple(names), tool=matrix4(tool_t))
     return Robot(name=name or model.robot.name, given_chain=chain)
 
