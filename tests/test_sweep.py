@@ -160,7 +160,7 @@ def test_displacement_bound_holds_against_dense_sampling(rng):
         t = rng.random(robot.n_links)[None, :, None]
         on_link = (1 - t) * p[:, :-1] + t * p[:, 1:]
         link_travelled = np.linalg.norm(np.diff(on_link, axis=0), axis=-1).sum(axis=0)
-        assert np.all(link_travelled <= link_displacement_bound(point_bound) + 1e-12)
+        assert np.all(link_travelled <= link_displacement_bound(point_bound, robot.chain.link_ends) + 1e-12)
 
 
 def test_acceleration_bound_holds_against_second_differences(rng):
@@ -228,7 +228,7 @@ def test_sphere_link_clearance_matches_coal(rng):
     for _ in range(50):
         p1, p2, c = rng.normal(0.0, 0.5, (3, 3))
         r_link, r_obs = rng.uniform(0.01, 0.2, 2)
-        ours = sphere_link_clearance([r_link], [c], [r_obs])(np.stack([p1, p2]))[0]
+        ours = sphere_link_clearance([[0, 1]], [r_link], [c], [r_obs])(np.stack([p1, p2]))[0]
         axis = (p2 - p1) / np.linalg.norm(p2 - p1)
         # rotation taking z to the link's axis (Rodrigues), capsule centred at the link's middle
         v, cos = np.cross([0.0, 0.0, 1.0], axis), axis[2]
@@ -254,7 +254,7 @@ def two_r_example():
     robot = planar_2r()
     x = np.linspace(0.3, 0.5, 10)
     joint_path = np.vstack(ik_2r(x, x, 0.5, 0.5, +1))
-    clearance = sphere_link_clearance(robot.link_radius, [[0.4, 0.4, 0.0]], [0.004])
+    clearance = sphere_link_clearance(robot.chain.link_ends, robot.link_radius, [[0.4, 0.4, 0.0]], [0.004])
     return robot, joint_path, clearance, np.column_stack([x, x])
 
 
@@ -281,7 +281,7 @@ def test_clearance_is_tight_where_the_tip_runs_through_a_sphere_centre():
     # changes as fast as the tip moves, so the cone bound is as tight as it can be
     arm, resolution_m = one_joint_arm(), 1e-4
     angle = 0.5 * 100 / 399
-    clearance = sphere_link_clearance([0.0], [[math.cos(angle), math.sin(angle), 0.0]], [0.01])
+    clearance = sphere_link_clearance([[0, 1]], [0.0], [[math.cos(angle), math.sin(angle), 0.0]], [0.01])
     result = swept_clearance(arm, np.array([[0.0, 0.5]]), clearance, resolution_m)
     assert -0.01 - resolution_m <= result.dmin_swept_m <= -0.01 + 1e-12
     assert result.attained_m - result.dmin_swept_m <= resolution_m
@@ -303,7 +303,7 @@ def test_deviation_is_tight_on_a_circle_against_the_closed_form():
 
 def test_no_obstacle_means_infinite_clearance(rng):
     robot = random_robot(rng)
-    result = swept_clearance(robot, random_path(rng, robot), sphere_link_clearance(robot.link_radius, [], []))
+    result = swept_clearance(robot, random_path(rng, robot), sphere_link_clearance(robot.chain.link_ends, robot.link_radius, [], []))
     assert result.dmin_swept_m == math.inf and result.within_resolution
 
 
@@ -323,7 +323,7 @@ def test_swept_clearance_on_random_chains_is_never_optimistic_and_within_resolut
         robot = random_robot(rng)
         joint_path = random_path(rng, robot)
         centres, radii = spheres_near_the_motion(rng, robot, joint_path)
-        clearance = sphere_link_clearance(robot.link_radius, centres, radii)
+        clearance = sphere_link_clearance(robot.chain.link_ends, robot.link_radius, centres, radii)
         result = swept_clearance(robot, joint_path, clearance, resolution_m)
         assert result.within_resolution
         dense = clearance(chain_points(robot, dense_motion(joint_path))).min(axis=-1)  # (N_k - 1, DENSE)
@@ -335,7 +335,8 @@ def test_swept_clearance_on_random_chains_is_never_optimistic_and_within_resolut
         assert result.dmin_swept_m <= result.attained_m <= result.dmin_swept_m + resolution_m
         # dense sampling overestimates the true minimum by at most half a sample spacing times the
         # clearance's rate of change in s, which is at most the links' displacement bound over the step
-        slope = link_displacement_bound(displacement_bound(point_reach_radii(robot), np.diff(joint_path).T))
+        slope = link_displacement_bound(displacement_bound(point_reach_radii(robot), np.diff(joint_path).T),
+                                        robot.chain.link_ends)
         grid = slope.max() / (2 * (DENSE - 1))
         assert dense.min() - result.dmin_swept_m <= resolution_m + grid + 1e-9
 
@@ -383,3 +384,24 @@ def test_deviation_of_the_two_r_example_by_dense_sampling():
     assert 1e-5 < dense < 1e-3
     _, curvature = deviation_rates(point_reach_radii(robot), joint_path, desired)
     assert dense - 1e-12 <= result.max_deviation_m <= dense + resolution_m + dense_miss(curvature, DENSE) + 1e-9
+
+
+def test_bounds_hold_on_general_chains(rng):
+    # robots given as a chain (arbitrary joint axes, links between any points, as from a URDF):
+    # the chain's own reach bound, against dense sampling of the real motion
+    from tests.test_kernel import random_chain_robot
+    for _ in range(20):
+        robot = random_chain_robot(rng)
+        assert not robot.is_dh
+        q0 = rng.uniform(-np.pi, np.pi, robot.n_joints)
+        dq = rng.normal(0.0, 0.4, robot.n_joints)
+        s = np.linspace(0.0, 1.0, 2001)
+        p = chain_points(robot, q0 + s[:, None] * dq)
+        point_bound = displacement_bound(point_reach_radii(robot), dq)
+        travelled = np.linalg.norm(np.diff(p, axis=0), axis=-1).sum(axis=0)
+        assert np.all(travelled <= point_bound + 1e-12)
+        ends = robot.chain.link_ends
+        t = rng.random(len(ends))[None, :, None]
+        on_link = (1 - t) * p[:, ends[:, 0]] + t * p[:, ends[:, 1]]
+        link_travelled = np.linalg.norm(np.diff(on_link, axis=0), axis=-1).sum(axis=0)
+        assert np.all(link_travelled <= link_displacement_bound(point_bound, ends) + 1e-12)

@@ -121,8 +121,7 @@ class CGA:
         self.sigma_max = max(1.0, config.operators.sigma_max_fraction * self.n_k)
         self.widths = (config.operators.mutation_sigma_min, self.sigma_max, config.operators.mutation_sigma_log)
         self.repair = op.REPAIRS[config.operators.repair]
-        rows = problem.robot.rows
-        self.reach = float(sum(np.hypot(r.a, r.d) for r in rows) + np.linalg.norm(problem.robot.tool))
+        self.reach = problem.robot.reach_m
         self.breed_params = breed_params(config.operators, self.sigma_max, self.reach)
         self.breed_late = breed_params(config.operators, self.sigma_max, self.reach, repair=False)
         # distances between curves on a subsample of knots: branches differ everywhere

@@ -61,7 +61,8 @@ class Objective:
         q = np.asarray(joint_path, dtype=float)
         ev = self(q[None])
         pr = self.problem
-        swept = swept_clearance(pr.robot, q, sphere_link_clearance(pr.link_radii, pr.obstacle_centres,
+        swept = swept_clearance(pr.robot, q, sphere_link_clearance(pr.robot.chain.link_ends, pr.link_radii,
+                                                                   pr.obstacle_centres,
                                                                    pr.obstacle_radii),
                                 resolution_m=SWEPT_RESOLUTION_M)
         between = max_deviation_between_knots(pr.robot, q, pr.desired_task, pr.task_index,

@@ -53,8 +53,8 @@ def point_frames(robot: Robot) -> np.ndarray:
     return np.array(frames, dtype=np.int64)
 
 
-def point_reach_radii(robot: Robot) -> np.ndarray:
-    """R[n, k]: a bound, valid in every configuration, of the distance from chain point n to joint k's axis.
+def dh_reach_radii(robot: Robot) -> np.ndarray:
+    """:func:`point_reach_radii` for a robot given by D-H rows, tighter than the chain's bound.
 
     Shape ``(n_points, M)``, metres.  ``R[n, k] = 0`` where joint ``k`` does
     not move point ``n`` (the point comes before the joint in the chain).
@@ -79,7 +79,7 @@ def point_reach_radii(robot: Robot) -> np.ndarray:
     Later rows ``i > j`` up to the point's frame add ``sqrt(a_i^2 + d_i^2)``.
 
     >>> from cgaplan.model.robot import planar_2r
-    >>> point_reach_radii(planar_2r()).tolist()   # base, elbow, tool
+    >>> dh_reach_radii(planar_2r()).tolist()   # base, elbow, tool
     [[0.0, 0.0], [0.5, 0.0], [1.0, 0.5]]
     """
     rows = robot.rows
@@ -101,6 +101,41 @@ def point_reach_radii(robot: Robot) -> np.ndarray:
         + tool_length[:, None]
     )
     return np.where(frames[:, None] >= joint_frame[None, :], reach, 0.0)
+
+
+def point_reach_radii(robot: Robot) -> np.ndarray:
+    """R[n, k]: a bound, valid in every configuration, of the distance from chain point n to joint k's axis.
+
+    Shape ``(n_points, M)``, metres.  ``R[n, k] = 0`` where joint ``k`` does
+    not move point ``n`` (the point comes before the joint in the chain).
+
+    The chain is ``C_0 Rz(q_1) C_1 ... Rz(q_M) C_M`` (:class:`~cgaplan.model.robot.SerialChain`):
+    joint k turns about the z axis of the frame ``G_k`` in which it acts, whose
+    origin ``o_k`` lies on that axis and is fixed to the body before joint k (it
+    depends on ``q_1 .. q_{k-1}`` only, which :func:`acceleration_bound` relies
+    on).  A point attached after joint ``j >= k`` with constant vector ``v`` is
+    reached from ``o_k`` through the constant translations of ``C_k .. C_{j-1}``
+    and then ``v``; rotations keep lengths, so its distance to ``o_k``, and hence
+    to the axis, is at most ``|t(C_k)| + ... + |t(C_{j-1})| + |v|``.
+
+    For a robot given by D-H rows :func:`dh_reach_radii` is used: it knows that a
+    row's ``a`` and ``d`` are perpendicular, which the general chain's bound cannot.
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> point_reach_radii(planar_2r()).tolist()   # base, elbow, tool
+    [[0.0, 0.0], [0.5, 0.0], [1.0, 0.5]]
+    """
+    if robot.is_dh:
+        return dh_reach_radii(robot)
+    chain = robot.chain
+    m = chain.n_joints
+    step = np.linalg.norm(chain.constants_array()[:, :3, 3], axis=1)  # |t(C_i)|, i = 0..M
+    to_joint = np.concatenate([[0.0, 0.0], np.cumsum(step[1:m])])  # sum of |t(C_i)|, i = 1..j-1, at j
+    joint_n = chain.point_joints
+    vec_n = np.linalg.norm(chain.point_vectors_m, axis=1)
+    k = np.arange(1, m + 1)
+    reach = to_joint[joint_n][:, None] - to_joint[k][None, :] + vec_n[:, None]
+    return np.where(joint_n[:, None] >= k[None, :], reach, 0.0)
 
 
 def displacement_bound(radii: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -151,15 +186,17 @@ def acceleration_bound(radii: np.ndarray, dq: np.ndarray) -> np.ndarray:
     return weight @ np.asarray(radii, dtype=float).T
 
 
-def link_displacement_bound(point_bound: np.ndarray) -> np.ndarray:
+def link_displacement_bound(point_bound: np.ndarray, link_ends: np.ndarray) -> np.ndarray:
     """Bound of the motion of every point of each link: the larger of its two end points' bounds.
 
-    ``point_bound`` is ``(..., n_points)``; the result is ``(..., n_links)``.
+    ``point_bound`` is ``(..., n_points)``, ``link_ends`` the chain point indices of each
+    link's ends ``(n_links, 2)``; the result is ``(..., n_links)``.
 
-    >>> link_displacement_bound(np.array([0.0, 0.1, 0.25])).tolist()
+    >>> link_displacement_bound(np.array([0.0, 0.1, 0.25]), np.array([[0, 1], [1, 2]])).tolist()
     [0.1, 0.25]
     """
-    return np.maximum(point_bound[..., :-1], point_bound[..., 1:])
+    ends = np.asarray(link_ends, dtype=np.int64).reshape(-1, 2)
+    return np.maximum(point_bound[..., ends[:, 0]], point_bound[..., ends[:, 1]])
 
 
 def cone_lower_bound(f_a: np.ndarray, f_b: np.ndarray, drop: np.ndarray) -> np.ndarray:
@@ -284,24 +321,26 @@ def certified_minimum(
 
 
 def sphere_link_clearance(
-    robot_link_radii: npt.ArrayLike, centres: npt.ArrayLike, radii: npt.ArrayLike
+    link_ends: npt.ArrayLike, robot_link_radii: npt.ArrayLike, centres: npt.ArrayLike, radii: npt.ArrayLike
 ) -> LinkClearance:
     """Callback for :func:`swept_clearance`: each link's least eq. 10 ``D_m - (R_L + R_O)`` over spheres.
 
-    ``robot_link_radii`` ``(n_links,)``, ``centres`` ``(O, 3)``, ``radii``
-    ``(O,)``, all in metres.  With no sphere every clearance is infinite.
+    ``link_ends`` ``(n_links, 2)`` chain point indices, ``robot_link_radii`` ``(n_links,)``,
+    ``centres`` ``(O, 3)``, ``radii`` ``(O,)``, all in metres.  With no sphere every
+    clearance is infinite.
 
-    >>> clear = sphere_link_clearance([0.1], [[0.5, 1.0, 0.0]], [0.2])
+    >>> clear = sphere_link_clearance([[0, 1]], [0.1], [[0.5, 1.0, 0.0]], [0.2])
     >>> clear(np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]])).round(12).tolist()
     [0.7]
     """
+    ends = np.asarray(link_ends, dtype=np.int64).reshape(-1, 2)
     link_r = np.asarray(robot_link_radii, dtype=float)
     centre = np.asarray(centres, dtype=float).reshape(-1, 3)
     obstacle_r = np.asarray(radii, dtype=float).reshape(-1)
 
     def clearance(points: np.ndarray) -> np.ndarray:
-        p1 = points[..., :-1, None, :]
-        p2 = points[..., 1:, None, :]
+        p1 = points[..., ends[:, 0], None, :]
+        p2 = points[..., ends[:, 1], None, :]
         d = cylisphere_sphere_distance(p1, p2, link_r[:, None], centre, obstacle_r)
         return d.min(axis=-1, initial=np.inf)
 
@@ -353,7 +392,8 @@ def swept_clearance(
     """
     joint_path = np.asarray(joint_path, dtype=float)
     radii = point_reach_radii(robot)
-    slopes = link_displacement_bound(displacement_bound(radii, np.diff(joint_path, axis=1).T))
+    slopes = link_displacement_bound(displacement_bound(radii, np.diff(joint_path, axis=1).T),
+                                     robot.chain.link_ends)
 
     def bound(interval: np.ndarray, width: np.ndarray, f_a: np.ndarray, f_b: np.ndarray) -> np.ndarray:
         return cone_lower_bound(f_a, f_b, slopes[interval] * width[:, None])
