@@ -1,0 +1,136 @@
+"""The state of a run after one generation has been evaluated, and how it is reached.
+
+A strategy (:mod:`.single`, :mod:`.islands`) makes the next population; the
+state is then settled the same way whatever made it (:func:`settle`): each
+island's leader, the solutions among the leaders (§5's tolerance criterion),
+and the traces the stopping rules read (:mod:`.termination`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from cgaplan.cga.archive import Archive
+from cgaplan.objective.criteria import acceptable
+from cgaplan.objective.reference import Evaluation
+
+
+@dataclass(frozen=True)
+class Island:
+    """A block ``[start, stop)`` of the population that runs its own CGA.
+
+    A single population is one island over all of it.
+    """
+
+    start: int
+    stop: int
+    born: int  # the first generation it bred
+    best_cost: float = np.inf  # E + P of its leader when it last made progress
+    last_progress: int = 0
+    within_since: int | None = None  # since when its leader is a solution
+    solution: int | None = None  # index into the archive's solutions of the one it found
+
+    @property
+    def size(self) -> int:
+        return self.stop - self.start
+
+
+@dataclass(frozen=True, eq=False)
+class SearchState:
+    """A generation's evaluated population and what the run knows after it."""
+
+    generation: int
+    population: np.ndarray  # (N_p, M, N_k)
+    evaluation: Evaluation
+    islands: tuple[Island, ...]
+    leaders: tuple[int, ...]  # each island's best individual
+    leader_values: tuple[dict, ...]  # their objective values (:func:`values`)
+    archive: Archive
+    best_fitness: tuple[float, ...]  # per generation: the best of the population
+    best_so_far: tuple[float, ...]  # per generation: the best yet, solutions of retired islands included
+    fresh_retired: int = 0  # islands born after the newest solution that have since retired
+
+    @property
+    def best_leader(self) -> int:
+        """Which island's leader is the population's best (the first of equals)."""
+        return int(np.argmax(self.evaluation.fitness[list(self.leaders)]))
+
+
+def values(ev: Evaluation, k: int) -> dict:
+    """Individual ``k``'s objective values as plain numbers (what a :class:`Candidate` holds)."""
+    return {
+        "fitness": float(ev.fitness[k]),
+        "total_deviation": float(ev.total_deviation[k]),
+        "max_deviation": float(ev.max_deviation[k]),
+        "penalty": float(ev.penalty[k]),
+        "dmin_all": float(ev.dmin_all[k]),
+        "dmin_point": int(ev.dmin_point[k]),
+        "n_col": int(ev.n_col[k]),
+        "dcentre_all": float(ev.dcentre_all[k]),
+        "dcentre_point": int(ev.dcentre_point[k]),
+        "jumps": int(ev.jumps[k]) if ev.jumps is not None else 0,
+    }
+
+
+def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = True) -> bool:
+    """A solution by the one definition (:func:`cgaplan.objective.criteria.acceptable`).
+
+    >>> v = {"max_deviation": 0.0005, "n_col": 2, "jumps": 0}
+    >>> within_tolerance(v, 0.001), within_tolerance(v, 0.001, needs_clearance=False)
+    (False, True)
+    """
+    return bool(acceptable(values["max_deviation"], values["n_col"], values["jumps"], tolerance,
+                           require_clearance=needs_clearance))
+
+
+def island_leaders(fitness: np.ndarray, islands: Sequence[Island]) -> tuple[int, ...]:
+    """The index of each island's fittest individual (the first of equals).
+
+    >>> island_leaders(np.array([0.1, 0.3, 0.3, 0.2]), [Island(0, 3, 0), Island(3, 4, 0)])
+    (1, 3)
+    """
+    return tuple(isl.start + int(np.argmax(fitness[isl.start:isl.stop])) for isl in islands)
+
+
+def discover(islands: Sequence[Island], leaders: Sequence[int], leader_values: Sequence[dict],
+             population: np.ndarray, archive: Archive, generation: int, tolerance_m: float,
+             needs_clearance: bool) -> tuple[tuple[Island, ...], Archive]:
+    """The solutions among the leaders, offered to the archive island by island.
+
+    Each island's ``within_since`` follows whether its leader is a solution; one
+    that already found a solution updates it, another adds its leader if distinct.
+    """
+    out = []
+    for isl, k, v in zip(islands, leaders, leader_values):
+        if not within_tolerance(v, tolerance_m, needs_clearance):
+            out.append(replace(isl, within_since=None))
+            continue
+        archive, solution = archive.offer(population[k], v, generation, isl.solution)
+        out.append(replace(isl, within_since=generation if isl.within_since is None else isl.within_since,
+                           solution=solution))
+    return tuple(out), archive
+
+
+def settle(generation: int, population: np.ndarray, evaluation: Evaluation, islands: Sequence[Island],
+           archive: Archive, before: SearchState | None, fresh_retired: int, tolerance_m: float,
+           needs_clearance: bool) -> SearchState:
+    """The state after ``generation``'s population has been evaluated.
+
+    ``before`` is the previous generation's state (None for the first); a new
+    distinct solution restarts the count of fresh islands retired.
+    """
+    leaders = island_leaders(evaluation.fitness, islands)
+    leader_values = tuple(values(evaluation, k) for k in leaders)
+    islands, archive = discover(islands, leaders, leader_values, population, archive, generation,
+                                tolerance_m, needs_clearance)
+    if archive.last_new == generation:
+        fresh_retired = 0
+    best = max(v["fitness"] for v in leader_values)
+    now = max(best, archive.best_fitness())
+    best_fitness = (before.best_fitness if before else ()) + (best,)
+    so_far = before.best_so_far if before else ()
+    return SearchState(generation, population, evaluation, islands, leaders, leader_values, archive,
+                       best_fitness, so_far + (max(now, so_far[-1]) if so_far else now,), fresh_retired)
