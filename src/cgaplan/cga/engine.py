@@ -81,8 +81,8 @@ class CGA:
         multi = len(islands) > 1
         self.strategy: Strategy
         if multi:
-            self.strategy = Islands(breeder, rng, evaluate, n_p, islands, archive, config.islands, tolerance,
-                                    clearance)
+            self.strategy = Islands(breeder, rng, evaluate, n_p, islands, archive, config.islands.niche_patience,
+                                    tolerance, clearance)
         else:
             self.strategy = SinglePopulation(breeder, rng, evaluate, n_p, archive, tolerance, clearance,
                                              config.operators.immigration_window,

@@ -23,7 +23,6 @@ import numpy as np
 
 from cgaplan.cga import operators as op
 from cgaplan.cga.archive import Archive, near
-from cgaplan.cga.config import IslandsConfig
 from cgaplan.cga.offspring import Breeder
 from cgaplan.cga.state import Island, SearchState, settle
 from cgaplan.objective.reference import Evaluation
@@ -120,7 +119,7 @@ def review(state: SearchState, patience: int) -> Review:
     """
     gen, pop, archive = state.generation, state.population, state.archive
     islands = list(state.islands)
-    order = np.argsort(-state.evaluation.fitness[list(state.leaders)], kind="stable")
+    order = np.argsort([-v["fitness"] for v in state.leader_values], kind="stable")
     retired: dict[int, str] = {}
     kept: list[np.ndarray] = []
     for i in order:
@@ -147,7 +146,7 @@ class Islands:
     population: int
     layout: tuple[Island, ...]  # from :func:`layout`
     archive: Archive  # the empty archive the run starts with
-    config: IslandsConfig
+    patience: int  # generations an island may go without progress, or stay done
     tolerance_m: float
     needs_clearance: bool
 
@@ -162,7 +161,7 @@ class Islands:
     def step(self, state: SearchState) -> SearchState:
         """One generation: kept islands breed, retired ones are re-seeded away from all known."""
         gen, pop = state.generation, state.population
-        rev = review(state, self.config.niche_patience)
+        rev = review(state, self.patience)
         last_new = state.archive.last_new if state.archive.last_new is not None else -1
         fresh = state.fresh_retired + sum(rev.islands[i].born > last_new for i in rev.retired)
         kept = [i for i in range(len(rev.islands)) if i not in rev.retired]

@@ -17,10 +17,12 @@ def stagnant(best_fitness: tuple[float, ...], generation: int, window: int, thre
     """The paper's extinction trigger: at every ``window``-th generation, the best fitness
     gained less than ``threshold`` over the last ``window`` generations.
 
-    >>> stagnant((0.5, 0.6, 0.605), 2, 2, 0.01), stagnant((0.5, 0.6, 0.7), 2, 2, 0.01)
-    (False, False)
-    >>> stagnant((0.5, 0.504, 0.505), 2, 2, 0.01), stagnant((0.5, 0.504, 0.505), 1, 2, 0.01)
-    (True, False)
+    >>> stagnant((0.5, 0.504, 0.505), 2, 2, 0.01)  # gained 0.005 in 2 generations
+    True
+    >>> stagnant((0.5, 0.6, 0.605), 2, 2, 0.01)  # gained 0.105
+    False
+    >>> stagnant((0.5, 0.504, 0.505, 0.505), 3, 2, 0.01)  # not a multiple of the window
+    False
     """
     return generation >= window and generation % window == 0 and \
         best_fitness[-1] - best_fitness[-1 - window] < threshold

@@ -56,7 +56,7 @@ class SearchState:
     @property
     def best_leader(self) -> int:
         """Which island's leader is the population's best (the first of equals)."""
-        return int(np.argmax(self.evaluation.fitness[list(self.leaders)]))
+        return int(np.argmax([v["fitness"] for v in self.leader_values]))
 
 
 def values(ev: Evaluation, k: int) -> dict:

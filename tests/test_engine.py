@@ -1,0 +1,189 @@
+"""The CGA engine: the same seed gives the run the engine gave before its split, bit for bit;
+its parts (offspring of blocks, single population, recorder, result, Ctrl-C) on small cases."""
+
+import doctest
+import hashlib
+import importlib
+import json
+
+import numpy as np
+import pytest
+
+from cgaplan.cga import CGA, make_config
+from cgaplan.cga.archive import Archive, Candidate
+from cgaplan.cga.engine import result
+from cgaplan.cga.offspring import child_order, first_parents, make_breeder
+from cgaplan.cga.recorder import Recorder
+from cgaplan.cga.single import SinglePopulation
+from cgaplan.cga.state import Island, SearchState
+
+# Fingerprints of runs of the engine as it was before it was split into strategies,
+# stopping rules, archive and recorder (commit d9ea363), on this checkout's objective.
+# Together they go through extinction and immigration, both initialisations and
+# repairs, islands merged, done and stale, every stopping rule, both kernels.
+FINGERPRINTS = {
+    "paper-extinction": ("2r-path1", "paper", dict(population=40, max_generations=40, immigration_window=4,
+                                                   immigration_threshold=1.0, stall_window=15), 0,
+                         "stall", 37, "88b57ecdfc4fc56c"),
+    "paper-mixed-clip": ("puma-path1", "paper", dict(population=30, max_generations=12, init="mixed",
+                                                     repair="clip", immigration_window=5,
+                                                     immigration_threshold=1.0), 3,
+                         "max-generations", 12, "644d1e9969806705"),
+    "single-tolerance": ("puma-path1", "default", dict(population=80, max_generations=200, niches=1,
+                                                       immigration_window=10, immigration_threshold=0.5), 0,
+                         "tolerance", 148, "98077d5f63975c3b"),
+    "single-target": ("2r-path2", "default", dict(population=80, max_generations=300, niches=1,
+                                                  target_fitness=0.99), 0,
+                      "target-fitness", 56, "be61dbd057995f50"),
+    "islands-tolerance": ("2r-path2", "default", dict(population=100, max_generations=300, niche_patience=8), 0,
+                          "tolerance", 161, "996b60b7ebbdec76"),
+    "islands-stall": ("2r-path1", "default", dict(population=100, max_generations=300, niche_patience=6,
+                                                  stall_window=40), 1,
+                      "stall", 126, "7796826213a03fec"),
+    "islands-numpy-differential": ("puma-path2", "default", dict(population=40, max_generations=25, niches=3,
+                                                                 niche_patience=3, differential_rate=0.3,
+                                                                 kernel="numpy"), 1,
+                                   "max-generations", 25, "8272a1d9eee4325d"),
+    "islands-three-solutions": ("puma-path2", "default", dict(population=100, max_generations=300,
+                                                              niche_patience=10), 0,
+                                "max-generations", 300, "c2b5d7264717c5ff"),
+    "no-early-stop": ("2r-path1", "default", dict(population=30, max_generations=20, early_stop=False,
+                                                  knotwise_elite=False), 5,
+                      "max-generations", 20, "c4571a15131568b9"),
+}
+
+
+def fingerprint(run) -> str:
+    """A hash of everything a run returns but its wall time."""
+    h = hashlib.sha256()
+    hist = run.history
+    for series in (hist.best_fitness, hist.best_max_deviation, hist.best_dmin_all, hist.n_niches):
+        h.update(np.asarray(series, dtype=float).tobytes())
+    h.update(np.asarray(hist.knot_angles).tobytes())
+    for c in run.candidates + [run.population_best]:
+        h.update(np.ascontiguousarray(c.joint_path).tobytes())
+        h.update(json.dumps([c.values, c.found_generation, c.origin], sort_keys=True).encode())
+    h.update(json.dumps([run.termination, run.generations]).encode())
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name", FINGERPRINTS)
+def test_same_seed_same_run_as_before_the_split(seed_problems, name):
+    case, preset, over, seed, termination, generations, expected = FINGERPRINTS[name]
+    run = CGA(seed_problems[case], make_config(preset, **over), np.random.default_rng(seed)).run()
+    assert (run.termination, run.generations) == (termination, generations)
+    assert fingerprint(run) == expected
+
+
+@pytest.mark.parametrize("module", ["archive", "engine", "islands", "offspring", "recorder", "single", "state",
+                                    "termination"])
+def test_worked_examples(module):
+    mod = importlib.import_module(f"cgaplan.cga.{module}")
+    assert doctest.testmod(mod).failed == 0
+
+
+def test_child_order_and_first_parents_follow_the_breeding_code():
+    rng = np.random.default_rng(0)
+    pairs, children = [3, 1, 4], [5, 2, 8]  # odd, even and full blocks
+    take = child_order(pairs, children)
+    assert take.tolist() == [0, -1, 1, -2, 2, 3, -4, 4, -5, 5, -6, 6, -7, 7, -8]
+    pa, pb = rng.integers(0, 50, 8), rng.integers(50, 100, 8)
+    err = rng.random((100, 3))
+    # how breed_reference pairs each child with its first parent's error
+    np.testing.assert_array_equal(err[first_parents(pa, pb, take)],
+                                  np.concatenate([err[pa], err[pb][::-1]])[take])
+
+
+@pytest.fixture
+def small(seed_problems):
+    prob = seed_problems["2r-path1"]
+    cfg = make_config("paper", population=21, max_generations=5)
+    return prob, cfg
+
+
+def test_each_block_keeps_its_elites_best_first(small):
+    prob, cfg = small
+    breeder = make_breeder(prob, cfg)
+    cga = CGA(prob, cfg, np.random.default_rng(0))
+    s = cga.strategy.start()
+    new = np.full_like(s.population, np.nan)
+    breeder.next_blocks(np.random.default_rng(1), s.population, s.evaluation, [(0, 10), (10, 21)], new)
+    f = s.evaluation.fitness
+    for start, stop in [(0, 10), (10, 21)]:  # 10 % elites: 1 of each block
+        np.testing.assert_array_equal(new[start], s.population[start + np.argmax(f[start:stop])])
+    assert not np.isnan(new).any()
+    lim = prob.limits
+    assert np.all((new >= lim[:, :1] - 1e-12) & (new <= lim[:, 1:] + 1e-12))
+
+
+def test_extinction_keeps_the_best_then_immigrants_then_mutants(small):
+    prob, cfg = small
+    strategy = CGA(prob, cfg, np.random.default_rng(0)).strategy
+    assert isinstance(strategy, SinglePopulation)
+    best = np.tile(np.linspace(-0.5, 0.5, prob.n_knots), (2, 1))  # each joint spans 1 rad
+    out = strategy.extinction(best, np.zeros(prob.n_knots))
+    assert out.shape == (21, 2, prob.n_knots)
+    np.testing.assert_array_equal(out[0], best)
+    # 20 new: 10 immigrants with free end points, then 10 copies of the best, each
+    # mutated by bumps no taller than its joints' range (eq. 25, as printed)
+    gap = np.abs(out[1:] - best).max(axis=(1, 2))
+    assert np.all(gap[10:] <= 1.0) and np.all(gap[10:] > 0)
+    assert np.sum(gap[:10] > 1.0) >= 5
+
+
+def state_of(pop, fitness, islands, archive=None, generation=0):
+    """A settled state of a hand-made population: the leaders from ``fitness`` alone."""
+    leaders = tuple(i.start + int(np.argmax(fitness[i.start:i.stop])) for i in islands)
+    vals = tuple({"fitness": float(fitness[k]), "max_deviation": 1.0 - fitness[k], "dmin_all": 0.1}
+                 for k in leaders)
+    return SearchState(generation, pop, None, tuple(islands), leaders, vals,
+                       archive or Archive(0.3, np.arange(3)), (max(fitness),), (max(fitness),))
+
+
+def test_recorder_follows_the_populations_best():
+    pop = np.arange(4 * 2 * 3, dtype=float).reshape(4, 2, 3)
+    s = state_of(pop, np.array([0.1, 0.4, 0.7, 0.2]), [Island(0, 2, 0), Island(2, 4, 0)], generation=7)
+    calls = []
+    rec = Recorder(3, lambda gen, best: calls.append((gen, best["fitness"])))
+    rec.record(s)
+    h = rec.history
+    assert h.knots == (0, 1, 2) and h.best_fitness == [0.7] and h.n_niches == [2]
+    assert h.best_max_deviation == [pytest.approx(0.3)] and h.best_dmin_all == [0.1]
+    np.testing.assert_array_equal(h.knot_angles[0], pop[2].T)  # (knots, M)
+    assert calls == [(7, 0.7)]
+
+
+def test_result_lists_solutions_then_islands_without_one_then_the_archive():
+    pop = np.arange(6 * 1 * 3, dtype=float).reshape(6, 1, 3)
+    sol = Candidate(pop[0].copy(), {"fitness": 0.5}, 2, "solution")
+    gave_up = Candidate(pop[5].copy(), {"fitness": 0.1}, 3, "archive")
+    arch = Archive(0.3, np.arange(3), solutions=(sol,), retired=(gave_up,))
+    islands = [Island(0, 2, 0, solution=0), Island(2, 4, 0), Island(4, 6, 0)]
+    s = state_of(pop, np.array([0.9, 0.1, 0.3, 0.4, 0.2, 0.6]), islands, arch, generation=9)
+    run = result(s, "stall", Recorder(3).history, 1.5)
+    assert [c.origin for c in run.candidates] == ["solution", "island", "island", "archive"]
+    assert [c.found_generation for c in run.candidates] == [2, 9, 9, 3]
+    np.testing.assert_array_equal(run.candidates[1].joint_path, pop[3])
+    # the best alive is reported even when it is an island's solution
+    assert run.population_best.values["fitness"] == 0.9
+    assert (run.termination, run.generations, run.wall_time_s) == ("stall", 9, 1.5)
+
+
+def test_ctrl_c_during_a_generation_returns_the_last_evaluated_one(small):
+    prob, cfg = small
+    calls = []
+    inner = CGA(prob, cfg, np.random.default_rng(0)).strategy.evaluate
+
+    def evaluate(pop):
+        calls.append(pop.copy())
+        if len(calls) == 4:  # generation 3 being evaluated
+            raise KeyboardInterrupt
+        return inner(pop)
+
+    run = CGA(prob, make_config("paper", population=21, max_generations=50), np.random.default_rng(0),
+              evaluate=evaluate).run()
+    assert run.termination == "interrupted" and run.generations == 2
+    assert len(run.history.best_fitness) == 3
+    ev = inner(calls[2])
+    np.testing.assert_array_equal(run.population_best.joint_path, calls[2][np.argmax(ev.fitness)])
+    assert run.population_best.values["fitness"] == run.history.best_fitness[-1]
