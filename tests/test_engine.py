@@ -15,7 +15,7 @@ from cgaplan.cga.engine import result
 from cgaplan.cga.offspring import child_order, first_parents, make_breeder
 from cgaplan.cga.recorder import Recorder
 from cgaplan.cga.single import SinglePopulation
-from cgaplan.cga.state import Island, SearchState
+from cgaplan.cga.state import Island, SearchState, Trace
 
 # Fingerprints of runs of the engine as it was before it was split into strategies,
 # stopping rules, archive and recorder (commit d9ea363), on this checkout's objective.
@@ -137,7 +137,7 @@ def state_of(pop, fitness, islands, archive=None, generation=0):
     vals = tuple({"fitness": float(fitness[k]), "max_deviation": 1.0 - fitness[k], "dmin_all": 0.1}
                  for k in leaders)
     return SearchState(generation, pop, None, tuple(islands), leaders, vals,
-                       archive or Archive(0.3, np.arange(3)), (max(fitness),), (max(fitness),))
+                       archive or Archive(0.3, np.arange(3)), Trace.of([max(fitness)]), Trace.of([max(fitness)]))
 
 
 def test_recorder_follows_the_populations_best():

@@ -7,7 +7,7 @@ from cgaplan.cga import CGA, make_config
 from cgaplan.cga.archive import Archive, Candidate
 from cgaplan.cga.islands import ANCHOR_CANDIDATES, anchored, layout, progressed, retirement, review
 from cgaplan.cga.offspring import make_breeder
-from cgaplan.cga.state import Island, SearchState
+from cgaplan.cga.state import Island, SearchState, Trace
 
 
 def curve(*levels, n_k=5):
@@ -85,7 +85,7 @@ def test_review_recycles_merged_done_and_stale_islands_fittest_first():
     )
     archive = Archive(0.3, np.arange(5), solutions=(Candidate(curve(2.0, 2.0), {"fitness": 0.7}, 0, "solution"),))
     vals = tuple({"fitness": f} for f in fitness)
-    state = SearchState(5, pop, None, islands, (0, 2, 4, 6, 8), vals, archive, (0.95,), (0.95,))
+    state = SearchState(5, pop, None, islands, (0, 2, 4, 6, 8), vals, archive, Trace.of([0.95]), Trace.of([0.95]))
     rev = review(state, patience=5)
     assert list(rev.retired.items()) == [(0, "merged"), (2, "merged"), (3, "done"), (4, "stale")]
     assert rev.islands[1].last_progress == 5 and rev.islands[1].best_cost == pytest.approx(1 / 0.9 - 1)

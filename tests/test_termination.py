@@ -5,7 +5,7 @@ import pytest
 
 from cgaplan.cga.archive import Archive, Candidate
 from cgaplan.cga.config import TerminationConfig
-from cgaplan.cga.state import SearchState
+from cgaplan.cga.state import SearchState, Trace
 from cgaplan.cga.termination import (AnyOf, MaxGenerations, Stall, TargetFitness, ToleranceExplored,
                                      safer_pending, stopping_rules)
 
@@ -22,7 +22,7 @@ def state(generation=0, best_fitness=(0.5,), best_so_far=(0.5,), solutions=(), l
         Candidate(np.zeros((1, 2)), v, 0, "solution") for v in solutions))
     return SearchState(generation=generation, population=np.zeros((1, 1, 2)), evaluation=None, islands=(),
                        leaders=tuple(range(len(leaders))), leader_values=tuple(leaders), archive=archive,
-                       best_fitness=tuple(best_fitness), best_so_far=tuple(best_so_far),
+                       best_fitness=Trace.of(best_fitness), best_so_far=Trace.of(best_so_far),
                        fresh_retired=fresh_retired)
 
 

@@ -9,19 +9,19 @@ import numpy as np
 
 from cgaplan.cga.archive import Archive
 from cgaplan.cga.offspring import Breeder
-from cgaplan.cga.state import Island, SearchState, settle
+from cgaplan.cga.state import Island, SearchState, Trace, settle
 from cgaplan.objective.reference import Evaluation
 
 
-def stagnant(best_fitness: tuple[float, ...], generation: int, window: int, threshold: float) -> bool:
+def stagnant(best_fitness: Trace, generation: int, window: int, threshold: float) -> bool:
     """The paper's extinction trigger: at every ``window``-th generation, the best fitness
     gained less than ``threshold`` over the last ``window`` generations.
 
-    >>> stagnant((0.5, 0.504, 0.505), 2, 2, 0.01)  # gained 0.005 in 2 generations
+    >>> stagnant(Trace.of([0.5, 0.504, 0.505]), 2, 2, 0.01)  # gained 0.005 in 2 generations
     True
-    >>> stagnant((0.5, 0.6, 0.605), 2, 2, 0.01)  # gained 0.105
+    >>> stagnant(Trace.of([0.5, 0.6, 0.605]), 2, 2, 0.01)  # gained 0.105
     False
-    >>> stagnant((0.5, 0.504, 0.505, 0.505), 3, 2, 0.01)  # not a multiple of the window
+    >>> stagnant(Trace.of([0.5, 0.504, 0.505, 0.505]), 3, 2, 0.01)  # not a multiple of the window
     False
     """
     return generation >= window and generation % window == 0 and \

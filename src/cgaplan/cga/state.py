@@ -8,8 +8,8 @@ and the traces the stopping rules read (:mod:`.termination`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -39,6 +39,47 @@ class Island:
 
 
 @dataclass(frozen=True, eq=False)
+class Trace:
+    """One number per generation, up to a state's own, for the rules that look back.
+
+    A state's trace is a prefix of one list that the states after it append to,
+    so a run keeps its traces in linear time (a tuple per state would copy the
+    whole past every generation); appending to a trace that is no longer the
+    longest copies its prefix first.
+
+    >>> a = Trace.of([0.1, 0.2])
+    >>> b = a.then(0.3)
+    >>> b[-1], b[-3], len(a), a[-1]
+    (0.3, 0.1, 2, 0.2)
+    >>> a.then(0.4)[-1], b[-1]
+    (0.4, 0.3)
+    """
+
+    values: list[float] = field(default_factory=list)
+    length: int = 0
+
+    @classmethod
+    def of(cls, values: Iterable[float]) -> "Trace":
+        v = list(values)
+        return cls(v, len(v))
+
+    def then(self, value: float) -> "Trace":
+        """This trace with ``value`` appended."""
+        shared = self.values if len(self.values) == self.length else self.values[:self.length]
+        shared.append(value)
+        return Trace(shared, self.length + 1)
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __getitem__(self, i: int) -> float:
+        """Entry ``i`` of this state's trace; a negative ``i`` counts back from its last."""
+        if not -self.length <= i < self.length:
+            raise IndexError(i)
+        return self.values[i if i >= 0 else self.length + i]
+
+
+@dataclass(frozen=True, eq=False)
 class SearchState:
     """A generation's evaluated population and what the run knows after it."""
 
@@ -49,8 +90,8 @@ class SearchState:
     leaders: tuple[int, ...]  # each island's best individual
     leader_values: tuple[dict, ...]  # their objective values (:func:`values`)
     archive: Archive
-    best_fitness: tuple[float, ...]  # per generation: the best of the population
-    best_so_far: tuple[float, ...]  # per generation: the best yet, solutions of retired islands included
+    best_fitness: Trace  # per generation: the best of the population
+    best_so_far: Trace  # per generation: the best yet, solutions of retired islands included
     fresh_retired: int = 0  # islands born after the newest solution that have since retired
 
     @property
@@ -130,7 +171,7 @@ def settle(generation: int, population: np.ndarray, evaluation: Evaluation, isla
         fresh_retired = 0
     best = max(v["fitness"] for v in leader_values)
     now = max(best, archive.best_fitness())
-    best_fitness = (before.best_fitness if before else ()) + (best,)
-    so_far = before.best_so_far if before else ()
+    best_fitness = (before.best_fitness if before else Trace()).then(best)
+    so_far = before.best_so_far if before else Trace()
     return SearchState(generation, population, evaluation, islands, leaders, leader_values, archive,
-                       best_fitness, so_far + (max(now, so_far[-1]) if so_far else now,), fresh_retired)
+                       best_fitness, so_far.then(max(now, so_far[-1]) if len(so_far) else now), fresh_retired)
