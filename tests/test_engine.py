@@ -15,7 +15,8 @@ from cgaplan.cga.engine import result
 from cgaplan.cga.offspring import child_order, first_parents, make_breeder
 from cgaplan.cga.recorder import Recorder
 from cgaplan.cga.single import SinglePopulation
-from cgaplan.cga.state import Island, SearchState, Trace
+from cgaplan.cga.state import Island, SearchState, Trace, settle
+from cgaplan.objective.reference import Evaluation
 
 # Fingerprints of runs of the engine as it was before it was split into strategies,
 # stopping rules, archive and recorder (commit d9ea363), on this checkout's objective.
@@ -187,3 +188,52 @@ def test_ctrl_c_during_a_generation_returns_the_last_evaluated_one(small):
     ev = inner(calls[2])
     np.testing.assert_array_equal(run.population_best.joint_path, calls[2][np.argmax(ev.fitness)])
     assert run.population_best.values["fitness"] == run.history.best_fitness[-1]
+
+
+def evaluation(fitness, max_deviation, n_col=None):
+    """An Evaluation of a hand-made population: the given values, the rest zero."""
+    n = len(fitness)
+    zeros = np.zeros(n)
+    return Evaluation(fitness=np.asarray(fitness, float), total_deviation=zeros,
+                      max_deviation=np.asarray(max_deviation),
+                      penalty=zeros, dmin_all=zeros + 0.1, dmin_point=zeros.astype(int),
+                      n_col=np.zeros(n, int) if n_col is None else np.asarray(n_col), dcentre_all=zeros,
+                      dcentre_point=zeros.astype(int), point_deviation=np.zeros((n, 3)),
+                      knot_clearance=np.zeros((n, 3)), jumps=np.zeros(n, int))
+
+
+def test_discovery_offers_each_islands_leader_that_is_a_solution():
+    pop = np.zeros((8, 1, 3))
+    pop[2:4] = 0.1  # island 1: 0.1 rad from island 0's solution
+    pop[4:6] = 2.0
+    pop[6:8] = -2.0
+    arch = Archive(0.3, np.arange(3), solutions=(Candidate(np.zeros((1, 3)), {"fitness": 0.1}, 1, "solution"),
+                                                 Candidate(np.full((1, 3), 2.0), {"fitness": 0.5}, 2, "solution")),
+                   last_new=2)
+    islands = [Island(0, 2, 0), Island(2, 4, 0), Island(4, 6, 0, within_since=2, solution=1),
+               Island(6, 8, 0, within_since=3, solution=None)]
+    # leaders 0, 2, 4, 6: the first three on the path, the last 1 cm off it
+    ev = evaluation([0.9, 0.1, 0.8, 0.1, 0.7, 0.1, 0.6, 0.1], [0.0005, 1, 0.0005, 1, 0.0005, 1, 0.01, 1])
+    s = settle(4, pop, ev, islands, arch, None, 3, 0.001, True)
+    a, b, c, d = s.islands
+    assert (a.within_since, a.solution) == (4, None)  # a copy of solution 0 found by another island
+    assert (b.within_since, b.solution) == (4, None)  # within the radius of solution 0
+    assert (c.within_since, c.solution) == (2, 1)  # its own solution, updated
+    assert (d.within_since, d.solution) == (None, None)
+    assert s.archive.solutions[1].values["fitness"] == 0.7 and s.archive.solutions[1].found_generation == 2
+    assert len(s.archive.solutions) == 2 and s.fresh_retired == 3  # nothing new: the count goes on
+
+
+def test_a_new_solution_restarts_the_count_and_raises_the_best_so_far():
+    pop = np.zeros((4, 1, 3))
+    pop[2:] = 2.0
+    arch = Archive(0.3, np.arange(3), solutions=(Candidate(np.full((1, 3), -2.0), {"fitness": 0.95}, 1,
+                                                           "solution"),))
+    before = settle(0, pop, evaluation([0.4, 0.1, 0.3, 0.1], [1.0] * 4), [Island(0, 2, 0), Island(2, 4, 0)],
+                    arch, None, 2, 0.001, True)
+    # the population's best is 0.4, the best so far the solution of an island since retired
+    assert (before.best_fitness[-1], before.best_so_far[-1], before.fresh_retired) == (0.4, 0.95, 2)
+    s = settle(1, pop, evaluation([0.6, 0.1, 0.3, 0.1], [0.0005, 1, 1, 1]), before.islands, before.archive,
+               before, 2, 0.001, True)
+    assert s.archive.last_new == 1 and s.fresh_retired == 0 and len(s.archive.solutions) == 2
+    assert [s.best_fitness[i] for i in (0, 1)] == [0.4, 0.6] and s.best_so_far[-1] == 0.95
