@@ -70,20 +70,20 @@ def main() -> None:
         sc, base = load_scenario(name)
         prob = sc.compile(base)
         rows = branch_table(prob)
-        safest = max(r["dmin_all_m"] for r in rows if r["joint_limit_feasible"] and r["collision_free"])
+        safest = next(r.criteria.dmin_all_m for r in rows if r.safest)
         res = []
         for seed in range(args.seeds):
             r = solve(prob, sc.config(args.preset, **over), seed=seed)
-            s = r.selected
-            cga = s.cga or s.summary()
+            s = r.selected.criteria
+            cga = r.selected.cga or s
             on_safest = abs(s.dmin_all_m - safest) <= 1e-4
             res.append({
                 "case": name, "seed": seed, "success": bool(r.success and on_safest),
                 "valid": r.success, "on_safest": on_safest,
-                "cga_within_tolerance": cga["max_deviation_m"] <= prob.tolerance,
-                "cga_max_deviation_m": cga["max_deviation_m"], "max_deviation_m": s.max_deviation_m,
-                "found_generation": s.found_generation, "generations": r.run.generations,
-                "termination": r.run.termination, "wall_time_s": r.wall_time_s,
+                "cga_within_tolerance": cga.max_deviation_m <= prob.tolerance,
+                "cga_max_deviation_m": cga.max_deviation_m, "max_deviation_m": s.max_deviation_m,
+                "found_generation": r.selected.found_generation, "generations": r.run.generations,
+                "termination": r.run.termination, "wall_time_s": r.run.wall_time_s,
                 "dmin_all_m": s.dmin_all_m, "fitness": s.fitness,
             })
         runs += res

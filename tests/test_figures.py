@@ -12,6 +12,7 @@ from cgaplan.cli.app import main
 from cgaplan.outputs.figures import (FIGURE_SIZE_PX, best_so_far, branch_figures, first_generation, run_figures,
                              write_run_figures)
 from cgaplan.planner.plan import solve
+from cgaplan.records import History, PlanResult
 from cgaplan.scenario import load_scenario
 
 RUN_FIGURES = {"fitness.png", "deviation.png", "cartesian.png", "joints.png", "knots.png", "dmin.png"}
@@ -26,14 +27,15 @@ def png_size(data: bytes) -> tuple[int, int]:
 def small_run():
     sc, base = load_scenario("puma-path1")
     problem = sc.compile(base)
-    return solve(problem, sc.config("default", max_generations=60, population=100), seed=0)
+    return problem, solve(problem, sc.config("default", max_generations=60, population=100), seed=0)
 
 
 def test_write_run_figures_sizes(small_run, tmp_path):
-    paths = write_run_figures(small_run, tmp_path / "plots")
+    problem, plan = small_run
+    paths = write_run_figures(problem, plan, tmp_path / "plots")
     names = {p.name for p in paths}
     assert RUN_FIGURES <= names
-    assert {f"solution-{k}.png" for k in range(1, len(small_run.solutions) + 1)} <= names
+    assert {f"solution-{k}.png" for k in range(1, len(plan.solutions) + 1)} <= names
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == sorted(names)  # nothing else left
     for p in paths:
         data = p.read_bytes()
@@ -45,7 +47,7 @@ def test_write_run_figures_sizes(small_run, tmp_path):
 def test_planar_and_3d_branches(small_run):
     sc, base = load_scenario("2r-path1")
     planar = sc.compile(base)
-    for problem in (planar, small_run.problem):
+    for problem in (planar, small_run[0]):
         figs = branch_figures(problem, branch_table(problem))
         assert len(figs) == (2 if problem.robot.name == "planar-2r" else 4)
         for f in figs:
@@ -54,29 +56,35 @@ def test_planar_and_3d_branches(small_run):
 
 
 def test_generation_marks():
-    sc, base = load_scenario("2r-path2")
-    problem = sc.compile(base)
-    h = {"best_fitness": [0.1, 0.5, 0.81, 0.9, 0.95],
-         "best_max_deviation_m": [1.0, 0.1, 0.01, 0.0009, 0.0001],
-         "best_dmin_all_m": [0.2, 0.2, 0.2, -0.01, 0.2]}
-    # F = 0.8 first at generation 2; within tolerance and clear of the obstacles first at 4
-    assert first_generation(h, problem) == (2, 4)
+    h = History(best_fitness=[0.1, 0.5, 0.81, 0.9, 0.95], best_max_deviation_m=[1.0, 0.1, 0.01, 0.0009, 0.0001],
+                best_dmin_all_m=[0.2, 0.2, 0.2, -0.01, 0.2], niches=[1] * 5, knots=(0,),
+                knot_angles_rad=np.zeros((5, 1, 2)))
+    # F = 0.8 first at generation 2; within tolerance (1 mm) and clear of the obstacles first at 4
+    assert first_generation(h, 0.001) == (2, 4)
+    assert first_generation(h, 1e-5) == (2, None)
 
 
 def test_best_so_far_keeps_the_elite():
     # the live population's best can drop when its niche is archived; the curve drawn cannot
-    assert best_so_far({"best_fitness": [0.1, 0.5, 0.3, 0.6, 0.6, 0.2]}).tolist() == [0, 1, 1, 3, 3, 3]
+    assert best_so_far(np.array([0.1, 0.5, 0.3, 0.6, 0.6, 0.2])).tolist() == [0, 1, 1, 3, 3, 3]
+    # against the running maximum, on random traces with ties
+    f = np.random.default_rng(0).integers(0, 5, 200) / 4
+    idx = best_so_far(f)
+    assert np.array_equal(f[idx], np.maximum.accumulate(f))
+    assert all(idx[g] == int(np.argmax(f[:g + 1])) for g in range(len(f)))  # the first to reach it
 
 
 def test_run_figures_from_plain_data(small_run):
-    # the same figures from the JSON a Dask worker sends back
+    # the same figures from the JSON a Dask worker sends back, rebuilt as the record
     import json
-    record = json.loads(json.dumps(small_run.to_json(include_history=True)))
-    figs = run_figures(small_run.problem, record, solutions=False)
+    problem, plan = small_run
+    back = PlanResult.from_json(json.loads(json.dumps(plan.to_json(include_history=True))))
+    figs = run_figures(problem, back, solutions=False)
     assert {f.name for f in figs} == RUN_FIGURES
     assert all("Figure" in f.caption for f in figs)
-    knots = np.asarray(record["history"]["knot_angles_rad"])
-    assert knots.shape[1:] == (3, small_run.problem.n_joints)
+    assert back.history.knot_angles_rad.shape[1:] == (3, problem.n_joints)
+    with pytest.raises(ValueError, match="history"):
+        run_figures(problem, PlanResult.from_json(plan.to_json(include_history=False)))
 
 
 def test_cli_plots(tmp_path, capsys):

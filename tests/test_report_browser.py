@@ -104,7 +104,7 @@ def test_run_report_opens_in_chromium(tmp_path):
     problem = sc.compile(base)
     result = solve(problem, sc.config("default", max_generations=60, population=100), seed=1)
     page = tmp_path / "report.html"
-    write_run_report(result, page)
+    write_run_report(problem, result, page)
     text = page.read_text(encoding="utf-8")
     self_contained(text)
     assert 'id="cgaplan-data"' in text and "<canvas" in text
@@ -117,7 +117,7 @@ def test_report_is_one_self_contained_file(tmp_path):
     problem = sc.compile(base)
     result = solve(problem, sc.config("default", max_generations=20, population=60), seed=0)
     page = tmp_path / "sub" / "r.html"
-    write_run_report(result, page)
+    write_run_report(problem, result, page)
     text = page.read_text(encoding="utf-8")
     self_contained(text)
     assert text.count("data:image/png;base64,") >= 7

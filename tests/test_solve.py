@@ -13,9 +13,9 @@ from cgaplan.scenario import load_scenario, parse_scenario
 CASES = ["2r-path1", "2r-path2", "puma-path1", "puma-path2"]
 
 
-def nearest_branch(problem, joint_path):
-    rows = [r for r in branch_table(problem) if r.get("joint_path_rad") is not None]
-    d = [float(curve_distance(joint_path[None], np.asarray(r["joint_path_rad"]).T[None])[0, 0]) for r in rows]
+def nearest_branch(problem, joint_path_rad):
+    rows = [r for r in branch_table(problem) if r.joint_path_rad is not None]
+    d = [float(curve_distance(joint_path_rad[None], r.joint_path_rad[None])[0, 0]) for r in rows]
     k = int(np.argmin(d))
     return rows[k], d[k], rows
 
@@ -26,17 +26,18 @@ def test_seed_case_selects_the_safest_feasible_branch(seed_problems, name):
     sc, _ = load_scenario(name)
     res = solve(prob, sc.config("default", max_generations=800), seed=3)
     sel = res.selected
-    assert res.success, f"{name}: {res.run.termination} max dev {sel.max_deviation_m}"
-    assert sel.max_deviation_m <= 1e-6  # polished
-    assert sel.cga["max_deviation_m"] <= 1e-3  # the CGA alone reached the tolerance
-    assert sel.collisions == 0 and sel.within_limits and sel.continuous
-    branch, dist, rows = nearest_branch(prob, sel.joint_path)
+    c = sel.criteria
+    assert res.success, f"{name}: {res.run.termination} max dev {c.max_deviation_m}"
+    assert c.max_deviation_m <= 1e-6  # polished
+    assert sel.cga.max_deviation_m <= 1e-3  # the CGA alone reached the tolerance
+    assert c.collisions == 0 and c.within_limits and c.continuous
+    branch, dist, rows = nearest_branch(prob, sel.joint_path_rad)
     assert dist < 1e-3, "the selected path lies on a closed-form branch"
-    safest = max(r["dmin_all_m"] for r in rows if r["joint_limit_feasible"] and r["collision_free"])
-    assert branch["joint_limit_feasible"] and branch["collision_free"]
-    assert sel.dmin_all_m == pytest.approx(safest, abs=1e-4)
+    safest = max(r.criteria.dmin_all_m for r in rows if r.joint_limit_feasible and r.criteria.collision_free)
+    assert branch.joint_limit_feasible and branch.criteria.collision_free
+    assert c.dmin_all_m == pytest.approx(safest, abs=1e-4)
     # every reported solution is distinct
-    paths = [s.joint_path for s in res.solutions]
+    paths = [s.joint_path_rad for s in res.solutions]
     for i in range(len(paths)):
         for j in range(i):
             assert curve_distance(paths[i][None], paths[j][None])[0, 0] >= res.config.islands.niche_radius
@@ -63,13 +64,13 @@ def test_no_early_stop_runs_exactly_max_generations(seed_problems):
     cfg = make_config("default", max_generations=25, early_stop=False)
     res = solve(seed_problems["2r-path1"], cfg, seed=0)
     assert res.run.generations == 25 and res.run.termination == "max-generations"
-    assert len(res.run.history.best_fitness) == 26  # generation 0 included
+    assert len(res.history.best_fitness) == 26  # generation 0 included
 
 
 def test_elitism_keeps_best_fitness_monotone(seed_problems):
     res = solve(seed_problems["puma-path1"], make_config("paper", max_generations=40, population=100),
                 seed=2)
-    f = np.array(res.run.history.best_fitness)
+    f = res.history.best_fitness
     assert np.all(np.diff(f) >= -1e-15)
 
 
@@ -98,7 +99,7 @@ def test_unreachable_path_is_a_failure():
     sc = parse_scenario({"robot": "planar-2r", "task": ["x", "y"],
                          "path": {"points": [[2.0, 0.0], [2.0, 0.5]], "samples": 20}})
     res = solve(sc.compile(), sc.config("default", max_generations=40), seed=0)
-    assert not res.success and res.selected.max_deviation_m > 0.5
+    assert not res.success and res.selected.criteria.max_deviation_m > 0.5
 
 
 def test_custom_chain_with_tool_solves():
@@ -114,4 +115,4 @@ def test_custom_chain_with_tool_solves():
     prob = sc.compile()
     res = solve(prob, sc.config("default", max_generations=600), seed=0)
     assert res.success
-    assert res.selected.max_deviation_m <= 1e-6 and res.selected.collisions == 0
+    assert res.selected.criteria.max_deviation_m <= 1e-6 and res.selected.criteria.collisions == 0

@@ -210,8 +210,8 @@ def bench_success(plan: Plan, threads: int | None = None) -> list[dict]:
             wall = time.perf_counter() - t0
             runs.append({"seed": seed, "success": bool(res.success), "wall_s": wall,
                          "generations": res.run.generations, "termination": res.run.termination,
-                         "max_deviation_m": res.selected.max_deviation_m,
-                         "dmin_all_m": res.selected.dmin_all_m})
+                         "max_deviation_m": res.selected.criteria.max_deviation_m,
+                         "dmin_all_m": res.selected.criteria.dmin_all_m})
         rows.append({"scenario": name, "runs": runs})
     # whole processes: interpreter start, imports, numba cache load, solve, output
     subprocess.run(_solve_cmd(SCENARIOS[0], 0, threads), stdout=subprocess.DEVNULL,
@@ -280,11 +280,11 @@ def bench_rtb(names=("puma-path1", "puma-path2"), seed: int = 0) -> list[dict]:
             q = np.asarray(sol.q, dtype=float)
             path.append(q)
         rtb_s = time.perf_counter() - t0
-        base = assess(problem, np.array(path).T)
+        base = assess(problem, np.array(path))
         t0 = time.perf_counter()
         ours = solve(problem, sc.config("default"), seed=seed)
         ours_s = time.perf_counter() - t0
-        s = ours.selected
+        s = ours.selected.criteria
 
         def summary(sol, wall):
             return {"time_s": wall, "max_deviation_m": sol.max_deviation_m,
@@ -293,7 +293,7 @@ def bench_rtb(names=("puma-path1", "puma-path2"), seed: int = 0) -> list[dict]:
                     "max_joint_step_rad": sol.max_joint_step_rad, "valid": sol.valid}
 
         rows.append({"scenario": name, "q0_rad": list(RTB_Q0), "rtb_failed_waypoints": failed,
-                     "rtb": summary(base, rtb_s), "cgaplan": summary(s, ours_s), "seed": seed})
+                     "rtb": summary(base.criteria, rtb_s), "cgaplan": summary(s, ours_s), "seed": seed})
     return rows
 
 

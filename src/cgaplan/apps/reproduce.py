@@ -1,10 +1,11 @@
 """``cgaplan reproduce``: the paper's four cases, N seeds each, beside Tables 1, 2, 4, 5 and Figures 8–41.
 
-Each case runs with seeds 0..N-1 on Dask (:mod:`cgaplan.batch`).  A run's
-distinct solutions are matched to the closed-form IK branches of
-:func:`cgaplan.branches.branch_table` (nearest joint path, wrapped angle
-difference), which gives every solution a branch label that means the same in
-every seed; the tables then report, per branch, how many seeds selected it and
+Each case runs with seeds 0..N-1 on Dask (:mod:`cgaplan.apps.batch`); each
+run comes back as plain JSON and is rebuilt as a :class:`~cgaplan.records.PlanResult`
+as it arrives.  A run's distinct solutions are matched to the closed-form IK
+branches of :func:`cgaplan.analysis.branches.branch_table` by
+:mod:`cgaplan.analysis.labels` (nearest joint path, wrapped angle difference),
+which gives every solution a branch label that means the same in every seed; the tables then report, per branch, how many seeds selected it and
 its criteria as mean ± sd over the seeds that found it.  Each difference from
 the paper gets a one-line reason.
 
@@ -27,14 +28,22 @@ import re
 import statistics
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, TypeAlias
 
 import numpy as np
 
-from cgaplan.apps.batch import RunProgress, plan_specs, record_ok, stream
-from cgaplan.outputs.figures import Figure, branch_figures, joint_path_of, run_figures, save_figures, with_caption
+from cgaplan.analysis.branches import branch_table
+from cgaplan.analysis.labels import label_plan
+from cgaplan.apps.batch import RunProgress, plan_specs, stream
+from cgaplan.model.problem import Problem
+from cgaplan.outputs.figures import Figure, branch_figures, run_figures, save_figures, with_caption
 from cgaplan.outputs.io import _default, atomic_write_text, finite_or_none
+from cgaplan.outputs.report import esc, figures_html, page, table_html, view_data, viewer_html
+from cgaplan.records import BranchRow, FailedRun, PlanResult, Solution
+from cgaplan.scenario import load_scenario
 
 TIE_M = 0.001  # branches whose D_minAll differ by less than this are a tie for selection
 D_TOL = 0.00005  # the paper prints D_minAll to 4 decimals
@@ -63,7 +72,7 @@ class PaperCase:
     table: int
     title: str
     solutions: tuple[PaperSolution, ...]
-    figures: dict  # figure kind -> the paper's figure number (None: the paper shows none)
+    figures: dict[str, int | None]  # figure kind -> the paper's figure number (None: the paper shows none)
 
     @property
     def selected(self) -> PaperSolution:
@@ -108,64 +117,23 @@ REASON_WRAP_ALL = ", so all {n} branches of this path are feasible"
 REASON_NOT_FOUND = "no run found this branch within tolerance ({found}), so the value is the closed-form branch's"
 
 
-# --- matching solutions to branches ------------------------------------------------
-def pose_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle difference in [-pi, pi]: which branch a path is on is a question of poses, and
-    theta and theta + 2 pi are the same pose (unlike a joint step, where they are a full turn).
-
-    >>> pose_difference(np.array([3.0]), np.array([-3.0])).round(6).tolist()
-    [-0.283185]
-    """
-    d = np.subtract(a, b)
-    return d - (2 * np.pi) * np.rint(d / (2 * np.pi))
+Run: TypeAlias = PlanResult | FailedRun  # one batch line, rebuilt as a record
 
 
-def _branch_paths(rows: list[dict]) -> list[tuple[str, np.ndarray]]:
-    return [(r["label"], joint_path_of(r)) for r in rows if r.get("joint_path_rad") is not None]
+def run_from_json(data: dict[str, Any]) -> Run:
+    """A batch line as a Dask worker sends it back, rebuilt as a record: the one place reproduce reads JSON."""
+    return PlanResult.from_json(data) if data.get("ok") else FailedRun.from_json(data)
 
 
-def match_branch(joint_path: np.ndarray, rows: list[dict]) -> tuple[str | None, float]:
-    """The closed-form branch nearest to a joint path ``(M, N_k)``, by mean wrapped angle difference."""
-    best, dist = None, np.inf
-    for label, ref in _branch_paths(rows):
-        if ref.shape != joint_path.shape:
-            raise ValueError("joint path shape differs from the closed-form branch's")
-        d = float(np.abs(pose_difference(joint_path, ref)).mean())
-        if d < dist:
-            best, dist = label, d
-    return best, dist
-
-
-def match_knots(joint_path: np.ndarray, rows: list[dict]) -> str | None:
-    """For a path that jumps: the nearest branch knot by knot, as ``a → b → ...``."""
-    paths = _branch_paths(rows)
-    if not paths:
-        return None
-    d = np.stack([np.abs(pose_difference(joint_path, ref)).mean(axis=0) for _, ref in paths])  # (B, N_k)
-    seq = [paths[k][0] for k in np.argmin(d, axis=0)]
-    runs = [seq[0]] + [b for a, b in zip(seq, seq[1:]) if a != b]
-    return " → ".join(runs)
-
-
-def label_record(record: dict, rows: list[dict]) -> dict:
-    """Add ``branch`` and ``branch_distance_rad`` to each solution and ``selected_branch`` to the run.
-
-    A solution with a jump (not ``continuous``) switches branch part way: its
-    label is the sequence of branches it visits, which no table column counts.
-    """
-    record["selected_branch"] = None
-    for s in record.get("solutions", []):
-        q = joint_path_of(s)
-        s["branch"], s["branch_distance_rad"] = match_branch(q, rows)
-        if not s.get("continuous", True):
-            s["branch"] = match_knots(q, rows)
-        if s.get("selected") and record.get("success"):
-            record["selected_branch"] = s["branch"]
-    return record
+def run_json(run: Run) -> dict[str, Any]:
+    """A run as ``results.json`` lists it: its batch line, without the history."""
+    if isinstance(run, FailedRun):
+        return run.to_json()
+    return {**run.to_json(include_history=False), "ok": True}
 
 
 # --- per-branch statistics over the seeds ------------------------------------------
-def _mean_sd(values: list[float]) -> tuple[float, float] | None:
+def _mean_sd(values: Sequence[float]) -> tuple[float, float] | None:
     if not values:
         return None
     return statistics.fmean(values), (statistics.stdev(values) if len(values) > 1 else 0.0)
@@ -178,64 +146,76 @@ def _pm(stat, fmt: str) -> str:
     return fmt.format(mean) + " ± " + fmt.format(sd)
 
 
-@dataclass
+def best_per_branch(plan: PlanResult) -> dict[str, Solution]:
+    """The fittest solution of one run on each branch, among those within tolerance and without a jump."""
+    best: dict[str, Solution] = {}
+    for s in plan.solutions:
+        c = s.criteria
+        if s.branch is None or not (c.within_tolerance and c.continuous):
+            continue
+        if s.branch.label not in best or c.fitness > best[s.branch.label].criteria.fitness:
+            best[s.branch.label] = s
+    return best
+
+
+@dataclass(frozen=True)
 class BranchStats:
     """One closed-form branch across the seeds of one case."""
 
-    label: str
-    row: dict  # branch_table row (closed form)
+    row: BranchRow  # the closed form
     seeds: int
-    selected: int = 0
-    found: int = 0  # seeds with a solution on this branch within tolerance, without jumps
-    fitness: list = field(default_factory=list)
-    max_deviation: list = field(default_factory=list)
-    dmin: list = field(default_factory=list)
-    dcentre: list = field(default_factory=list)
-    points: list = field(default_factory=list)
-    colliding: int = 0
+    selected: int  # seeds that selected it
+    found: tuple[Solution, ...]  # per seed that found it within tolerance without jumps: the fittest there
 
-    def to_json(self) -> dict:
-        return {"label": self.label, "seeds": self.seeds, "selected": self.selected, "found": self.found,
-                "fitness": _mean_sd(self.fitness), "max_deviation_m": _mean_sd(self.max_deviation),
-                "dmin_all_m": _mean_sd(self.dmin), "dmin_all_center_m": _mean_sd(self.dcentre),
-                "dmin_all_points": dict(Counter(self.points)), "colliding": self.colliding,
-                "closed_form": {k: v for k, v in self.row.items() if k != "joint_path_rad"}}
+    @property
+    def fitness(self) -> list[float]:
+        return [s.criteria.fitness for s in self.found]
 
+    @property
+    def max_deviation_m(self) -> list[float]:
+        return [s.criteria.max_deviation_m for s in self.found]
 
-def branch_stats(records: list[dict], rows: list[dict]) -> dict[str, BranchStats]:
-    stats = {r["label"]: BranchStats(r["label"], r, len(records)) for r in rows}
-    for rec in records:
-        if not rec.get("ok"):
-            continue
-        if rec.get("selected_branch") in stats:
-            stats[rec["selected_branch"]].selected += 1
-        best: dict[str, dict] = {}
-        for s in rec["solutions"]:
-            if s.get("branch") in stats and s["within_tolerance"] and s["continuous"]:
-                if s["branch"] not in best or s["fitness"] > best[s["branch"]]["fitness"]:
-                    best[s["branch"]] = s
-        for label, s in best.items():
-            b = stats[label]
-            b.found += 1
-            b.fitness.append(s["fitness"])
-            b.max_deviation.append(s["max_deviation_m"])
-            b.dmin.append(s["dmin_all_m"])
-            b.dcentre.append(s["dmin_all_center_m"])
-            b.points.append(s["dmin_all_point"])
-            b.colliding += s["collisions"] > 0
-    return stats
+    @property
+    def dmin_all_m(self) -> list[float]:
+        return [s.criteria.dmin_all_m for s in self.found]
+
+    @property
+    def dmin_all_center_m(self) -> list[float]:
+        return [s.criteria.dmin_all_center_m for s in self.found]
+
+    @property
+    def dmin_all_knots(self) -> list[int]:
+        return [s.criteria.dmin_all_knot for s in self.found]
+
+    @property
+    def colliding(self) -> int:
+        return sum(not s.criteria.collision_free for s in self.found)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"label": self.row.label, "seeds": self.seeds, "selected": self.selected, "found": len(self.found),
+                "fitness": _mean_sd(self.fitness), "max_deviation_m": _mean_sd(self.max_deviation_m),
+                "dmin_all_m": _mean_sd(self.dmin_all_m), "dmin_all_center_m": _mean_sd(self.dmin_all_center_m),
+                "dmin_all_points": dict(Counter(k + 1 for k in self.dmin_all_knots)), "colliding": self.colliding,
+                "closed_form": {k: v for k, v in self.row.to_json().items() if k != "joint_path_rad"}}
 
 
-def tracked_point_clearance(problem, point: int) -> float:
-    """Eq. 10 distance from the tracked point alone, at path point ``point`` (1-based), to the obstacles."""
-    p = problem.desired[point - 1]
+def branch_stats(runs: Sequence[Run], rows: Sequence[BranchRow]) -> dict[str, BranchStats]:
+    plans = [r for r in runs if isinstance(r, PlanResult)]
+    best = [best_per_branch(p) for p in plans]
+    return {r.label: BranchStats(r, len(runs), selected=sum(p.selected_branch == r.label for p in plans),
+                                 found=tuple(b[r.label] for b in best if r.label in b)) for r in rows}
+
+
+def tracked_point_clearance(problem: Problem, knot: int) -> float:
+    """Eq. 10 distance from the tracked point alone, at knot ``knot`` (0-based), to the obstacles."""
+    p = problem.desired[knot]
     r_link = float(problem.link_radii[-1])
     d = np.linalg.norm(problem.obstacle_centres - p, axis=1) - problem.obstacle_radii - r_link
     return float(d.min()) if d.size else np.inf
 
 
 # --- one table ----------------------------------------------------------------------
-@dataclass
+@dataclass(frozen=True)
 class CaseTable:
     """Paper vs ours for one case: the rows of Tables 1, 2, 4, 5 and the differences."""
 
@@ -257,7 +237,7 @@ class CaseTable:
         out += [f"- {d}" for d in self.differences] or ["- none"]
         return "\n".join(out) + "\n"
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {"table": self.case.table, "scenario": self.case.scenario, "seeds": self.seeds,
                 "succeeded": self.succeeded, "header": self.header, "rows": self.rows,
                 "differences": self.differences, "branches": {k: v.to_json() for k, v in self.stats.items()}}
@@ -271,12 +251,13 @@ def _feasible(v) -> str:
     return "–" if v is None else ("Feasible" if v else "Not feasible")
 
 
-def case_table(case: PaperCase, problem, rows: list[dict], records: list[dict], preset: str) -> CaseTable:
+def case_table(case: PaperCase, problem: Problem, rows: Sequence[BranchRow], runs: Sequence[Run],
+               preset: str) -> CaseTable:
     """Tables 1, 2, 4, 5 beside ours, with a one-line reason for every difference."""
-    n = len(records)
-    stats = branch_stats(records, rows)
-    ok = [r for r in records if record_ok(r)]
-    ran = [r for r in records if r.get("ok")]
+    n = len(runs)
+    stats = branch_stats(runs, rows)
+    ran = [r for r in runs if isinstance(r, PlanResult)]
+    n_ok = sum(r.success for r in ran)
     is_puma = problem.robot.name == "puma560"
     header = ["Criterion"]
     for s in case.solutions:
@@ -286,30 +267,33 @@ def case_table(case: PaperCase, problem, rows: list[dict], records: list[dict], 
     diffs: list[str] = []
     for s in case.solutions:
         b = stats[s.branch]
-        cf = b.row
-        found = f"{b.found}/{n}"
-        point_mode = Counter(b.points).most_common(1)
+        cf = b.row.criteria  # None: the branch leaves the reach somewhere on the path
+        cf_free = None if cf is None else cf.collision_free
+        cf_dmin = None if cf is None else cf.dmin_all_m
+        cf_centre = None if cf is None else cf.dmin_all_center_m
+        cf_point = None if cf is None else cf.dmin_all_knot + 1
+        feasible = b.row.joint_limit_feasible
+        found = f"{len(b.found)}/{n}"
+        point_mode = Counter(k + 1 for k in b.dmin_all_knots).most_common(1)
         lines["branch"] += ["–", s.branch]
         lines["selected"] += ["Selected" if s.selected else "Not selected",
                               f"{'Selected' if b.selected else 'Not selected'} ({b.selected}/{n})"]
         lines["found"] += ["–", found]
         f_stat = _mean_sd(b.fitness)
         lines["fmax"] += ["–" if s.f_max is None else repr(s.f_max), _pm(f_stat, "{:.7f}")]
-        free = cf["collision_free"]
-        free_txt = _yes(free) + (f" ({b.colliding}/{b.found} found colliding)" if b.colliding else "")
+        free_txt = _yes(cf_free) + (f" ({b.colliding}/{len(b.found)} found colliding)" if b.colliding else "")
         lines["free"] += [_yes(s.collision_free), free_txt]
-        lines["feasible"] += [_feasible(s.feasible), _feasible(cf["joint_limit_feasible"])]
-        d_stat, c_stat = _mean_sd(b.dmin), _mean_sd(b.dcentre)
+        lines["feasible"] += [_feasible(s.feasible), _feasible(feasible)]
+        d_stat, c_stat = _mean_sd(b.dmin_all_m), _mean_sd(b.dmin_all_center_m)
         cf_note = " (closed form)"
         lines["dmin"] += ["–" if s.dmin_all is None else f"{s.dmin_all:.4f}",
-                          _pm(d_stat, "{:.4f}") if d_stat else _fmt_cf(cf["dmin_all_m"], cf_note)]
-        lines["centre"] += ["–", _pm(c_stat, "{:.4f}") if c_stat else _fmt_cf(cf["dmin_all_center_m"], cf_note)]
+                          _pm(d_stat, "{:.4f}") if d_stat else _fmt_cf(cf_dmin, cf_note)]
+        lines["centre"] += ["–", _pm(c_stat, "{:.4f}") if c_stat else _fmt_cf(cf_centre, cf_note)]
         if point_mode:
             p, k = point_mode[0]
-            lines["point"] += ["–" if s.dmin_point is None else str(s.dmin_point), f"{p} ({k}/{b.found})"]
+            lines["point"] += ["–" if s.dmin_point is None else str(s.dmin_point), f"{p} ({k}/{len(b.found)})"]
         else:
-            lines["point"] += ["–" if s.dmin_point is None else str(s.dmin_point),
-                               _fmt_cf(cf["dmin_all_point"], cf_note, "{}")]
+            lines["point"] += ["–" if s.dmin_point is None else str(s.dmin_point), _fmt_cf(cf_point, cf_note, "{}")]
 
         # every difference from the paper, with its reason
         name = f"Sol. {s.number} ({s.branch})"
@@ -318,24 +302,24 @@ def case_table(case: PaperCase, problem, rows: list[dict], records: list[dict], 
                 diffs.append(f"{name}, F_max: paper {s.f_max!r}, ours not found within tolerance in any seed: "
                              + _missed_reason(b, n))
             elif abs(f_stat[0] - s.f_max) > 0.5 * 10 ** -_decimals(s.f_max):
-                dev = max(b.max_deviation) * 1e3
+                dev = max(b.max_deviation_m) * 1e3
                 reason = REASON_FMAX.format(dev=f"≤ {dev:.2g}") if preset != "paper" else REASON_FMAX_PAPER
                 diffs.append(f"{name}, F_max: paper {s.f_max!r}, ours {f_stat[0]:.7f}: {reason}")
-        if s.collision_free is not None and free is not None and s.collision_free != free:
-            diffs.append(f"{name}, collision-free: paper {_yes(s.collision_free)}, ours {_yes(free)}: "
+        if s.collision_free is not None and cf_free is not None and s.collision_free != cf_free:
+            diffs.append(f"{name}, collision-free: paper {_yes(s.collision_free)}, ours {_yes(cf_free)}: "
                          + (REASON_GEOMETRY if is_puma else "our closed-form branch differs from the paper's"))
-        if s.feasible is not None and s.feasible != cf["joint_limit_feasible"]:
-            if not s.feasible and cf["joint_limit_feasible"]:
+        if s.feasible is not None and s.feasible != feasible:
+            if not s.feasible and feasible:
                 reason = REASON_WRAP
-                if all(r["joint_limit_feasible"] for r in rows):
+                if all(r.joint_limit_feasible for r in rows):
                     reason += REASON_WRAP_ALL.format(n=len(rows))
             else:
                 reason = "our joint limits (Table 3, digest item 5) reject this branch"
             diffs.append(f"{name}, joint-limit feasibility: paper {_feasible(s.feasible)}, "
-                         f"ours {_feasible(cf['joint_limit_feasible'])}: {reason}")
+                         f"ours {_feasible(feasible)}: {reason}")
         if s.dmin_all is not None:
-            ours_d = d_stat[0] if d_stat else cf["dmin_all_m"]
-            ours_c = c_stat[0] if c_stat else cf["dmin_all_center_m"]
+            ours_d = d_stat[0] if d_stat else cf_dmin
+            ours_c = c_stat[0] if c_stat else cf_centre
             src = "" if d_stat else " (closed form; " + REASON_NOT_FOUND.format(found=found) + ")"
             if ours_d is not None and abs(ours_d - s.dmin_all) > D_TOL:
                 if not is_puma and ours_c is not None and abs(ours_c - s.dmin_all) <= CENTRE_MATCH_M:
@@ -346,24 +330,24 @@ def case_table(case: PaperCase, problem, rows: list[dict], records: list[dict], 
                     reason = "our clearance differs from the paper's for this branch"
                 diffs.append(f"{name}, D_minAll: paper {s.dmin_all:.4f}, ours {ours_d:.4f}{src}: {reason}")
         if s.dmin_point is not None:
-            ours_p = point_mode[0][0] if point_mode else cf["dmin_all_point"]
+            ours_p = point_mode[0][0] if point_mode else cf_point
             if ours_p != s.dmin_point:
                 reason = REASON_GEOMETRY if is_puma else "our nearest path point differs from the paper's"
                 diffs.append(f"{name}, D_minAll sample point: paper {s.dmin_point}, ours {ours_p}: {reason}")
-    diffs[:0] = _selection_differences(case, problem, stats, n, len(ok), len(ran))
+    diffs[:0] = _selection_differences(case, problem, stats, n, n_ok, len(ran))
     names = {"branch": "Branch (closed-form IK)", "selected": "Selected by CGA (seeds)",
              "found": "Found within tolerance, no jump (seeds)", "fmax": "F_max", "free": "Collision free",
              "feasible": "Joint limit feasibility", "dmin": "D_minAll, eq. 10 (m)",
              "centre": "D_minAll to obstacle centres (m)", "point": "D_minAll sample point (seeds)"}
     table_rows = [[names[k]] + v for k, v in lines.items()]
-    gens = [r["generations"] for r in ran]
-    walls = [r["wall_time_s"] for r in ran]
-    runs_line = (f"{n} runs (seeds 0–{n - 1}), preset `{preset}`: {len(ok)} found a valid solution"
+    gens = [r.run.generations for r in ran]
+    walls = [r.run.wall_time_s for r in ran]
+    runs_line = (f"{n} runs (seeds 0–{n - 1}), preset `{preset}`: {n_ok} found a valid solution"
                  + (f", {n - len(ran)} failed to run" if len(ran) < n else "")
                  + (f"; generations {_pm(_mean_sd(gens), '{:.0f}')}, wall time per run "
                     f"{_pm(_mean_sd(walls), '{:.2f}')} s" if ran else "")
                  + ". Ours: mean ± sd over the seeds that found the branch.")
-    return CaseTable(case, n, len(ok), header, table_rows, diffs, stats, runs_line)
+    return CaseTable(case, n, n_ok, header, table_rows, diffs, stats, runs_line)
 
 
 def _fmt_cf(v, note: str, fmt: str = "{:.4f}") -> str:
@@ -376,10 +360,10 @@ def _decimals(x: float) -> int:
 
 
 def _missed_reason(b: BranchStats, n: int) -> str:
-    return f"the runs found it in {b.found}/{n} seeds within the budget"
+    return f"the runs found it in {len(b.found)}/{n} seeds within the budget"
 
 
-def _selection_differences(case: PaperCase, problem, stats: dict[str, BranchStats], n: int, n_ok: int,
+def _selection_differences(case: PaperCase, problem: Problem, stats: dict[str, BranchStats], n: int, n_ok: int,
                            n_ran: int) -> list[str]:
     """Where our selection differs from the paper's, and why."""
     paper = case.selected
@@ -387,23 +371,23 @@ def _selection_differences(case: PaperCase, problem, stats: dict[str, BranchStat
     if want.selected == n:
         return []
     out = []
-    d_want = want.row["dmin_all_m"]
+    want_cf = want.row.criteria  # closed form; None: out of reach
     for label, b in stats.items():
         if label == paper.branch or not b.selected:
             continue
-        d = b.row["dmin_all_m"]
+        cf = b.row.criteria
         head = (f"Selection: paper selects Sol. {paper.number} ({paper.branch}); ours selected {label} "
                 f"in {b.selected}/{n} seeds: ")
-        if d is not None and d_want is not None and d - d_want > TIE_M:
+        if cf is not None and want_cf is not None and cf.dmin_all_m - want_cf.dmin_all_m > TIE_M:
             out.append(head + f"under our link geometry {label} is the safer branch (closed-form D_minAll "
-                       f"{d:.4f} vs {d_want:.4f} m), while the paper's distances make Sol. {paper.number} "
-                       "safer; " + REASON_GEOMETRY)
-        elif d is not None and d_want is not None and abs(d - d_want) <= TIE_M:
-            p = b.row["dmin_all_point"]
-            at_tip = abs(tracked_point_clearance(problem, p) - d) < 1e-4 and \
-                abs(tracked_point_clearance(problem, want.row["dmin_all_point"]) - d_want) < 1e-4
-            where = (f" (for both the nearest point is the tracked point itself, at path point {p})"
-                     if at_tip else "")
+                       f"{cf.dmin_all_m:.4f} vs {want_cf.dmin_all_m:.4f} m), while the paper's distances make "
+                       f"Sol. {paper.number} safer; " + REASON_GEOMETRY)
+        elif cf is not None and want_cf is not None and abs(cf.dmin_all_m - want_cf.dmin_all_m) <= TIE_M:
+            d, d_want = cf.dmin_all_m, want_cf.dmin_all_m
+            at_tip = abs(tracked_point_clearance(problem, cf.dmin_all_knot) - d) < 1e-4 and \
+                abs(tracked_point_clearance(problem, want_cf.dmin_all_knot) - d_want) < 1e-4
+            where = (f" (for both the nearest point is the tracked point itself, at path point "
+                     f"{cf.dmin_all_knot + 1})" if at_tip else "")
             out.append(head + f"the two branches tie in D_minAll ({d:.4f} vs {d_want:.4f} m){where}, so the "
                        "choice between them turns on sub-millimetre differences between runs")
         else:
@@ -416,43 +400,55 @@ def _selection_differences(case: PaperCase, problem, stats: dict[str, BranchStat
 
 
 # --- the whole reproduction -------------------------------------------------------
-@dataclass
-class Case:
-    name: str
-    problem: object
-    rows: list[dict]
-    records: list[dict] = field(default_factory=list)
-    table: CaseTable | None = None
-    figures: list[Figure] = field(default_factory=list)
-    representative: dict | None = None
-
-
-def representative(records: list[dict]) -> dict | None:
+def representative(runs: Sequence[Run]) -> PlanResult | None:
     """The run whose figures stand for the case: the lowest seed that selected the most-selected branch."""
-    ok = sorted((r for r in records if record_ok(r)), key=lambda r: r["seed"])
+    plans = sorted((r for r in runs if isinstance(r, PlanResult)), key=lambda r: r.seed)
+    ok = [r for r in plans if r.success]
     if ok:
-        mode = Counter(r["selected_branch"] for r in ok).most_common(1)[0][0]
-        return next(r for r in ok if r["selected_branch"] == mode)
-    ran = sorted((r for r in records if r.get("ok")), key=lambda r: r["seed"])
-    return ran[0] if ran else None
+        mode = Counter(r.selected_branch for r in ok).most_common(1)[0][0]
+        return next(r for r in ok if r.selected_branch == mode)
+    return plans[0] if plans else None
 
 
-def case_figures(case: Case) -> list[Figure]:
-    paper = PAPER[case.name]
+def case_figures(name: str, problem: Problem, rows: Sequence[BranchRow], rep: PlanResult | None) -> list[Figure]:
+    """Each closed-form branch drawn as the arm, then the representative run's figures, captioned with the
+    paper's figure numbers."""
+    paper = PAPER[name]
     numbers = {s.branch: f"Sol. {s.number} ({s.branch})" for s in paper.solutions}
     by_label = {s.branch: s for s in paper.solutions}
-    figs = []
-    for f in branch_figures(case.problem, case.rows, numbers):
-        label = next(r["label"] for r in case.rows if f.name == f"branch-{r['label'].replace('/', '-')}.png")
-        figs.append(with_caption(f, f"Paper Figure {by_label[label].figure}: {f.caption}"))
-    rep = case.representative
+    figs = [with_caption(f, f"Paper Figure {by_label[r.label].figure}: {f.caption}")
+            for r in rows for f in branch_figures(problem, [r], numbers)]
     if rep is not None:
-        for f in run_figures(case.problem, rep, solutions=False):
+        for f in run_figures(problem, rep, solutions=False):
             num = paper.figures.get(f.kind)
             lead = f"Paper Figure {num}: " if num else "(no paper figure for this case) "
-            figs.append(with_caption(f, f"{lead}{f.caption.split(' (as ')[0]}; seed {rep['seed']}, "
-                                     f"selected {rep.get('selected_branch') or 'solution'}."))
+            figs.append(with_caption(f, f"{lead}{f.caption.split(' (as ')[0]}; seed {rep.seed}, "
+                                     f"selected {rep.selected_branch or 'solution'}."))
     return figs
+
+
+@dataclass(frozen=True)
+class Case:
+    """One of the paper's cases, reproduced: its closed-form branches, every run, the table and the figures."""
+
+    name: str
+    problem: Problem
+    rows: tuple[BranchRow, ...]
+    runs: tuple[Run, ...]  # by seed
+    table: CaseTable
+    representative: PlanResult | None
+    figures: tuple[Figure, ...]
+
+    @property
+    def all_succeeded(self) -> bool:
+        return all(isinstance(r, PlanResult) and r.success for r in self.runs)
+
+
+def make_case(name: str, problem: Problem, rows: Sequence[BranchRow], runs: Sequence[Run], preset: str) -> Case:
+    runs = sorted(runs, key=lambda r: r.seed)
+    rep = representative(runs)
+    return Case(name, problem, tuple(rows), tuple(runs), case_table(PAPER[name], problem, rows, runs, preset),
+                rep, tuple(case_figures(name, problem, rows, rep)))
 
 
 def intro(command: str, seeds: int, preset: str, overrides: dict) -> list[str]:
@@ -469,7 +465,7 @@ def intro(command: str, seeds: int, preset: str, overrides: dict) -> list[str]:
             "by the joint ranges of its Figures 13, 20, 30 and 39."]
 
 
-def tables_markdown(cases: list[Case], paragraphs: list[str]) -> str:
+def tables_markdown(cases: Sequence[Case], paragraphs: list[str]) -> str:
     out = ["# Paper vs ours: Tables 1, 2, 4, 5", ""]
     for p in paragraphs:
         out += [p, ""]
@@ -478,9 +474,8 @@ def tables_markdown(cases: list[Case], paragraphs: list[str]) -> str:
     return "\n".join(out)
 
 
-def report_html(cases: list[Case], paragraphs: list[str]) -> str:
+def report_html(cases: Sequence[Case], paragraphs: list[str]) -> str:
     """The reproduction as one self-contained page (tables, 3D views, figures)."""
-    from cgaplan.outputs.report import esc, figures_html, page, table_html, view_data, viewer_html
 
     def md(text: str) -> str:  # the Markdown of tables.md has only `code` spans inline
         return re.sub(r"`([^`]*)`", r"<code>\1</code>", esc(text))
@@ -499,16 +494,11 @@ def report_html(cases: list[Case], paragraphs: list[str]) -> str:
                     + "".join(f"<li>{md(d)}</li>" for d in t.differences or ["none"]) + "</ul>")
         rep = c.representative
         if rep is not None:
-            q = np.asarray(rep["joint_path_rad"], dtype=float).T
-            title = f"{c.name}: seed {rep['seed']}, {rep.get('selected_branch') or 'best solution'}"
-            views[c.name] = view_data(c.problem, q, title)
+            title = f"{c.name}: seed {rep.seed}, {rep.selected_branch or 'best solution'}"
+            views[c.name] = view_data(c.problem, rep.selected.joint_path_rad, title)
             body.append(f"<h3>Selected motion</h3>{viewer_html(c.name)}")
-        body.append(f"<h3>Figures</h3>{figures_html(c.figures, prefix=c.name + '-')}")
+        body.append(f"<h3>Figures</h3>{figures_html(list(c.figures), prefix=c.name + '-')}")
     return page("cgaplan: reproduction of the paper's Tables 1, 2, 4, 5 and Figures 8–41", "".join(body), views)
-
-
-def strip_history(record: dict) -> dict:
-    return {k: v for k, v in record.items() if k != "history"}
 
 
 def round_floats(data, digits: int = RESULT_DIGITS):
@@ -525,30 +515,23 @@ def round_floats(data, digits: int = RESULT_DIGITS):
 def reproduce(out_dir: Path, seeds: int = 12, preset: str = "default", scheduler: str | None = None,
               overrides: dict | None = None, command: str = "cgaplan reproduce") -> list[Case]:
     """Run the four cases and write tables.md, results.json, report.html and figures/ into ``out_dir``."""
-    from cgaplan.analysis.branches import branch_table
-    from cgaplan.scenario import load_scenario
-
     t0 = time.perf_counter()
     overrides = dict(overrides or {})
-    cases = []
+    problems = {}
     for name in CASES:
         sc, base = load_scenario(name)
-        problem = sc.compile(base)
-        cases.append(Case(name, problem, branch_table(problem)))
+        problems[name] = sc.compile(base)
+    rows = {name: branch_table(p) for name, p in problems.items()}
+    runs: dict[str, list[Run]] = {name: [] for name in CASES}
     specs = plan_specs(CASES, range(seeds), preset, overrides, with_history=True)
-    by_name = {c.name: c for c in cases}
     with RunProgress(len(specs), "reproduce") as progress:
-        for rec in stream(specs, scheduler):
-            case = by_name[rec["scenario"]]
-            if rec.get("ok"):
-                label_record(rec, case.rows)
-            case.records.append(rec)
-            progress.advance(rec)
-    for c in cases:
-        c.records.sort(key=lambda r: r["seed"])
-        c.table = case_table(PAPER[c.name], c.problem, c.rows, c.records, preset)
-        c.representative = representative(c.records)
-        c.figures = case_figures(c)
+        for line in stream(specs, scheduler):
+            run = run_from_json(line)
+            if isinstance(run, PlanResult):
+                run = label_plan(run, rows[run.scenario])
+            runs[run.scenario].append(run)
+            progress.advance(line)
+    cases = [make_case(name, problems[name], rows[name], runs[name], preset) for name in CASES]
 
     out_dir = Path(out_dir)
     paragraphs = intro(command, seeds, preset, overrides)
@@ -558,10 +541,10 @@ def reproduce(out_dir: Path, seeds: int = 12, preset: str = "default", scheduler
         "command": command, "seeds": seeds, "preset": preset, "overrides": overrides,
         "wall_time_s": time.perf_counter() - t0,
         "cases": {c.name: c.table.to_json() for c in cases},
-        "runs": [strip_history(r) for c in cases for r in c.records],
+        "runs": [run_json(r) for c in cases for r in c.runs],
     }
     for c in cases:
-        save_figures(c.figures, out_dir / "figures" / c.name)
+        save_figures(list(c.figures), out_dir / "figures" / c.name)
     atomic_write_text(out_dir / "tables.md", md)
     atomic_write_text(out_dir / "results.json", json.dumps(round_floats(finite_or_none(results)), default=_default,
                                                            allow_nan=False, separators=(",", ":")) + "\n")

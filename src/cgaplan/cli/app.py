@@ -72,26 +72,27 @@ def _print_closed_ok(show) -> None:
 
 
 def _summary(result, console: Console) -> None:
-    j = result.selected
+    j = result.selected.criteria
     verdict = "success" if result.success else "FAILED: no solution within tolerance, collision-free and within limits"
     console.print(f"[bold]{result.scenario}[/bold] seed {result.seed} preset {result.preset}: {verdict}")
     console.print(f"  termination {result.run.termination} after {result.run.generations} generations, "
-                  f"{result.wall_time_s:.2f} s")
+                  f"{result.run.wall_time_s:.2f} s")
     console.print(f"  fitness {j.fitness:.6f}  max deviation {j.max_deviation_m * 1e3:.6f} mm  "
-                  f"D_minAll {j.dmin_all_m:.4f} m at point {j.dmin_all_point} "
+                  f"D_minAll {j.dmin_all_m:.4f} m at point {j.dmin_all_knot + 1} "
                   f"(to centres {j.dmin_all_center_m:.4f} m)  collisions {j.collisions}")
-    if j.polish:
-        p = j.polish
-        state = "accepted" if p["accepted"] else f"rejected ({p['reason']})"
-        console.print(f"  polish {state}: max deviation {p['max_deviation_before_m'] * 1e3:.6f} -> "
-                      f"{p['max_deviation_after_m'] * 1e3:.6f} mm")
+    if result.selected.polish:
+        p = result.selected.polish
+        state = "accepted" if p.accepted else f"rejected ({p.reason})"
+        console.print(f"  polish {state}: max deviation {p.max_deviation_before_m * 1e3:.6f} -> "
+                      f"{p.max_deviation_after_m * 1e3:.6f} mm")
     t = Table("", "fitness", "max dev mm", "D_minAll m", "point", "centre m", "collisions",
               "in limits", "no jump", "valid", title="distinct solutions")
     for k, s in enumerate(result.solutions, start=1):
-        t.add_row(("* " if s.selected else "  ") + str(k), f"{s.fitness:.5f}",
-                  f"{s.max_deviation_m * 1e3:.4f}", f"{s.dmin_all_m:.4f}", str(s.dmin_all_point),
-                  f"{s.dmin_all_center_m:.4f}", str(s.collisions), "yes" if s.within_limits else "no",
-                  "yes" if s.continuous else "no", "yes" if s.valid else "no")
+        c = s.criteria
+        t.add_row(("* " if s.selected else "  ") + str(k), f"{c.fitness:.5f}",
+                  f"{c.max_deviation_m * 1e3:.4f}", f"{c.dmin_all_m:.4f}", str(c.dmin_all_knot + 1),
+                  f"{c.dmin_all_center_m:.4f}", str(c.collisions), "yes" if c.within_limits else "no",
+                  "yes" if c.continuous else "no", "yes" if c.valid else "no")
     console.print(t)
 
 
@@ -138,13 +139,13 @@ def solve(
         write_json(json_out, data)
     if csv_out is not None:
         names = [f"joint{h + 1}" for h in range(problem.n_joints)]
-        atomic_write_text(csv_out, trajectory_csv(result.selected.joint_path, problem.times(), names))
+        atomic_write_text(csv_out, trajectory_csv(result.selected.joint_path_rad, problem.times(), names))
     if plots is not None:
         from cgaplan.outputs.figures import write_run_figures
-        write_run_figures(result, Path(plots))
+        write_run_figures(problem, result, Path(plots))
     if report is not None:
         from cgaplan.outputs.report import write_run_report
-        write_run_report(result, Path(report))
+        write_run_report(problem, result, Path(report))
     _print_closed_ok(lambda: _summary(result, err if json_out == "-" else out_console()))
     raise typer.Exit(0 if result.success else 1)
 
@@ -160,7 +161,7 @@ def branches(
     _, problem = _load(scenario)
     if problem.robot.name not in ("planar-2r", "puma560"):
         fail(f"robot: closed-form branches are built in only for planar-2r and puma560, not {problem.robot.name!r}")
-    rows = branch_table(problem)
+    rows = [r.to_json() for r in branch_table(problem)]
     if json_out is not None:
         write_json(json_out, {"scenario": problem.name, "robot": problem.robot.name, "solutions": rows})
     console = err if json_out == "-" else out_console()

@@ -81,7 +81,7 @@ def reproduce(
     Prints the tables (Markdown) on standard output.  Exit status 0 if every run
     found a valid solution, 1 otherwise (the files are written either way).
     """
-    from cgaplan.apps.batch import SchedulerError, record_ok
+    from cgaplan.apps.batch import SchedulerError
     from cgaplan.apps.reproduce import reproduce as run_reproduce
 
     overrides = _check(seeds, preset, max_generations, population)
@@ -103,7 +103,7 @@ def reproduce(
     n_fig = sum(len(c.figures) for c in cases)
     sys.stderr.write(f"reproduce: wrote {out / 'tables.md'}, {out / 'results.json'}, {out / 'report.html'} "
                      f"and {n_fig} figures under {out / 'figures'}\n")
-    all_ok = all(record_ok(r) for c in cases for r in c.records)
+    all_ok = all(c.all_succeeded for c in cases)
     raise typer.Exit(0 if all_ok else 1)
 
 

@@ -5,9 +5,9 @@ whatever it shows, so reports and documents can lay them out without reading
 them first.  Matplotlib is used through its object API with the Agg canvas
 only: no pyplot, so importing this module changes no global backend.
 
-A run is read as plain data, the dictionary of ``PlanResult.to_json()`` with its
-history, so the same code draws a run done here and one that came back from a
-Dask worker (:mod:`cgaplan.reproduce`).
+A run is read from its :class:`~cgaplan.records.PlanResult` with its history,
+beside the compiled problem it solved; a run that came back from a Dask worker
+(:mod:`cgaplan.apps.reproduce`) is rebuilt as that record first.
 
 =================  ==============================================  ==================
 file               what                                            paper
@@ -26,6 +26,7 @@ dmin.png           D_minAll of the best so far vs generation        22, 41
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -34,10 +35,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.patches import Circle
 
-from cgaplan.outputs.io import atomic_write_bytes
 from cgaplan.model.kinematics import chain_points
-from cgaplan.objective.reference import evaluate
 from cgaplan.model.problem import Problem
+from cgaplan.objective.criteria import Criteria
+from cgaplan.objective.reference import evaluate
+from cgaplan.outputs.io import atomic_write_bytes
+from cgaplan.records import BranchRow, History, PlanResult
 
 FIGURE_DPI = 100
 FIGURE_SIZE_IN = (8.0, 6.0)
@@ -73,11 +76,6 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def joint_path_of(solution: dict) -> np.ndarray:
-    """A solution's joint path as ``(M, N_k)`` radians (JSON stores it knot by knot)."""
-    return np.asarray(solution["joint_path_rad"], dtype=float).T
-
-
 # --- the arm (Figures 8, 9, 15, 16, 23–26, 32–35) ---------------------------------
 def _is_planar(problem: Problem, points: np.ndarray) -> bool:
     """Drawn in 2D when the arm, the path and the obstacles all lie in z = 0 and z is not tracked."""
@@ -95,14 +93,13 @@ def _sphere(ax, centre, radius, color="tab:red"):
                     centre[2] + radius * np.cos(v), color=color, alpha=0.45, linewidth=0, shade=True)
 
 
-def arm_figure(problem: Problem, joint_path: np.ndarray, title: str, name: str = "solution.png",
+def arm_figure(problem: Problem, joint_path_rad: np.ndarray, title: str, name: str = "solution.png",
                caption: str = "") -> Figure:
-    """The arm at a few path points, the obstacles, the desired and the traced path.
+    """The arm at a few path points of a joint path ``(N_k, M)``, the obstacles, the desired and the traced path.
 
     Planar arms are drawn in the plane, others as a 3D projection.
     """
-    q = np.asarray(joint_path, dtype=float)
-    pts = chain_points(problem.robot, q.T)  # (N_k, n_points, 3)
+    pts = chain_points(problem.robot, np.asarray(joint_path_rad, dtype=float))  # (N_k, n_points, 3)
     traced = pts[:, -1]
     knots = _pose_knots(problem.n_knots)
     colors = [(0.1, 0.3 + 0.5 * t, 0.9 - 0.6 * t) for t in np.linspace(0, 1, len(knots))]
@@ -149,56 +146,67 @@ def arm_figure(problem: Problem, joint_path: np.ndarray, title: str, name: str =
     return Figure(name, "solution", caption or title, _png(fig))
 
 
-def describe(solution: dict) -> str:
-    """One line of a solution's criteria (the rows of Tables 1–5)."""
-    free = "collision-free" if solution.get("collision_free", solution.get("collisions") == 0) else "collides"
-    feas = "feasible" if solution.get("joint_limit_feasible", solution.get("within_limits")) else "not feasible"
-    d = solution.get("dmin_all_m")
-    dtxt = "" if d is None else f", D_minAll {d:.4f} m at point {solution.get('dmin_all_point')}"
+def describe(criteria: Criteria, feasible: bool) -> str:
+    """One line of a path's criteria (the rows of Tables 1–5); ``feasible``: within the joint limits.
+
+    >>> c = Criteria(0.9, 0.1, 0.001, 0.0, 0.31237, 6, 0.36237, 6, 0, 0, 0.1, True, 0.001)
+    >>> describe(c, True)
+    'collision-free, feasible, D_minAll 0.3124 m at point 7'
+    """
+    free = "collision-free" if criteria.collision_free else "collides"
+    feas = "feasible" if feasible else "not feasible"
+    d = criteria.dmin_all_m
+    dtxt = f", D_minAll {d:.4f} m at point {criteria.dmin_all_knot + 1}" if np.isfinite(d) else ""
     return f"{free}, {feas}{dtxt}"
 
 
 # --- the run (Figures 10–14, 17–22, 27–31, 36–41) ---------------------------------
-def first_generation(history: dict, problem: Problem) -> tuple[int | None, int | None]:
+def first_generation(history: History, tolerance_m: float) -> tuple[int | None, int | None]:
     """Generations at which the best individual reached F = 0.8 and tolerance (collision-free)."""
-    f = np.asarray(history["best_fitness"], dtype=float)
-    dev = np.asarray(history["best_max_deviation_m"], dtype=float)
-    dmin = np.asarray([np.inf if v is None else v for v in history["best_dmin_all_m"]], dtype=float)
-    g08 = np.flatnonzero(f >= 0.8)
-    ok = np.flatnonzero((dev <= problem.tolerance) & (dmin > 0))
+    g08 = np.flatnonzero(history.best_fitness >= 0.8)
+    ok = np.flatnonzero((history.best_max_deviation_m <= tolerance_m) & (history.best_dmin_all_m > 0))
     return (int(g08[0]) if g08.size else None), (int(ok[0]) if ok.size else None)
 
 
-def best_so_far(history: dict) -> np.ndarray:
-    """For each generation, the generation whose best individual is the fittest so far.
+def best_so_far(best_fitness: np.ndarray) -> np.ndarray:
+    """For each generation, the generation whose best individual is the fittest so far
+    (the first to reach that fitness).
 
     The engine records the best of the live population; when a niche that holds
     the best is archived and refilled, that best leaves the population.  The
     paper's CGA keeps its elites, so its best-of-generation curve is the best so
     far: that is what Figures 10, 14, 22 and their kin show.
+
+    >>> best_so_far(np.array([0.1, 0.5, 0.3, 0.6, 0.6, 0.2])).tolist()
+    [0, 1, 1, 3, 3, 3]
     """
-    f = np.asarray(history["best_fitness"], dtype=float)
-    idx = np.zeros(len(f), dtype=int)
-    for g in range(1, len(f)):
-        idx[g] = g if f[g] > f[idx[g - 1]] else idx[g - 1]
-    return idx
+    f = np.asarray(best_fitness, dtype=float)
+    if not f.size:
+        return np.zeros(0, dtype=int)
+    record = np.concatenate([[True], f[1:] > np.maximum.accumulate(f)[:-1]])
+    return np.maximum.accumulate(np.where(record, np.arange(len(f)), 0))
 
 
-def fitness_figure(problem: Problem, record: dict) -> Figure:
-    h = record["history"]
-    f = np.asarray(h["best_fitness"], dtype=float)
+def _history(plan: PlanResult) -> History:
+    if plan.history is None:
+        raise ValueError("plan: the run figures need its history (batch lines leave it out)")
+    return plan.history
+
+
+def fitness_figure(problem: Problem, plan: PlanResult) -> Figure:
+    h = _history(plan)
+    f = h.best_fitness
     g = np.arange(len(f))
-    g08, gok = first_generation(h, problem)
+    g08, gok = first_generation(h, problem.tolerance)
     fig, (ax,) = _canvas()
     ax.plot(g, f, color="0.6", lw=0.8, label="best of the live population")
-    ax.plot(g, f[best_so_far(h)], color="tab:blue", lw=1.8, label="best so far (with elitism)")
+    ax.plot(g, f[best_so_far(f)], color="tab:blue", lw=1.8, label="best so far (with elitism)")
     if g08 is not None:
         ax.axvline(g08, color="tab:green", ls="--", lw=1, label=f"F = 0.8 at generation {g08}")
     if gok is not None:
         ax.axvline(gok, color="tab:red", ls="--", lw=1, label=f"within tolerance at generation {gok}")
-    final = record.get("fitness")
-    if final is not None:
-        ax.axhline(final, color="0.5", ls=":", lw=1, label=f"selected solution F = {final:.6f}")
+    final = plan.selected.criteria.fitness
+    ax.axhline(final, color="0.5", ls=":", lw=1, label=f"selected solution F = {final:.6f}")
     ax.set_xlabel("generation")
     ax.set_ylabel("fitness F (eq. 15)")
     ax.set_ylim(0, 1.03)
@@ -210,8 +218,8 @@ def fitness_figure(problem: Problem, record: dict) -> Figure:
                   "to F = 0.8 and to a solution within tolerance (as Figures 10, 17, 27, 36).", _png(fig))
 
 
-def deviation_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
-    e_i = evaluate(problem, np.asarray(joint_path, dtype=float)[None]).point_deviation[0]
+def deviation_figure(problem: Problem, joint_path_rad: np.ndarray) -> Figure:
+    e_i = evaluate(problem, np.asarray(joint_path_rad, dtype=float).T[None]).point_deviation[0]  # (1, M, N_k)
     i = np.arange(1, problem.n_knots + 1)
     fig, (ax,) = _canvas()
     # deviations span many decades (polished runs reach micrometres): a log axis shows them all
@@ -227,8 +235,8 @@ def deviation_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
                   "(as Figures 11, 18, 28, 37).", _png(fig))
 
 
-def cartesian_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
-    gen = chain_points(problem.robot, np.asarray(joint_path, dtype=float).T)[:, -1]
+def cartesian_figure(problem: Problem, joint_path_rad: np.ndarray) -> Figure:
+    gen = chain_points(problem.robot, np.asarray(joint_path_rad, dtype=float))[:, -1]
     i = np.arange(1, problem.n_knots + 1)
     axes_idx = sorted(problem.task)
     fig, axes = _canvas(len(axes_idx), 1, sharex=True)
@@ -249,8 +257,8 @@ def cartesian_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
                   "(as Figures 12, 19, 29, 38).", _png(fig))
 
 
-def joints_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
-    q = np.rad2deg(np.asarray(joint_path, dtype=float))
+def joints_figure(problem: Problem, joint_path_rad: np.ndarray) -> Figure:
+    q = np.rad2deg(np.asarray(joint_path_rad, dtype=float)).T  # one row per joint
     lim = np.rad2deg(problem.limits)
     i = np.arange(1, problem.n_knots + 1)
     fig, axes = _canvas(q.shape[0], 1, sharex=True)
@@ -268,28 +276,29 @@ def joints_figure(problem: Problem, joint_path: np.ndarray) -> Figure:
                   "(as Figures 13, 20, 30, 39).", _png(fig))
 
 
-def knots_figure(problem: Problem, record: dict) -> Figure:
-    h = record["history"]
-    a = np.rad2deg(np.asarray(h["knot_angles_rad"], dtype=float))[best_so_far(h)]  # (G, 3 knots, M)
-    knots = h["knots"]
+def knots_figure(problem: Problem, plan: PlanResult) -> Figure:
+    h = _history(plan)
+    a = np.rad2deg(h.knot_angles_rad)[best_so_far(h.best_fitness)]  # (G, 3 knots, M)
+    points = [k + 1 for k in h.knots]
     g = np.arange(a.shape[0])
     fig, axes = _canvas(a.shape[2], 1, sharex=True)
     for j, ax in enumerate(axes):
-        for k, knot in enumerate(knots):
-            ax.plot(g, a[:, k, j], lw=1.2, label=f"path point {knot}")
+        for k, point in enumerate(points):
+            ax.plot(g, a[:, k, j], lw=1.2, label=f"path point {point}")
         ax.set_ylabel(f"θ{j + 1} (deg)")
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=len(knots))
+    axes[0].legend(fontsize=8, ncol=len(points))
     axes[-1].set_xlabel("generation")
-    axes[0].set_title(f"{problem.name}: evolution of path points {', '.join(map(str, knots))} "
+    axes[0].set_title(f"{problem.name}: evolution of path points {', '.join(map(str, points))} "
                       "of the best individual so far", fontsize=10)
     return Figure("knots.png", "knots", "Evolution of path points 1, 50 and 100 of each joint "
                   "(as Figures 14, 21, 31, 40).", _png(fig))
 
 
-def dmin_figure(problem: Problem, record: dict) -> Figure:
-    h = record["history"]
-    d = np.asarray([np.nan if v is None else v for v in h["best_dmin_all_m"]], dtype=float)[best_so_far(h)]
+def dmin_figure(problem: Problem, plan: PlanResult) -> Figure:
+    h = _history(plan)
+    d = h.best_dmin_all_m[best_so_far(h.best_fitness)]
+    d = np.where(np.isfinite(d), d, np.nan)  # no obstacle: nothing to draw
     fig, (ax,) = _canvas()
     ax.plot(np.arange(len(d)), d, color="tab:blue", lw=1.5, label="D_minAll of the best so far (eq. 10)")
     ax.axhline(problem.safety_distance, color="tab:red", ls="--", lw=1,
@@ -304,37 +313,43 @@ def dmin_figure(problem: Problem, record: dict) -> Figure:
                   "(as Figures 22, 41).", _png(fig))
 
 
-def run_figures(problem: Problem, record: dict, solutions: bool = True) -> list[Figure]:
-    """Every figure of one run (record = ``PlanResult.to_json()`` with history)."""
+def run_figures(problem: Problem, plan: PlanResult, solutions: bool = True) -> list[Figure]:
+    """Every figure of one run (the plan with its history)."""
     figs = []
     if solutions:
-        for k, s in enumerate(record["solutions"], start=1):
-            mark = "selected" if s.get("selected") else "not selected"
-            label = f" ({s['branch']})" if s.get("branch") else ""
-            figs.append(arm_figure(problem, joint_path_of(s), f"{problem.name}: solution {k}{label}, {mark}: "
-                                   f"{describe(s)}", name=f"solution-{k}.png",
+        for k, s in enumerate(plan.solutions, start=1):
+            mark = "selected" if s.selected else "not selected"
+            label = f" ({s.branch.label})" if s.branch else ""
+            figs.append(arm_figure(problem, s.joint_path_rad, f"{problem.name}: solution {k}{label}, {mark}: "
+                                   f"{describe(s.criteria, s.criteria.within_limits)}", name=f"solution-{k}.png",
                                    caption=f"Solution {k}{label} ({mark}) drawn at {len(_pose_knots(problem.n_knots))} "
                                    "path points (as Figures 8, 9, 15, 16, 23–26, 32–35)."))
-    q = np.asarray(record["joint_path_rad"], dtype=float).T
-    figs += [fitness_figure(problem, record), deviation_figure(problem, q), cartesian_figure(problem, q),
-             joints_figure(problem, q), knots_figure(problem, record), dmin_figure(problem, record)]
+    q = plan.selected.joint_path_rad
+    figs += [fitness_figure(problem, plan), deviation_figure(problem, q), cartesian_figure(problem, q),
+             joints_figure(problem, q), knots_figure(problem, plan), dmin_figure(problem, plan)]
     return figs
 
 
-def branch_figures(problem: Problem, rows: list[dict], numbers: dict[str, str] | None = None) -> list[Figure]:
+def branch_file_name(label: str) -> str:
+    """The file of a branch's figure: a label such as ``right-arm/elbow-up`` names no folder.
+
+    >>> branch_file_name("right-arm/elbow-up")
+    'branch-right-arm-elbow-up.png'
+    """
+    return f"branch-{label.replace('/', '-')}.png"
+
+
+def branch_figures(problem: Problem, rows: Sequence[BranchRow],
+                   numbers: dict[str, str] | None = None) -> list[Figure]:
     """Closed-form IK branches (``branch_table`` rows) drawn as the arm, as Figures 8, 9, 15, 16, 23–26, 32–35."""
     figs = []
     for r in rows:
-        if r.get("joint_path_rad") is None:
+        if r.joint_path_rad is None or r.criteria is None:
             continue
-        label = r["label"]
-        head = (numbers or {}).get(label, label)
-        desc = describe({"collision_free": r["collision_free"], "joint_limit_feasible": r["joint_limit_feasible"],
-                         "dmin_all_m": r["dmin_all_m"], "dmin_all_point": r["dmin_all_point"]})
-        safe = label.replace("/", "-")
-        figs.append(arm_figure(problem, joint_path_of(r), f"{problem.name}: {head}: {desc}",
-                               name=f"branch-{safe}.png",
-                               caption=f"{head}, from closed-form IK: {desc}."))
+        head = (numbers or {}).get(r.label, r.label)
+        desc = describe(r.criteria, r.joint_limit_feasible)
+        figs.append(arm_figure(problem, r.joint_path_rad, f"{problem.name}: {head}: {desc}",
+                               name=branch_file_name(r.label), caption=f"{head}, from closed-form IK: {desc}."))
     return figs
 
 
@@ -349,9 +364,9 @@ def save_figures(figs: list[Figure], directory: Path) -> list[Path]:
     return paths
 
 
-def write_run_figures(result, directory: Path) -> list[Path]:
+def write_run_figures(problem: Problem, plan: PlanResult, directory: Path) -> list[Path]:
     """``cgaplan solve --plots DIR``: every figure of one run as an 800 × 600 PNG in ``directory``."""
-    return save_figures(run_figures(result.problem, result.to_json(include_history=True)), Path(directory))
+    return save_figures(run_figures(problem, plan), Path(directory))
 
 
 def with_caption(fig: Figure, caption: str) -> Figure:

@@ -68,12 +68,12 @@ def write_json(target: str, data) -> None:
         atomic_write_text(target, text)
 
 
-def trajectory_csv(joint_path: np.ndarray, times: np.ndarray | None, names: list[str]) -> str:
-    """Joint trajectory as CSV: one row per knot, ``knot, t_s, <joint>_rad...``."""
-    n_k = joint_path.shape[1]
+def trajectory_csv(joint_path_rad: np.ndarray, times: np.ndarray | None, names: list[str]) -> str:
+    """Joint trajectory ``(N_k, M)`` as CSV: one row per knot, ``knot, t_s, <joint>_rad...``."""
+    n_k = joint_path_rad.shape[0]
     t = times if times is not None else np.arange(n_k, dtype=float)
     head = ["knot", "t_s" if times is not None else "t_index"] + [f"{n}_rad" for n in names]
     lines = [",".join(head)]
     for i in range(n_k):
-        lines.append(",".join([str(i + 1), repr(float(t[i]))] + [repr(float(v)) for v in joint_path[:, i]]))
+        lines.append(",".join([str(i + 1), repr(float(t[i]))] + [repr(float(v)) for v in joint_path_rad[i]]))
     return "\n".join(lines) + "\n"

@@ -17,9 +17,9 @@ from cgaplan.model.kinematics import end_effector, jacobian_position
 from cgaplan.model.problem import Problem
 
 
-@dataclass
+@dataclass(frozen=True)
 class PolishOutcome:
-    joint_path: np.ndarray
+    joint_path_rad: np.ndarray  # (N_k, M)
     iterations: int
     max_change_rad: float
 
@@ -37,14 +37,14 @@ def damped_least_squares(jac: np.ndarray, residual: np.ndarray, damping: np.ndar
     return np.einsum("...nm,...n->...m", jac, y)
 
 
-def polish_path(problem: Problem, joint_path: np.ndarray, target: float = 1e-9,
+def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e-9,
                 max_iterations: int = 60) -> PolishOutcome:
-    """Refine a joint path ``(M, N_k)`` knot by knot until every E(i) <= ``target`` (metres)."""
+    """Refine a joint path ``(N_k, M)`` knot by knot until every E(i) <= ``target`` (metres)."""
     robot = problem.robot
     task = list(problem.task)
     desired = problem.desired_task
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
-    q0 = np.asarray(joint_path, dtype=float).T.copy()  # (N_k, M)
+    q0 = np.array(joint_path_rad, dtype=float, order="C")
     q = q0.copy()
     err = np.abs(desired - end_effector(robot, q)[:, task]).sum(axis=1)
     lam = np.full(len(q), 1e-3)
@@ -67,4 +67,4 @@ def polish_path(problem: Problem, joint_path: np.ndarray, target: float = 1e-9,
         lam[idx] = np.where(better, lam[idx] * 0.3, lam[idx] * 10.0)
         lam = np.clip(lam, 1e-9, 1e3)
     change = float(np.abs(q - q0).max()) if q.size else 0.0
-    return PolishOutcome(joint_path=q.T.copy(), iterations=it, max_change_rad=change)
+    return PolishOutcome(joint_path_rad=q, iterations=it, max_change_rad=change)
