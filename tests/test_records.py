@@ -107,9 +107,11 @@ def test_no_obstacle_infinity_survives_json():
     problem = sc.compile()
     plan = solve(problem, make_config("default", population=20, max_generations=5, early_stop=False), seed=0)
     data = through_text(plan.to_json())
-    assert data["dmin_all_m"] is None and data["dmin_swept_m"] is None and data["history"]["best_dmin_all_m"][0] is None
+    assert data["dmin_all_m"] is None and data["dmin_swept_m"] is None
+    assert data["history"]["best_dmin_all_m"][0] is None
     back = PlanResult.from_json(data)
-    assert back == plan and math.isinf(back.selected.criteria.dmin_all_m) and math.isinf(back.selected.criteria.dmin_swept_m)
+    c = back.selected.criteria
+    assert back == plan and math.isinf(c.dmin_all_m) and math.isinf(c.dmin_swept_m) and c.valid == plan.success
     assert np.isinf(back.history.best_dmin_all_m).all()
 
 
@@ -211,11 +213,14 @@ distances = st.one_of(st.floats(-1.0, 10.0), st.just(math.inf))
 
 @settings(max_examples=40, deadline=None)
 @given(q=st.lists(st.lists(st.floats(-10, 10), min_size=3, max_size=3), min_size=2, max_size=6),
-       dmin=distances, centre=distances, knot=st.integers(0, 5), collisions=st.integers(0, 5),
-       polished=st.booleans())
-def test_any_solution_round_trips_through_text(q, dmin, centre, knot, collisions, polished):
-    c = criteria(dmin_all_m=dmin, dmin_all_center_m=centre, dmin_all_knot=knot, collisions=collisions,
-                 dmin_swept_m=min(dmin, centre), max_deviation_between_knots_m=float("nan") if polished else 0.001)
+       dmin=distances, swept=st.one_of(st.floats(-1.0, 10.0), st.just(math.nan)), knot=st.integers(0, 5),
+       collisions=st.integers(0, 5), polished=st.booleans())
+def test_any_solution_round_trips_through_text(q, dmin, swept, knot, collisions, polished):
+    # with no obstacle every clearance is infinite; otherwise the swept one may be unassessed (NaN)
+    c = criteria(dmin_all_m=dmin, dmin_all_center_m=dmin + 0.05, dmin_all_knot=knot, collisions=collisions,
+                 dmin_swept_m=math.inf if math.isinf(dmin) else swept,
+                 max_deviation_between_knots_m=math.nan if polished else 0.001)
     verdict = PolishVerdict(False, "no improvement", 3, 0.01, 0.002, 0.003, dmin, dmin, 0.1) if polished else None
     s = Solution(np.array(q), c, selected=True, polish=verdict, cga=c if polished else None)
-    assert Solution.from_json(through_text(s.to_json())) == s
+    back = Solution.from_json(through_text(s.to_json()))
+    assert back == s and back.criteria.valid == s.criteria.valid

@@ -7,16 +7,20 @@ it is driven with Playwright's Python client against that binary (no
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import struct
+import subprocess
 import tempfile
+import tomllib
+from importlib.resources import files
 from pathlib import Path
 
 import pytest
 
 from cgaplan.planner.plan import solve
-from cgaplan.outputs.report import CANVAS_PX, write_run_report
+from cgaplan.outputs.report import CANVAS_PX, viewer_js, write_run_report
 from cgaplan.scenario import load_scenario
 
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
@@ -125,4 +129,37 @@ def test_report_is_one_self_contained_file(tmp_path):
     # the embedded data closes no script early
     data = text.split('id="cgaplan-data">', 1)[1].split("</script>", 1)[0]
     assert "<" not in data
+    assert f"<script>{viewer_js()}</script>" in text  # the package's viewer, inline
     assert [p.name for p in page.parent.iterdir()] == ["r.html"]  # no temporary file left behind
+
+
+def test_viewer_script_is_package_data():
+    js = files("cgaplan.outputs").joinpath("viewer.js").read_text(encoding="utf-8")
+    assert js == viewer_js() and "function Viewer(root, v)" in js
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text(encoding="utf-8"))
+    assert "outputs/viewer.js" in pyproject["tool"]["setuptools"]["package-data"]["cgaplan"]
+
+
+@pytest.mark.skipif(shutil.which("node") is None, reason="no node binary to run the script")
+def test_viewer_draws_the_pages_data_under_node(tmp_path):
+    # without a browser: the page's own script and data, a stand-in DOM, a canvas that counts calls
+    sc, base = load_scenario("puma-path2")
+    problem = sc.compile(base)
+    result = solve(problem, sc.config("default", max_generations=10, population=40, early_stop=False), seed=0)
+    page = tmp_path / "r.html"
+    write_run_report(problem, result, page)
+    text = page.read_text(encoding="utf-8")
+    data = text.split('id="cgaplan-data">', 1)[1].split("</script>", 1)[0]
+    (tmp_path / "data.json").write_text(data, encoding="utf-8")
+    (tmp_path / "viewer.js").write_text(text.split("<script>", 1)[1].split("</script>", 1)[0], encoding="utf-8")
+    harness = Path(__file__).with_name("viewer_under_node.js")
+    proc = subprocess.run(["node", str(harness), str(tmp_path / "viewer.js"), str(tmp_path / "data.json"), "run"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    drawn = json.loads(proc.stdout)["run"]
+    assert drawn["frames"] == 1  # the first frame; the animation waits for requestAnimationFrame
+    view = json.loads(data)["views"]["run"]
+    n_links = len(view["chain"][0]) - 1
+    # one arc per sphere, two joint dots per link and the tool's dot; a stroke per link, path and grid line
+    assert drawn["calls"]["arc"] == len(problem.obstacle_radii) + 2 * n_links + 1
+    assert drawn["calls"]["stroke"] > n_links and drawn["calls"]["fillText"] >= 3

@@ -37,7 +37,7 @@ def frozen_array(values: Any, dtype: type = float) -> np.ndarray:
     >>> a.dtype, a.flags.writeable
     (dtype('float64'), False)
     """
-    a = np.array(values, dtype=dtype, order="C")
+    a: np.ndarray = np.array(values, dtype=dtype, order="C")
     a.flags.writeable = False
     return a
 
@@ -85,13 +85,15 @@ class _ArrayFields:
 
 
 def criteria_from_json(data: JsonDict) -> Criteria:
-    """:meth:`Criteria.from_json`, with JSON's nulls read back: a clearance (no obstacle) as
-    infinity, a deviation between knots (not assessed) as NaN."""
-    between = data["max_deviation_between_knots_m"]
+    """:meth:`Criteria.from_json`, with JSON's nulls read back: a clearance is infinite with no
+    obstacle at all; a swept clearance with obstacles, or a deviation between knots, is null only
+    where it was not assessed (NaN, which no solution passes)."""
+    no_obstacle = data["dmin_all_m"] is None
+    swept, between = data["dmin_swept_m"], data["max_deviation_between_knots_m"]
     return Criteria.from_json(data).replace(
         dmin_all_m=distance_from_json(data["dmin_all_m"]),
         dmin_all_center_m=distance_from_json(data["dmin_all_center_m"]),
-        dmin_swept_m=distance_from_json(data["dmin_swept_m"]),
+        dmin_swept_m=(math.inf if no_obstacle else math.nan) if swept is None else float(swept),
         max_deviation_between_knots_m=math.nan if between is None else float(between))
 
 
@@ -161,7 +163,8 @@ class Solution(_ArrayFields):
         return {"selected": self.selected, **self.criteria.to_json(), "found_generation": self.found_generation,
                 "joint_limit_feasible": self.criteria.within_limits,
                 "polish": None if self.polish is None else self.polish.to_json(),
-                "cga": None if self.cga is None else self.cga.to_json(), **match, "joint_path_rad": self.joint_path_rad.tolist()}
+                "cga": None if self.cga is None else self.cga.to_json(), **match,
+                "joint_path_rad": self.joint_path_rad.tolist()}
 
     @classmethod
     def from_json(cls, data: JsonDict) -> Solution:
@@ -229,6 +232,16 @@ class History(_ArrayFields):
                    knot_angles_rad=np.asarray(data["knot_angles_rad"], dtype=float))
 
 
+def joint_range_deg(joint_path_rad: np.ndarray) -> np.ndarray:
+    """``(M, 2)``: each joint's least and greatest angle along a joint path ``(N_k, M)``, degrees.
+
+    >>> joint_range_deg(np.deg2rad([[10.0, -5.0], [30.0, -50.0], [20.0, 0.0]])).round(9).tolist()
+    [[10.0, 30.0], [-50.0, 0.0]]
+    """
+    q = np.rad2deg(joint_path_rad)
+    return np.stack([q.min(axis=0), q.max(axis=0)], axis=1)
+
+
 @dataclass(frozen=True, eq=False)
 class BranchRow(_ArrayFields):
     """One closed-form IK branch along the whole path (:func:`cgaplan.analysis.branches.branch_table`).
@@ -257,20 +270,15 @@ class BranchRow(_ArrayFields):
 
     @property
     def joint_range_deg(self) -> np.ndarray | None:
-        """``(M, 2)``: each joint's least and greatest angle along the branch, degrees."""
-        if self.joint_path_rad is None:
-            return None
-        q = np.rad2deg(self.joint_path_rad)
-        return np.stack([q.min(axis=0), q.max(axis=0)], axis=1)
+        return None if self.joint_path_rad is None else joint_range_deg(self.joint_path_rad)
 
     def to_json(self) -> JsonDict:
         head = {"label": self.label, "reachable": self.reachable, "joint_limit_feasible": self.joint_limit_feasible,
                 "safest": self.safest}
-        rng = self.joint_range_deg
-        if self.criteria is None or self.joint_path_rad is None or rng is None:
+        if self.criteria is None or self.joint_path_rad is None:
             return {**head, "collision_free": None, "collisions": None, "dmin_all_m": None, "dmin_all_point": None,
                     "dmin_all_center_m": None, "dmin_all_center_point": None, "joint_path_rad": None}
-        return {**head, **self.criteria.to_json(), "joint_range_deg": rng.tolist(),
+        return {**head, **self.criteria.to_json(), "joint_range_deg": joint_range_deg(self.joint_path_rad).tolist(),
                 "joint_path_rad": self.joint_path_rad.tolist()}
 
     @classmethod

@@ -5,9 +5,10 @@ run comes back as plain JSON and is rebuilt as a :class:`~cgaplan.records.PlanRe
 as it arrives.  A run's distinct solutions are matched to the closed-form IK
 branches of :func:`cgaplan.analysis.branches.branch_table` by
 :mod:`cgaplan.analysis.labels` (nearest joint path, wrapped angle difference),
-which gives every solution a branch label that means the same in every seed; the tables then report, per branch, how many seeds selected it and
-its criteria as mean ± sd over the seeds that found it.  Each difference from
-the paper gets a one-line reason.
+which gives every solution a branch label that means the same in every seed;
+the tables then report, per branch, how many seeds selected it and its criteria
+as mean ± sd over the seeds that found it.  Each difference from the paper gets
+a one-line reason.
 
 The paper numbers its solutions without saying which IK branch each is.  For the
 2R arm, solution 1 is elbow-up (the joint ranges of Figures 13 and 20 and the

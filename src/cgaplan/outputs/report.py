@@ -177,7 +177,7 @@ def run_report_html(problem: Problem, plan: PlanResult) -> str:
         polish = "not accepted (not run)"
     else:
         polish = "accepted" if sel.polish.accepted else f"not accepted ({sel.polish.reason})"
-    summary = [
+    summary: list[list] = [
         ["scenario", plan.scenario], ["seed", plan.seed], ["preset", plan.preset],
         ["result", verdict], ["termination", f"{plan.run.termination} after {plan.run.generations} generations"],
         ["wall time", f"{plan.run.wall_time_s:.2f} s"], ["fitness F (eq. 15)", f"{c.fitness:.7f}"],

@@ -22,6 +22,7 @@ from cgaplan.planner.polish import polish_path
 from cgaplan.model.problem import Problem
 from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution
 
+
 def assess(problem: Problem, joint_path_rad: np.ndarray, found_generation: int = 0,
            jump_penalty: float = 0.0) -> Solution:
     """All criteria of one joint path ``(N_k, M)``, from the run's objective on the numpy reference."""
@@ -101,7 +102,8 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
     else:
         chosen = max(sols, key=lambda s: s.criteria.fitness)
     # most useful first: valid ones by clearance, then the rest by fitness
-    sols.sort(key=lambda s: (not s.criteria.valid, -s.criteria.dmin_all_m if s.criteria.valid else -s.criteria.fitness))
+    sols.sort(key=lambda s: (not s.criteria.valid,
+                             -s.criteria.dmin_all_m if s.criteria.valid else -s.criteria.fitness))
     return PlanResult(
         scenario=problem.name, seed=seed, config=config,
         solutions=tuple(replace(s, selected=s is chosen) for s in sols),
