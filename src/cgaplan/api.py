@@ -1,9 +1,9 @@
 """The one-call entry point: ``cgaplan.plan(scenario, seed=0, preset="default", **parameters)``.
 
->>> import cgaplan
->>> plan = cgaplan.plan("2r-path2", seed=0)            # doctest: +SKIP
->>> plan.success, plan.joint_path.shape                 # doctest: +SKIP
-(True, (100, 2))
+    import cgaplan
+    plan = cgaplan.plan("2r-path2", seed=0)
+    plan.success, plan.joint_path.shape      # (True, (100, 2)): knots x joints, radians
+    plan.solutions, plan.selected, plan.to_json()["preset"]
 """
 
 from __future__ import annotations

@@ -334,6 +334,12 @@ class PlanResult(_ArrayFields):
         return self.selected.criteria.valid
 
     @property
+    def joint_path(self) -> np.ndarray:
+        """The selected solution's joint path, ``(N_k, M)`` radians (like the JSON, the CSV and
+        roboticstoolbox)."""
+        return self.selected.joint_path_rad
+
+    @property
     def selected_branch(self) -> str | None:
         """The selected solution's branch label, where the run succeeded and the solutions are labelled."""
         branch = self.selected.branch
