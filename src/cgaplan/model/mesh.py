@@ -169,8 +169,8 @@ def _enclosed_cells(surface: np.ndarray) -> np.ndarray:
 
 def merge_cells(occupied: np.ndarray) -> list[tuple[int, int, int, int, int, int]]:
     """Greedy cover of the occupied cells by disjoint blocks ``(i0, i1, j0, j1, k0, k1)`` (ends
-    exclusive) that contain exactly those cells: from each free occupied cell, in
-    order, grow along x, then y, then z while the block stays full.
+    exclusive) that contain exactly those cells: from each occupied cell not yet in a
+    block, in order, grow along x, then y, then z while the block stays full.
 
     >>> grid = np.zeros((3, 2, 1), dtype=bool); grid[:, 0] = True; grid[0, 1] = True  # an L
     >>> merge_cells(grid)
@@ -259,32 +259,32 @@ def _tighten(blocks: list[tuple[np.ndarray, np.ndarray]], tris: np.ndarray, mesh
     and ``A`` is widened to the block's side over each inside slab.
     """
     tri_lo, tri_hi = tris.min(axis=1), tris.max(axis=1)
-    out, probes, sides = [], [], []
+    tight: list[tuple[np.ndarray, np.ndarray]] = []
+    slabs = []  # (block, side 0 = low / 1 = high, axis, the block's bound there, probe point)
     for b, (lo, hi) in enumerate(blocks):
         near = np.all((tri_lo <= hi + _MARGIN_M) & (tri_hi >= lo - _MARGIN_M), axis=1)
         bounds = clipped_bounds(tris[near], lo, hi) if near.any() else None
         if bounds is None:
-            out.append((lo, hi))
+            tight.append((lo.copy(), hi.copy()))
             continue
-        a_lo, a_hi = bounds
-        out.append((a_lo.copy(), a_hi.copy()))
+        tight.append((bounds[0].copy(), bounds[1].copy()))
         if not mesh.closed:
             continue
-        for i in range(3):
-            for side, (inner, outer) in enumerate(((a_lo[i], lo[i]), (a_hi[i], hi[i]))):
-                if abs(outer - inner) <= _MARGIN_M:  # a slab thinner than the margin: keep it
-                    (out[-1][0] if side == 0 else out[-1][1])[i] = outer
+        for side, block_bound in ((0, lo), (1, hi)):
+            for i in range(3):
+                inner, outer = tight[b][side][i], block_bound[i]
+                if abs(outer - inner) <= _MARGIN_M:  # thinner than the margin: keep it whole
+                    tight[b][side][i] = outer
                     continue
-                centre = (lo + hi) / 2
-                centre[i] = (inner + outer) / 2
-                probes.append(centre)
-                sides.append((len(out) - 1, i, side, outer))
-    if probes:
-        inside = np.abs(winding_number(to_world(np.array(probes)), mesh)) > 0.5
-        for (b, i, side, outer), filled in zip(sides, inside):
-            if filled:
-                (out[b][0] if side == 0 else out[b][1])[i] = outer
-    return out
+                probe = (lo + hi) / 2
+                probe[i] = (inner + outer) / 2
+                slabs.append((b, side, i, outer, probe))
+    if slabs:
+        filled = np.abs(winding_number(to_world(np.array([slab[4] for slab in slabs])), mesh)) > 0.5
+        for (b, side, i, outer, _), inside in zip(slabs, filled):
+            if inside:
+                tight[b][side][i] = outer
+    return tight
 
 
 def cover_mesh(mesh: Mesh, max_boxes: int = 64) -> MeshCover:
