@@ -21,7 +21,8 @@ try:
     import coal
     import trimesh
 except ImportError as exc:  # pragma: no cover - depends on the installation
-    raise ImportError(f"mesh obstacles need the 'cells' extra (pip install 'cgaplan[cells]'): {exc}") from None
+    raise ImportError(f"mesh obstacles need the 'cells' extra (pip install 'cgaplan[cells]'): {exc}"
+                      ) from None
 
 from cgaplan.model.shapes import Box, rpy_matrix
 
@@ -92,7 +93,7 @@ def load_mesh(file: str | Path, xyz_m=(0.0, 0.0, 0.0), rpy_deg=(0.0, 0.0, 0.0),
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise ValueError(f"mesh {name}: no triangles found")
     rotation = rpy_matrix(*np.radians(np.asarray(rpy_deg, dtype=float)).tolist())
-    vertices = (scale * np.asarray(loaded.vertices, dtype=float)) @ rotation.T + np.asarray(xyz_m, dtype=float)
+    vertices = scale * np.asarray(loaded.vertices, dtype=float) @ rotation.T + np.asarray(xyz_m, dtype=float)
     return Mesh(name, vertices, np.asarray(loaded.faces),
                 bool(loaded.is_watertight and loaded.is_winding_consistent))
 
@@ -123,7 +124,8 @@ def triangle_box_overlap(triangles, half_size_m) -> np.ndarray:
     return ~separated
 
 
-def _surface_cells(local_tris: np.ndarray, lo: np.ndarray, cell: np.ndarray, counts: np.ndarray) -> np.ndarray:
+def _surface_cells(local_tris: np.ndarray, lo: np.ndarray, cell: np.ndarray,
+                   counts: np.ndarray) -> np.ndarray:
     """Cells of the grid (origin ``lo``, size ``cell``, ``counts`` per axis) that meet a triangle."""
     # every cell whose closed extent, widened by the margin, meets the triangle's bounds
     first = np.clip(np.floor((local_tris.min(axis=1) - _MARGIN_M - lo) / cell).astype(int), 0, counts - 1)
@@ -237,7 +239,8 @@ def clipped_bounds(triangles, lo, hi) -> tuple[np.ndarray, np.ndarray] | None:
             for ck in (lo[k], hi[k]):
                 x = np.empty(v.shape[:-2] + (3,))
                 x[..., j], x[..., k] = cj, ck
-                x[..., i] = (offset - normal[..., j] * cj - normal[..., k] * ck) / np.where(tilted, normal[..., i], 1.0)
+                rest = offset - normal[..., j] * cj - normal[..., k] * ck
+                x[..., i] = rest / np.where(tilted, normal[..., i], 1.0)
                 side = np.sum(np.cross(edges, x[..., None, :] - v) * normal[..., None, :], axis=-1)
                 points.append(x[..., None, :])
                 valid.append((tilted & in_box(x) & np.all(side >= -_MARGIN_M * scale, axis=-1))[..., None])
@@ -365,7 +368,8 @@ def winding_number(points, mesh: Mesh) -> np.ndarray:
     for s in range(0, len(flat), chunk):
         q = flat[s:s + chunk, :, None]  # (points, coordinate, 1)
         (ax, ay, az), (bx, by, bz), (cx, cy, cz) = (np.moveaxis(corner - q, 1, 0) for corner in corners)
-        la, lb, lc = (np.sqrt(x * x + y * y + z * z) for x, y, z in ((ax, ay, az), (bx, by, bz), (cx, cy, cz)))
+        la, lb, lc = (np.sqrt(x * x + y * y + z * z)
+                      for x, y, z in ((ax, ay, az), (bx, by, bz), (cx, cy, cz)))
         num = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
         den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc + (bx * cx + by * cy + bz * cz) * la
                + (cx * ax + cy * ay + cz * az) * lb)

@@ -14,8 +14,8 @@ Each distance comes twice:
 * a compiled scalar ``*_nb`` version (plain floats in, one float out, no
   allocation, inlined into the caller) for a kernel loop over links, obstacles,
   knots and individuals.  Its obstacle arguments are the record's
-  :meth:`packed` floats.  It runs the same algorithm in the same order, and a
-  test holds the two equal to 1e-12.
+  :meth:`packed` floats.  It runs the same algorithm (with divisions and square
+  roots shared where that is faster), and a test holds the two equal to 1e-12.
 
 Records are frozen, and their arrays are read-only copies, so a compiled problem
 can share them.
@@ -39,7 +39,7 @@ _inline = njit(cache=True, inline="always", error_model="numpy", nogil=True)
 # skipped and the end-point candidates alone give the segment-segment distance.  The
 # normal's direction carries a relative error ~ 2 eps / sin(angle), so the interior
 # candidate is good to ~ 4e-10 |w| at the threshold, while dropping it costs at most
-# ~ sin^2 * L^2 / (2 D) (L the length, D > 0 the distance), ~1e-12 m for L = 1 m, D = 1 mm.
+# ~ sin^2 * L^2 / (2 D) (L the length, D > 0 the distance), 5e-10 m for L = 1 m, D = 1 mm.
 _PARALLEL_SIN2 = 1e-12
 # A segment whose outside distance to a box is at most this may be touching or inside
 # it; only then are the interior (depth) candidates evaluated.  Any value well above
@@ -628,25 +628,38 @@ def capsule_sphere_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m, cx, 
 
 
 @_inline
+def _point_segment_sq_nb(ax, ay, az, ux, uy, uz, inv_uu, px, py, pz):
+    """Squared eq. 5–9 for the segment ``a + t u``, given ``1 / |u|^2`` (0 for a point)."""
+    t = min(max((ux * (px - ax) + uy * (py - ay) + uz * (pz - az)) * inv_uu, 0.0), 1.0)
+    dx, dy, dz = ax + ux * t - px, ay + uy * t - py, az + uz * t - pz
+    return dx * dx + dy * dy + dz * dz
+
+
+@_inline
 def _segment_segment_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, q1x, q1y, q1z, q2x, q2y, q2z):
-    """:func:`segment_segment_distance` for one pair."""
+    """:func:`segment_segment_distance` for one pair: the same five candidates, compared
+    squared so that one square root and three divisions serve them all."""
     dx, dy, dz = p2x - p1x, p2y - p1y, p2z - p1z
     ex, ey, ez = q2x - q1x, q2y - q1y, q2z - q1z
     wx, wy, wz = q1x - p1x, q1y - p1y, q1z - p1z
+    dd = dx * dx + dy * dy + dz * dz
+    ee = ex * ex + ey * ey + ez * ez
+    inv_dd = 1.0 / dd if dd > 0 else 0.0
+    inv_ee = 1.0 / ee if ee > 0 else 0.0
+    ends = min(min(_point_segment_sq_nb(q1x, q1y, q1z, ex, ey, ez, inv_ee, p1x, p1y, p1z),
+                   _point_segment_sq_nb(q1x, q1y, q1z, ex, ey, ez, inv_ee, p2x, p2y, p2z)),
+               min(_point_segment_sq_nb(p1x, p1y, p1z, dx, dy, dz, inv_dd, q1x, q1y, q1z),
+                   _point_segment_sq_nb(p1x, p1y, p1z, dx, dy, dz, inv_dd, q2x, q2y, q2z)))
     nx, ny, nz = dy * ez - dz * ey, dz * ex - dx * ez, dx * ey - dy * ex
     n2 = nx * nx + ny * ny + nz * nz
-    ends = min(min(_point_segment_distance_nb(q1x, q1y, q1z, q2x, q2y, q2z, p1x, p1y, p1z),
-                   _point_segment_distance_nb(q1x, q1y, q1z, q2x, q2y, q2z, p2x, p2y, p2z)),
-               min(_point_segment_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, q1x, q1y, q1z),
-                   _point_segment_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, q2x, q2y, q2z)))
-    skew = n2 > _PARALLEL_SIN2 * (dx * dx + dy * dy + dz * dz) * (ex * ex + ey * ey + ez * ez)
-    safe = n2 if skew else 1.0
+    skew = n2 > _PARALLEL_SIN2 * dd * ee
+    inv_n2 = 1.0 / n2 if skew else 0.0
     # (w x e) . n and (w x d) . n
-    s = ((wy * ez - wz * ey) * nx + (wz * ex - wx * ez) * ny + (wx * ey - wy * ex) * nz) / safe
-    t = ((wy * dz - wz * dy) * nx + (wz * dx - wx * dz) * ny + (wx * dy - wy * dx) * nz) / safe
-    across = abs(wx * nx + wy * ny + wz * nz) / math.sqrt(safe)
+    s = ((wy * ez - wz * ey) * nx + (wz * ex - wx * ez) * ny + (wx * ey - wy * ex) * nz) * inv_n2
+    t = ((wy * dz - wz * dy) * nx + (wz * dx - wx * dz) * ny + (wx * dy - wy * dx) * nz) * inv_n2
+    wn = wx * nx + wy * ny + wz * nz
     interior = skew & (s >= 0.0) & (s <= 1.0) & (t >= 0.0) & (t <= 1.0)
-    return min(across if interior else math.inf, ends)
+    return math.sqrt(min(wn * wn * inv_n2 if interior else math.inf, ends))
 
 
 @_inline
@@ -667,8 +680,9 @@ def capsule_plane_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m, ox, o
 
 @_inline
 def _crossings_nb(a, b, h):
-    """:func:`slab_crossings` for one axis."""
-    t1, t2 = (h - a) / b, (-h - a) / b
+    """:func:`slab_crossings` for one axis (one division, not two)."""
+    inv_b = 1.0 / b
+    t1, t2 = (h - a) * inv_b, (-h - a) * inv_b
     return (min(t1, t2) if b != 0 else -math.inf), (max(t1, t2) if b != 0 else math.inf)
 
 
@@ -732,9 +746,9 @@ def capsule_box_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
     s1 = _box_slope_nb(in0, out0, w0, in1, out1, w1, in2, out2, w2, 1.0)
     lo, s_lo, hi, s_hi = 0.0, s0, 1.0, s1
     for tau in (in0, in1, in2, out0, out1, out2):
-        lo, s_lo, hi, s_hi = _narrow_nb(
-            lo, s_lo, hi, s_hi, tau,
-            _box_slope_nb(in0, out0, w0, in1, out1, w1, in2, out2, w2, tau if (tau > 0.0) & (tau < 1.0) else 0.0))
+        at = tau if (tau > 0.0) & (tau < 1.0) else 0.0  # an infinite tau is never taken
+        lo, s_lo, hi, s_hi = _narrow_nb(lo, s_lo, hi, s_hi, tau,
+                                        _box_slope_nb(in0, out0, w0, in1, out1, w1, in2, out2, w2, at))
     rise = s_hi - s_lo
     between = lo - s_lo * (hi - lo) / rise if rise > 0 else lo
     t_out = 0.0 if s0 >= 0 else (1.0 if s1 <= 0 else between)
