@@ -41,12 +41,12 @@ _inline = njit(cache=True, inline="always", error_model="numpy", nogil=True)
 # candidate is good to ~ 4e-10 |w| at the threshold, while dropping it costs at most
 # ~ sin^2 * L^2 / (2 D) (L the length, D > 0 the distance), 5e-10 m for L = 1 m, D = 1 mm.
 _PARALLEL_SIN2 = 1e-12
-# A segment whose outside distance to a box is at most this may be touching or inside
-# it; only then are the interior (depth) candidates evaluated.  Any value well above
+# A segment whose outside distance to a box or cylinder is at most this may be touching
+# or inside it; only then are the interior (depth) candidates evaluated.  Any value well above
 # rounding (~1e-16 m) gives the same result: the minimum over more candidates.
 _TOUCH_M = 1e-9
-# Cylinder: the bracket on the segment parameter t is refined until it is narrower
-# than _T_TOL or the convexity bound certifies the value to within _F_TOL metres.
+# Cylinder, outside: the bracket on the segment parameter t is refined until it is
+# narrower than _T_TOL or the convexity bound certifies the value to within _F_TOL_M.
 _T_TOL = 1e-10
 _F_TOL_M = 1e-12
 
@@ -527,24 +527,77 @@ def _cylinder_value_slope(w0, d, cylinder: Cylinder, t) -> tuple[np.ndarray, np.
     return f, h
 
 
-def segment_cylinder_distance(p1, p2, cylinder: Cylinder) -> np.ndarray:
-    """Minimum over the segment of the cylinder's signed distance, to a certified tolerance.
+def quadratic_roots(a, b_half, c) -> tuple[np.ndarray, np.ndarray]:
+    """Real roots of ``a t^2 + 2 b t + c = 0`` by the cancellation-free formula
+    ``q = -(b + sign(b) sqrt(b^2 - a c))``, ``t = q / a`` and ``c / q``.
 
-    ``f(t)`` is convex, so its subgradient ``h(t)`` changes sign once: ``h(0) >= 0`` gives
-    ``t = 0``, ``h(1) <= 0`` gives ``t = 1``, and otherwise the bracket ``[lo, hi]`` with
-    ``h(lo) < 0 < h(hi)`` is narrowed by regula falsi on ``h`` with the Illinois
-    weight halving, and a bisection step whenever the bracket has not halved in two
-    steps (so it halves at least every three steps, at most ~100 evaluations; a few
-    where ``f`` is smooth, i.e. whenever the segment is outside the cylinder).  It stops when
+    A negative discriminant is taken as 0 (the vertex, for a near-tangency); a linear
+    equation (``a = 0``) gives its one root twice over as ``c / q``, and 0 where a root
+    does not exist.  The roots are only candidates, so spurious ones do no harm.
+
+    >>> t1, t2 = quadratic_roots(1.0, -1.5, 2.0)  # t^2 - 3 t + 2 = (t - 1)(t - 2)
+    >>> float(t1), float(t2)
+    (2.0, 1.0)
+    """
+    a, b_half, c = (np.asarray(x, dtype=float) for x in (a, b_half, c))
+    q = -(b_half + np.copysign(np.sqrt(np.maximum(b_half * b_half - a * c, 0.0)), b_half))
+    return (np.where(a != 0, q / np.where(a != 0, a, 1.0), 0.0),
+            np.where(q != 0, c / np.where(q != 0, q, 1.0), 0.0))
+
+
+def cylinder_depth_candidates(w0, d, cylinder: Cylinder) -> np.ndarray:
+    """Parameters (..., 6) where the depth of ``c + w0 + t d`` inside the cylinder may be least.
+
+    Inside, the signed distance is ``max(rho(t) - r, |z(t)| - h)``, the larger of two convex
+    functions, so its least value on [0, 1] is at an end, at the least of one of them
+    where it is the larger — the closest approach to the axis, ``rho^2 = A t^2 + 2 B t + C``
+    least at ``t = -B / A``, or the kink ``z = 0`` — or where the two are equal,
+    ``rho = +-z + r - h``: squared, a quadratic in ``t`` (:func:`quadratic_roots`) for each
+    sign.  Clipped to [0, 1]; with the two ends, the minimiser is among them (exact).
+
+    Across a post of radius 0.5 and half length 1, 0.25 below its mid plane, from x = -2 to 2:
+    closest to the axis half way, where the wall is the nearer face:
+
+    >>> post = Cylinder([0, 0, 0], [0, 0, 1], 1.0, 0.5)
+    >>> float(cylinder_depth_candidates([-2, 0, -0.25], [4, 0, 0], post)[..., 0])
+    0.5
+    """
+    w0, d = np.broadcast_arrays(np.asarray(w0, dtype=float), np.asarray(d, dtype=float))
+    u, r, hl = cylinder.axis, cylinder.radius_m, cylinder.half_length_m
+    z0, zd = _dot(w0, u), _dot(d, u)
+    v0, vd = w0 - z0[..., None] * u, d - zd[..., None] * u
+    a, b, c = _dot(vd, vd), _dot(v0, vd), _dot(v0, v0)
+    closest = np.where(a > 0, -b / np.where(a > 0, a, 1.0), 0.0)
+    kink = np.where(zd != 0, -z0 / np.where(zd != 0, zd, 1.0), 0.0)
+    equal = []
+    for sign in (1.0, -1.0):
+        l0, l1 = sign * z0 + (r - hl), sign * zd  # rho = l0 + l1 t
+        equal.extend(quadratic_roots(a - l1 * l1, b - l0 * l1, c - l0 * l0))
+    return np.clip(np.stack([closest, kink, *equal], axis=-1), 0.0, 1.0)
+
+
+def segment_cylinder_distance(p1, p2, cylinder: Cylinder) -> np.ndarray:
+    """Minimum over the segment of the cylinder's signed distance.
+
+    Outside the cylinder (the usual case) ``f(t)`` is convex and smooth, found to a
+    certified tolerance by a bracketing search on its subgradient ``h(t)``, which changes
+    sign once: ``h(0) >= 0`` gives ``t = 0``, ``h(1) <= 0`` gives ``t = 1``, and otherwise
+    the bracket ``[lo, hi]`` with ``h(lo) < 0 < h(hi)`` is narrowed by regula falsi on
+    ``h`` with the Illinois weight halving, and a bisection step whenever the bracket has
+    not halved in two steps (so it halves at least every three steps: at most ~100
+    evaluations, typically 3 to 8).  It stops when
 
     * the two tangents at ``lo`` and ``hi`` (lower bounds of a convex ``f``) meet within
       ``_F_TOL_M`` (1e-12 m) of the best value found: the value is certified; or
     * the bracket is narrower than ``_T_TOL`` (1e-10): ``f`` is ``|P2 - P1|``-Lipschitz in
       ``t`` (a signed distance is 1-Lipschitz in space), so the best end point is within
-      ``1e-10 |P2 - P1|`` m of the minimum, 1e-10 m per metre of link.
+      ``1e-10 |P2 - P1|`` m of the minimum, 1e-10 m per metre of link; or
+    * a point inside the cylinder (``f < 0``) is found.
 
-    The result is the least ``f`` evaluated, never below the true minimum.  Inside it is
-    minus the depth of the deepest segment point.
+    When the least value found is (about) zero or below, the segment may enter the
+    cylinder, where the minimiser is one of :func:`cylinder_depth_candidates`, in closed
+    form; the least of all values is then the answer: minus the depth of the deepest
+    segment point.  The result is never below the true minimum.
     """
     p1, p2 = np.broadcast_arrays(np.asarray(p1, dtype=float), np.asarray(p2, dtype=float))
     w0, d = p1 - cylinder.center_m, p2 - p1
@@ -561,7 +614,7 @@ def segment_cylinder_distance(p1, p2, cylinder: Cylinder) -> np.ndarray:
     while True:
         t_x = (fhi - flo + hlo * lo - hhi * hi) / np.where(active, hlo - hhi, -1.0)
         lower = flo + hlo * (t_x - lo)
-        active &= (hi - lo > _T_TOL) & (best - lower > _F_TOL_M)
+        active &= (hi - lo > _T_TOL) & (best - lower > _F_TOL_M) & (best >= 0)
         if not active.any():
             break
         t = np.where(stale >= 2, 0.5 * (lo + hi),
@@ -580,15 +633,20 @@ def segment_cylinder_distance(p1, p2, cylinder: Cylinder) -> np.ndarray:
         width_ref = np.where(active & halved, hi - lo, width_ref)
         stale = np.where(active, np.where(halved, 0, stale + 1), stale).astype(np.int8)
         active &= h != 0  # 0 is a subgradient: t is a minimiser
-    return np.where(h0 >= 0, f0, np.where(h1 <= 0, f1, best))
+    found = np.where(h0 >= 0, f0, np.where(h1 <= 0, f1, best))
+    t_in = np.concatenate([np.zeros((*shape, 1)), np.ones((*shape, 1)),
+                           cylinder_depth_candidates(w0, d, cylinder)], axis=-1)
+    inside = np.min(_cylinder_value_slope(w0[..., None, :], d[..., None, :], cylinder, t_in)[0], axis=-1)
+    return np.where(found > _TOUCH_M, found, np.minimum(found, inside))
 
 
 def capsule_cylinder_distance(p1, p2, link_radius_m, cylinder: Cylinder) -> np.ndarray:
     """Signed distance from a capsule to a finite solid cylinder: ``segment distance - R_L``.
 
-    Exact to ~1e-12 m where the segment stays outside the cylinder (also for a negative
-    value: the penetration depth).  Once the segment enters it is minus the depth of the
-    segment's deepest point minus ``R_L``: negative, no deeper than the true penetration.
+    To 1e-12 m where the segment stays outside the cylinder (also for a negative value:
+    the penetration depth).  Once the segment enters, it is minus the depth of the
+    segment's deepest point minus ``R_L``, in closed form: negative, and no deeper than
+    the true penetration.
 
     A link parallel to a post's axis, 1 m from it; post radius 0.25, link radius 0.05:
 
@@ -784,19 +842,39 @@ def _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r, t):
 
 
 @_inline
-def capsule_cylinder_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
-                                 cx, cy, cz, ux, uy, uz, half_length_m, radius_m):
-    """Compiled :func:`capsule_cylinder_distance` (same iteration, same stopping rules)."""
-    w0x, w0y, w0z = p1x - cx, p1y - cy, p1z - cz
-    dx, dy, dz = p2x - p1x, p2y - p1y, p2z - p1z
-    f0, h0 = _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz,
-                                      half_length_m, radius_m, 0.0)
-    if h0 >= 0:
-        return f0 - link_radius_m
-    f1, h1 = _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz,
-                                      half_length_m, radius_m, 1.0)
-    if h1 <= 0:
-        return f1 - link_radius_m
+def _quadratic_roots_nb(a, b_half, c):
+    """:func:`quadratic_roots` for one equation."""
+    q = -(b_half + math.copysign(math.sqrt(max(b_half * b_half - a * c, 0.0)), b_half))
+    return (q / a if a != 0 else 0.0), (c / q if q != 0 else 0.0)
+
+
+@_inline
+def _cylinder_depth_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r):
+    """The least signed distance over :func:`cylinder_depth_candidates` and the two ends."""
+    z0 = w0x * ux + w0y * uy + w0z * uz
+    zd = dx * ux + dy * uy + dz * uz
+    v0x, v0y, v0z = w0x - z0 * ux, w0y - z0 * uy, w0z - z0 * uz
+    vdx, vdy, vdz = dx - zd * ux, dy - zd * uy, dz - zd * uz
+    a = vdx * vdx + vdy * vdy + vdz * vdz
+    b = v0x * vdx + v0y * vdy + v0z * vdz
+    c = v0x * v0x + v0y * v0y + v0z * v0z
+    closest = -b / a if a > 0 else 0.0
+    kink = -z0 / zd if zd != 0 else 0.0
+    l0, l1 = z0 + (r - hl), zd
+    e1, e2 = _quadratic_roots_nb(a - l1 * l1, b - l0 * l1, c - l0 * l0)
+    l0, l1 = -z0 + (r - hl), -zd
+    e3, e4 = _quadratic_roots_nb(a - l1 * l1, b - l0 * l1, c - l0 * l0)
+    best = math.inf
+    for t in (0.0, 1.0, closest, kink, e1, e2, e3, e4):
+        f, _ = _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r,
+                                        min(max(t, 0.0), 1.0))
+        best = min(best, f)
+    return best
+
+
+@_inline
+def _cylinder_bracket_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r, f0, h0, f1, h1):
+    """The bracketing search of :func:`segment_cylinder_distance`, from ``h0 < 0 < h1``."""
     lo, hi, flo, fhi, hlo, hhi = 0.0, 1.0, f0, f1, h0, h1
     wlo, whi = h0, h1
     best = min(f0, f1)
@@ -805,11 +883,10 @@ def capsule_cylinder_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
     while True:
         t_x = (fhi - flo + hlo * lo - hhi * hi) / (hlo - hhi)
         lower = flo + hlo * (t_x - lo)
-        if not (hi - lo > _T_TOL and best - lower > _F_TOL_M):
-            break
+        if not (hi - lo > _T_TOL and best - lower > _F_TOL_M and best >= 0):
+            return best
         t = 0.5 * (lo + hi) if stale >= 2 else lo - wlo * (hi - lo) / (whi - wlo)
-        f, h = _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz,
-                                        half_length_m, radius_m, t)
+        f, h = _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r, t)
         best = min(best, f)
         up, down = h < 0, h > 0
         whi = 0.5 * whi if (up and side < 0) else whi
@@ -821,5 +898,27 @@ def capsule_cylinder_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
         width_ref = hi - lo if halved else width_ref
         stale = 0 if halved else stale + 1
         if h == 0:
-            break
+            return best
+
+
+@_inline
+def capsule_cylinder_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
+                                 cx, cy, cz, ux, uy, uz, half_length_m, radius_m):
+    """Compiled :func:`capsule_cylinder_distance` (same iteration, same stopping rules)."""
+    w0x, w0y, w0z = p1x - cx, p1y - cy, p1z - cz
+    dx, dy, dz = p2x - p1x, p2y - p1y, p2z - p1z
+    f0, h0 = _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz,
+                                      half_length_m, radius_m, 0.0)
+    f1, h1 = _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz,
+                                      half_length_m, radius_m, 1.0)
+    if h0 >= 0:
+        best = f0
+    elif h1 <= 0:
+        best = f1
+    else:
+        best = _cylinder_bracket_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, half_length_m, radius_m,
+                                    f0, h0, f1, h1)
+    if best <= _TOUCH_M:
+        best = min(best, _cylinder_depth_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz,
+                                            half_length_m, radius_m))
     return best - link_radius_m
