@@ -569,7 +569,7 @@ def cylinder_depth_candidates(w0, d, cylinder: Cylinder) -> np.ndarray:
     a, b, c = _dot(vd, vd), _dot(v0, vd), _dot(v0, v0)
     closest = np.where(a > 0, -b / np.where(a > 0, a, 1.0), 0.0)
     kink = np.where(zd != 0, -z0 / np.where(zd != 0, zd, 1.0), 0.0)
-    equal = []
+    equal: list[np.ndarray] = []
     for sign in (1.0, -1.0):
         l0, l1 = sign * z0 + (r - hl), sign * zd  # rho = l0 + l1 t
         equal.extend(quadratic_roots(a - l1 * l1, b - l0 * l1, c - l0 * l0))
