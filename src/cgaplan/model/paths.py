@@ -57,22 +57,57 @@ def resample(points: np.ndarray, n_knots: int) -> np.ndarray:
     return np.column_stack([np.interp(target, s, points[:, k]) for k in range(points.shape[1])])
 
 
+ECHO_CHARS = 40  # at most this much of a bad CSV cell is quoted back
+
+
+def short_echo(text: str, limit: int = ECHO_CHARS) -> str:
+    r"""``text`` cut to ``limit`` characters, anything unprintable shown as ``?``: safe to quote in an error.
+
+    An error that quoted a whole line would let a scenario print the first line of any file
+    (``csv: /etc/shadow``); a short, printable echo still shows what was wrong.
+
+    >>> short_echo("x\x1b[2J" + "y" * 50, limit=8)
+    'x?[2Jyyy...'
+    """
+    clean = "".join(c if c.isprintable() else "?" for c in text[:limit])
+    return clean + ("..." if len(text) > limit else "")
+
+
 def read_csv_points(path: Path) -> np.ndarray:
-    """Points from a CSV file: one point a row, 2 or 3 numbers; a header row is allowed."""
-    rows = []
-    with open(path, encoding="utf-8") as fh:
-        for n, line in enumerate(fh, start=1):
-            line = line.strip()
-            if not line or line.startswith("#"):
-                continue
-            cells = [c.strip() for c in line.split(",")]
-            try:
+    """Points from a CSV file: one point a row, 2 or 3 numbers; a header row is allowed.
+
+    Errors name the file and the line; of the line itself only the first bad cell is
+    quoted, shortened by :func:`short_echo`.
+    """
+    rows: list[list[float]] = []
+    first_line = 0
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for n, line in enumerate(fh, start=1):
+                line = line.strip()
+                if not line or line.startswith("#"):
+                    continue
+                cells = [c.strip() for c in line.split(",")]
+                if not all(_is_number(c) for c in cells):
+                    if rows or n > 1:
+                        bad = next(c for c in cells if not _is_number(c))
+                        raise ValueError(f"{str(path)!r} line {n}: not a number: {short_echo(bad)!r}")
+                    continue  # the header
+                if rows and len(cells) != len(rows[0]):
+                    raise ValueError(f"{str(path)!r} line {n}: {len(cells)} values, but line "
+                                     f"{first_line} has {len(rows[0])}")
+                first_line = first_line or n
                 rows.append([float(c) for c in cells])
-            except ValueError:
-                if rows or n > 1:
-                    raise ValueError(f"line {n}: not a row of numbers: {line!r}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{str(path)!r} is not UTF-8 text") from None
     if not rows:
-        raise ValueError("no points")
-    if len({len(r) for r in rows}) != 1:
-        raise ValueError("rows have different numbers of values")
+        raise ValueError(f"{str(path)!r}: no points")
     return np.array(rows, dtype=float)
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
