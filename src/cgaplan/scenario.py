@@ -2,6 +2,18 @@
 
 Every invalid input raises :class:`ScenarioError` with one line that names the
 field, e.g. ``robot.links.2.limits: lower limit must be below the upper``.
+
+What a file may hold is bounded, so that absurd input is an input error and not
+a fault deep in the engine:
+
+* every number is finite, the ``cga:`` mapping included;
+* every length and coordinate is within ``MAX_LENGTH_M`` (1 km) of zero, every
+  angle within ``MAX_ANGLE`` (3600, in the file's unit), every penalty weight at
+  most ``MAX_WEIGHT``; a robot has at most ``MAX_ROWS`` D-H rows;
+* the memory a run needs (:func:`run_bytes`) is at most ``MAX_RUN_BYTES``;
+* a document is at most ``MAX_DEPTH`` levels deep and ``MAX_NODES`` values in
+  all (YAML aliases counted at every use, so a billion-laughs file is refused
+  in linear time), and no mapping repeats a key.
 """
 
 from __future__ import annotations
@@ -10,16 +22,16 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Callable, Literal, Union
 
 import numpy as np
 import tomli_w
 import yaml
-from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
                       field_validator, model_validator)
 
-from cgaplan.cga.config import HOME, SECTIONS, PlannerConfig, make_config, merge_params
-from cgaplan.model.paths import SEED_PATHS, knots_from_rate, read_csv_points, resample
+from cgaplan.cga.config import HOME, PRESETS, SECTIONS, PlannerConfig, make_config, merge_params
+from cgaplan.model.paths import SEED_PATHS, knots_from_rate, read_csv_points, resample, short_echo
 from cgaplan.model.problem import TASK_AXES, PenaltyWeights, Problem
 from cgaplan.model.robot import BUILTIN_ROBOTS, DHRow, Robot
 
@@ -28,28 +40,79 @@ class ScenarioError(ValueError):
     """Invalid scenario input; the message is one line naming the field."""
 
 
-def _finite(v):
-    if isinstance(v, (list, tuple)):
-        for x in v:
-            _finite(x)
-    elif isinstance(v, float) and not math.isfinite(v):
-        raise ValueError("must be a finite number")
-    return v
+MAX_LENGTH_M = 1e3  # metres: no length or coordinate of a manipulator's scene is a kilometre
+MAX_ANGLE = 3600.0  # ten turns in degrees (and more in radians): no joint limit or offset is beyond
+MAX_WEIGHT = 1e6  # penalty weights: keeps 1 / (1 + E + P) (eq. 15) well above zero
+MAX_ROWS = 100  # D-H rows of one robot
+MAX_RUN_BYTES = 8 * 2**30  # the largest run accepted: 8 GiB by the estimate of run_bytes
+MAX_DEPTH = 64  # nesting levels of a scenario document (a valid one needs 6)
+MAX_NODES = 1_000_000  # values in a scenario document, aliases expanded
+
+# run_bytes: float64 arrays the size of the population (N_p, M, N_k) and of one value per
+# individual and knot (N_p, N_k) that a run holds at its peak.  Measured with tracemalloc
+# on the seed cases (both presets, N_p = 2000, N_k = 400): 12.7 (M = 2) and 16.9 (M = 3) times
+# 8 N_p N_k bytes, i.e. about 4.3 M + 4.2; the estimate 5 M + 6 keeps a margin.  The numpy
+# reference kernel (cga.kernel = "numpy") needs more, per link and obstacle; it is not counted.
+POPULATION_ARRAYS = 5
+KNOT_ARRAYS = 6
+
+
+def run_bytes(population: int, n_joints: int, n_knots: int) -> int:
+    """Bytes a CGA run needs at its peak, roughly (see ``POPULATION_ARRAYS``): 8 N_p N_k (5 M + 6).
+
+    Exact integer arithmetic, so absurd sizes compare with the cap instead of overflowing.
+
+    >>> run_bytes(300, 3, 100)   # the default preset on a PUMA seed case: 8 * 300 * 100 * 21
+    5040000
+    """
+    return 8 * population * n_knots * (POPULATION_ARRAYS * n_joints + KNOT_ARRAYS)
+
+
+def _amount(n: int) -> str:
+    """A count for a message: exact below a billion, then three digits (a float cannot hold 10^400)."""
+    if n < 10**9:
+        return str(n)
+    return f"{n:.3g}" if n < 10**300 else "more than 1e300"
+
+
+def _size_error(field: str, population: int, n_joints: int, n_knots: int) -> ScenarioError | None:
+    need = run_bytes(population, n_joints, n_knots)
+    if need <= MAX_RUN_BYTES:
+        return None
+    return ScenarioError(
+        f"{field}: a run of {_amount(population)} individuals x {n_joints} joints x {_amount(n_knots)} "
+        f"knots needs about {_amount(need // 2**30)} GiB, above the cap of {MAX_RUN_BYTES // 2**30} GiB")
+
+
+def _smallest_preset_population() -> int:
+    return min(preset.operators.population for preset in PRESETS.values())
+
+
+def _bounded(limit: float, unit: str) -> AfterValidator:
+    """A validator refusing ``|v| > limit`` (the schema's physical ranges)."""
+    def check(v: float) -> float:
+        if abs(v) > limit:
+            raise ValueError(f"must be within +-{limit:g} {unit}")
+        return v
+    return AfterValidator(check)
+
+
+Length = Annotated[float, _bounded(MAX_LENGTH_M, "m")]
+Distance = Annotated[float, Field(ge=0), _bounded(MAX_LENGTH_M, "m")]
+Angle = Annotated[float, _bounded(MAX_ANGLE, "(the file's angle unit)")]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class LinkSpec(_Strict):
-    alpha: float = 0.0
-    a: float = 0.0
-    d: float = 0.0
-    offset: float = 0.0
-    limits: tuple[float, float] | None = None
-    fixed: float | None = None
-
-    _fin = field_validator("alpha", "a", "d", "offset", "limits", "fixed")(_finite)
+    alpha: Angle = 0.0
+    a: Length = 0.0
+    d: Length = 0.0
+    offset: Angle = 0.0
+    limits: tuple[Angle, Angle] | None = None
+    fixed: Angle | None = None
 
     @field_validator("limits")
     @classmethod
@@ -70,11 +133,9 @@ class RobotSpec(_Strict):
     dh: Literal["standard", "modified"] = "standard"
     angle_unit: Literal["deg", "rad"] = "deg"
     link_radius: float | list[float] = 0.0
-    tool: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    base: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    links: list[LinkSpec] = Field(min_length=1)
-
-    _fin = field_validator("link_radius", "tool", "base")(_finite)
+    tool: tuple[Length, Length, Length] = (0.0, 0.0, 0.0)
+    base: tuple[Length, Length, Length] = (0.0, 0.0, 0.0)
+    links: list[LinkSpec] = Field(min_length=1, max_length=MAX_ROWS)
 
     @field_validator("link_radius")
     @classmethod
@@ -82,6 +143,8 @@ class RobotSpec(_Strict):
         vals = v if isinstance(v, list) else [v]
         if any(r < 0 for r in vals):
             raise ValueError("radii must be >= 0")
+        if any(r > MAX_LENGTH_M for r in vals):
+            raise ValueError(f"radii must be at most {MAX_LENGTH_M:g} m")
         if isinstance(v, list) and not v:
             raise ValueError("give one radius, or one per link")
         return v
@@ -112,19 +175,17 @@ class RobotSpec(_Strict):
 
 class BuiltinRobotSpec(_Strict):
     builtin: Literal["planar-2r", "puma560"]
-    link_radius: float = Field(0.0, ge=0)
+    link_radius: Distance = 0.0
 
 
 class PathSpec(_Strict):
-    points: list[list[float]] | None = None
+    points: list[list[Length]] | None = None
     csv: str | None = None
     builtin: Literal["seed-path-1", "seed-path-2"] | None = None
-    z: float = 0.0
+    z: Length = 0.0
     samples: int | None = Field(None, ge=2)
     duration_s: float | None = Field(None, gt=0)
     update_rate_hz: float | None = Field(None, gt=0)
-
-    _fin = field_validator("points", "z", "duration_s", "update_rate_hz")(_finite)
 
     @model_validator(mode="after")
     def _source(self):
@@ -143,27 +204,45 @@ class PathSpec(_Strict):
         return self
 
     def n_knots(self, default: int) -> int | None:
+        """The knot count asked for (``samples``, eq. 11, or ``default`` for a built-in path);
+        None: as many as the points given."""
         if self.samples is not None:
             return self.samples
         if self.duration_s is not None:
+            assert self.update_rate_hz is not None  # checked by _source
+            # a product too large for a float has no whole number of knots to round to
+            if not math.isfinite(self.duration_s * self.update_rate_hz):
+                raise ScenarioError("path.duration_s: duration_s * update_rate_hz is too large")
             n = knots_from_rate(self.duration_s, self.update_rate_hz)
             if n < 2:
                 raise ScenarioError("path.duration_s: duration_s * update_rate_hz gives fewer than 2 knots")
             return n
         return default if self.builtin is not None else None
 
+    def knots_field(self) -> str:
+        """The field that sets the knot count, for error messages."""
+        if self.samples is not None:
+            return "path.samples"
+        if self.duration_s is not None:
+            return "path.duration_s"
+        return "path." + next(k for k in ("points", "csv", "builtin") if getattr(self, k) is not None)
+
 
 class ObstacleSpec(_Strict):
-    center: tuple[float, float, float]
-    radius: float = Field(ge=0)
+    center: tuple[Length, Length, Length]
+    radius: Distance
 
-    _fin = field_validator("center", "radius")(_finite)
+
+Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
 
 
 class PenaltySpec(_Strict):
-    p_min: float = Field(0.2, ge=0)
-    w_dmin: float = Field(0.3, ge=0)
-    w_nc: float = Field(0.5, ge=0)
+    p_min: Weight = 0.2
+    w_dmin: Weight = 0.3
+    w_nc: Weight = 0.5
+
+
+Positive = Annotated[float, Field(gt=0)]
 
 
 def _robot_kind(v) -> str:
@@ -191,13 +270,12 @@ class Scenario(_Strict):
     task: list[Literal["x", "y", "z"]] = ["x", "y", "z"]
     path: PathSpec
     obstacles: list[ObstacleSpec] = []
-    safety_distance: float = Field(0.01, gt=0)
-    tolerance: float = Field(0.001, gt=0)
-    max_joint_step: float = Field(math.pi / 6, gt=0, description="radians per knot")
+    safety_distance: Annotated[Positive, _bounded(MAX_LENGTH_M, "m")] = 0.01
+    tolerance: Annotated[Positive, _bounded(MAX_LENGTH_M, "m")] = 0.001
+    max_joint_step: Annotated[Positive, _bounded(MAX_ANGLE, "rad"),
+                              Field(description="radians per knot")] = math.pi / 6
     penalty: PenaltySpec = PenaltySpec()
     cga: dict[str, Any] = {}
-
-    _fin = field_validator("safety_distance", "tolerance", "max_joint_step")(_finite)
 
     @field_validator("task")
     @classmethod
@@ -209,10 +287,32 @@ class Scenario(_Strict):
     @field_validator("cga")
     @classmethod
     def _cga(cls, v):
-        unknown = sorted(set(v) - set(HOME) - set(PlannerConfig.model_fields) | ({"preset"} & set(v)))
+        unknown = sorted(set(v) - set(HOME) - set(PlannerConfig.model_fields) | ({"preset"} & set(v)), key=str)
         if unknown:
             raise ValueError(f"unknown CGA parameter {unknown[0]!r}")
         return v
+
+    def n_joints(self) -> int:
+        """M, from the robot as written (a custom one is not built: its checks come later)."""
+        if isinstance(self.robot, RobotSpec):
+            return sum(link.fixed is None for link in self.robot.links)
+        return self.build_robot().n_joints
+
+    def population_hint(self) -> int:
+        """N_p for size checks made before the preset is known: the file's, or the smallest preset's."""
+        operators = merge_params(self.cga).get("operators")  # flat or nested, as the file gave it
+        pop = operators.get("population") if isinstance(operators, dict) else None
+        smallest = _smallest_preset_population()
+        if isinstance(pop, int) and not isinstance(pop, bool) and pop >= 2:
+            return min(pop, smallest)
+        return smallest
+
+    def check_knots(self, n_knots: int, field: str) -> None:
+        """Refuse a knot count whose run would need more than ``MAX_RUN_BYTES`` even at the
+        smallest population it can have (see :meth:`population_hint`)."""
+        err = _size_error(field, self.population_hint(), self.n_joints(), n_knots)
+        if err is not None:
+            raise err
 
     def build_robot(self) -> Robot:
         if isinstance(self.robot, str):
@@ -223,7 +323,7 @@ class Scenario(_Strict):
 
     def desired_path(self, base_dir: Path | None = None) -> np.ndarray:
         p = self.path
-        n = p.n_knots(default=100)
+        n = p.n_knots(default=100)  # its size was checked by parse_scenario
         task = [TASK_AXES[a] for a in self.task]
         if p.builtin is not None:
             return SEED_PATHS[p.builtin](n, z=p.z)
@@ -244,6 +344,10 @@ class Scenario(_Strict):
                 raise ScenarioError("path.csv: at least 2 path points are needed")
             if not np.all(np.isfinite(raw)):
                 raise ScenarioError("path.csv: every value must be a finite number")
+            if np.any(np.abs(raw) > MAX_LENGTH_M):
+                raise ScenarioError(f"path.csv: every coordinate must be within +-{MAX_LENGTH_M:g} m")
+            if n is None:
+                self.check_knots(len(raw), "path.csv")
             where = "path.csv"
         if raw.shape[1] == 3:
             full = raw
@@ -274,6 +378,7 @@ class Scenario(_Strict):
         )
 
     def config(self, preset: str = "default", **overrides) -> PlannerConfig:
+        """The run's parameters: the preset, then the file's ``cga:`` mapping, then ``overrides``."""
         try:
             return make_config(preset, **merge_params(self.cga, overrides))
         except ValidationError as exc:
@@ -348,27 +453,153 @@ def export_data(name: str) -> dict:
 
 def _one_line(exc: ValidationError, prefix: str = "") -> str:
     err = exc.errors()[0]
-    loc = [str(x) for x in err["loc"]]
+    # a key the user wrote is quoted back short and printable (it may be any text)
+    loc = [short_echo(str(x)) for x in err["loc"]]
     # unions report the member tried (e.g. 'RobotSpec'); drop those names from the path
     loc = [x for x in loc if not (x[:1].isupper() or x.startswith("literal[") or x in ("str", "float", "int"))]
     field = ".".join(([prefix] if prefix else []) + loc) or "scenario"
     msg = err["msg"].removeprefix("Value error, ")
     if err["type"] == "extra_forbidden":
         msg = "unknown key"
+    elif err["type"] == "finite_number":
+        msg = "must be a finite number"
     return f"{field}: {msg}".replace("\n", " ")
 
 
+def nonfinite_path(value: Any) -> list[str] | None:
+    """Where in ``value`` (nested lists, tuples, dicts) a float is infinite or NaN, as the keys
+    and indices leading to it; None if every float is finite.  Iterative, so any depth is safe.
+
+    >>> nonfinite_path({"mutation_decades": [-1.0, float("inf")], "population": 8})
+    ['mutation_decades', '1']
+    >>> nonfinite_path({"population": 8}) is None
+    True
+    """
+    stack: list[tuple[list[str], Any]] = [([], value)]
+    while stack:
+        where, v = stack.pop()
+        if isinstance(v, float) and not math.isfinite(v):
+            return where
+        if isinstance(v, dict):
+            stack.extend((where + [str(k)], x) for k, x in v.items())
+        elif isinstance(v, (list, tuple)):
+            stack.extend((where + [str(i)], x) for i, x in enumerate(v))
+    return None
+
+
+def check_size(data: Any) -> None:
+    """Refuse a document nested deeper than ``MAX_DEPTH`` or holding more than ``MAX_NODES``
+    values, counting a shared (aliased) value at each place it is used.
+
+    Linear in the number of distinct containers: each one's expanded size is computed
+    once (by identity), so ten levels of ten aliases each (1e10 values) are refused at
+    once instead of being walked.
+
+    >>> lol = ["lol"] * 10
+    >>> for _ in range(9):
+    ...     lol = [lol] * 10
+    >>> check_size({"name": lol})
+    Traceback (most recent call last):
+    ...
+    cgaplan.scenario.ScenarioError: scenario: more than 1000000 values (YAML aliases count at each use)
+    """
+    sizes: dict[int, int] = {}
+    # post-order walk without recursion: (container, depth, children done?)
+    stack: list[tuple[Any, int, bool]] = [(data, 1, False)]
+    while stack:
+        node, depth, done = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ScenarioError(f"scenario: nested deeper than {MAX_DEPTH} levels")
+        children = list(node.values()) if isinstance(node, dict) else node
+        if done:
+            size = 1 + sum(sizes.get(id(c), 1) for c in children)
+            if size > MAX_NODES:
+                raise ScenarioError(f"scenario: more than {MAX_NODES} values (YAML aliases count at each use)")
+            sizes[id(node)] = size
+            continue
+        if id(node) in sizes:
+            continue
+        stack.append((node, depth, True))
+        stack.extend((c, depth + 1, False) for c in children
+                     if isinstance(c, (dict, list)) and id(c) not in sizes)
+
+
 def parse_scenario(data: Any) -> Scenario:
+    """Validate a parsed document; every number finite, every size within the caps (module doc)."""
     if not isinstance(data, dict):
         raise ScenarioError("scenario: the file must hold a mapping of keys (name, robot, path, ...)")
+    check_size(data)
     try:
-        return Scenario.model_validate(data)
+        sc = Scenario.model_validate(data)
     except ValidationError as exc:
         raise ScenarioError(_one_line(exc)) from None
+    bad = nonfinite_path(sc.cga)
+    if bad is not None:
+        raise ScenarioError(f"{'.'.join(['cga'] + [short_echo(k) for k in bad])}: must be a finite number")
+    n = sc.path.n_knots(default=100)
+    if n is None and sc.path.points is not None:
+        n = len(sc.path.points)
+    if n is not None:
+        sc.check_knots(n, sc.path.knots_field())
+    return sc
+
+
+def check_run_size(problem: Problem, config: PlannerConfig, field: str = "cga.population") -> None:
+    """Refuse a run of ``config`` on ``problem`` that needs more than ``MAX_RUN_BYTES`` (:func:`run_bytes`).
+
+    The knot count was checked when the scenario was read; what is left to blame is the
+    population, named by ``field`` (the ``cga:`` key, or a command-line override).
+    """
+    err = _size_error(field, config.operators.population, problem.n_joints, problem.n_knots)
+    if err is not None:
+        raise err
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader (no tags that build objects), refusing a key repeated in one mapping."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: set = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # '<<' merges: a key given beside them overrides by design
+            key = self.construct_object(key_node, deep=True)
+            try:
+                repeated = key in seen
+                seen.add(key)
+            except TypeError:
+                continue  # an unhashable key: the base constructor reports it
+            if repeated:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {short_echo(str(key))!r} (line {key_node.start_mark.line + 1})",
+                    key_node.start_mark)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict:
+    """``json.loads`` hook: a JSON object as a dict, refusing a repeated key."""
+    out: dict = {}
+    for k, v in pairs:
+        if k in out:
+            raise ScenarioError(f"duplicate key {short_echo(k)!r}")
+        out[k] = v
+    return out
+
+
+_PARSERS: dict[str, Callable[[str], Any]] = {
+    ".yaml": lambda text: yaml.load(text, Loader=_UniqueKeyLoader),  # noqa: S506 - a SafeLoader subclass
+    ".yml": lambda text: yaml.load(text, Loader=_UniqueKeyLoader),  # noqa: S506
+    ".json": lambda text: json.loads(text, object_pairs_hook=_unique_pairs),
+    ".toml": tomllib.loads,  # TOML forbids repeated keys itself
+}
 
 
 def read_data(path: Path) -> Any:
-    suffix = path.suffix.lower()
+    """The parsed document in a ``.yaml``/``.yml``/``.json``/``.toml`` file; every failure is one line."""
+    parse = _PARSERS.get(path.suffix.lower())
+    if parse is None:
+        raise ScenarioError(
+            f"scenario: {str(path)!r} is neither a built-in name nor a .yaml, .yml, .json or .toml file")
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
@@ -376,16 +607,14 @@ def read_data(path: Path) -> Any:
     except UnicodeDecodeError:
         raise ScenarioError(f"scenario: {str(path)!r} is not UTF-8 text") from None
     try:
-        if suffix in (".yaml", ".yml"):
-            return yaml.safe_load(text)
-        if suffix == ".json":
-            return json.loads(text)
-        if suffix == ".toml":
-            return tomllib.loads(text)
-    except (yaml.YAMLError, json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        return parse(text)
+    except RecursionError:
+        # the parsers recurse once per level; past Python's limit the document is far deeper
+        # than MAX_DEPTH anyway
+        raise ScenarioError(f"scenario: cannot parse {path.name}: nested deeper than {MAX_DEPTH} levels") from None
+    except (yaml.YAMLError, ValueError) as exc:  # JSONDecodeError, TOMLDecodeError, duplicate keys
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ScenarioError(f"scenario: cannot parse {path.name}: {first}") from None
-    raise ScenarioError(f"scenario: {str(path)!r} is neither a built-in name nor a .yaml, .yml, .json or .toml file")
+        raise ScenarioError(f"scenario: cannot parse {path.name}: {short_echo(first, 200)}") from None
 
 
 def load_scenario(ref: str | Path) -> tuple[Scenario, Path | None]:
