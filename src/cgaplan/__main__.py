@@ -1,3 +1,3 @@
-from cgaplan.cli.app import entry
+from cgaplan.cli.entry import entry
 
 entry()

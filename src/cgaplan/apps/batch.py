@@ -20,7 +20,9 @@ import dataclasses
 import json
 import logging
 import os
+import signal
 import sys
+import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,15 +73,17 @@ def failure(spec: RunSpec, message: str) -> dict:
 def plan_specs(refs: Iterable[str], seeds: Iterable[int], preset: str = "default", overrides: dict | None = None,
                with_history: bool = False) -> list[RunSpec]:
     """Read and compile every scenario here, on the client; one spec per (scenario, seed)."""
-    from cgaplan.scenario import ScenarioError, load_scenario
+    from cgaplan.scenario import ScenarioError, check_run_size, load_scenario
 
     seeds = list(seeds)
     specs: list[RunSpec] = []
+    population_field = "--population" if "population" in (overrides or {}) else "cga.population"
     for ref in refs:
         try:
             sc, base = load_scenario(ref)
             problem = sc.compile(base)
             config = sc.config(preset, **(overrides or {}))
+            check_run_size(problem, config, population_field)
         except ScenarioError as exc:
             specs += [RunSpec(ref, s, preset, error=" ".join(str(exc).split())) for s in seeds]
             continue
@@ -135,6 +139,30 @@ def local_workers() -> int:
 
 
 @contextmanager
+def sigint_ignored_by_children():
+    """Processes started inside the block ignore SIGINT: Ctrl-C reaches the whole foreground
+    process group, and Dask workers that got it would print KeyboardInterrupt and
+    CancelledError tracebacks while this process shuts them down.
+
+    An ignored disposition survives fork and exec; a Python handler would not.  This process
+    blocks SIGINT meanwhile, so a Ctrl-C during the start is not ignored but kept pending
+    (Linux keeps a blocked signal even while it is ignored) and arrives when the block ends,
+    unless another of its threads (a progress bar's) takes it first.  Only the main thread
+    may change signal handling; elsewhere the block does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+@contextmanager
 def dask_client(scheduler: str | None = None):
     """A client of the scheduler at ``scheduler``, or of a new local cluster (processes, 1 thread each)."""
     from dask.distributed import Client, LocalCluster
@@ -149,19 +177,23 @@ def dask_client(scheduler: str | None = None):
         finally:
             client.close()
         return
-    cluster = LocalCluster(n_workers=local_workers(), threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR,
-                           # the scheduler's small HTTP server (health, metrics) stays on even with the
-                           # dashboard off: a free local port, so two batches do not fight for 8787
-                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+    cluster = None
     try:
+        with sigint_ignored_by_children():
+            cluster = LocalCluster(n_workers=local_workers(), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR,
+                                   # the scheduler's small HTTP server (health, metrics) stays on even
+                                   # with the dashboard off: a free local port, so two batches do not
+                                   # fight for 8787
+                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
         client = Client(cluster)
         try:
             yield client
         finally:
             client.close()
     finally:
-        cluster.close()
+        if cluster is not None:  # a Ctrl-C kept pending during the start arrives once it is done
+            cluster.close()
 
 
 def stream(specs: list[RunSpec], scheduler: str | None = None) -> Iterator[dict]:

@@ -1,8 +1,9 @@
 """The command line: ``cgaplan solve | branches | scenarios | export | bench | reproduce | batch``.
 
 Exit status: 0 success; 1 the run ended without a solution within tolerance,
-collision-free and within limits; 2 invalid input or usage (one line on
-stderr naming the field, no traceback).
+collision-free and within limits, or a path point is certainly out of reach
+(said before any generation); 2 invalid input or usage (one line on stderr
+naming the field, no traceback); 130 interrupted before a run was under way.
 """
 
 from __future__ import annotations
@@ -16,10 +17,11 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from cgaplan.outputs.io import atomic_write_text, trajectory_csv, write_json
+from cgaplan.outputs.io import (OutputPathError, atomic_write_text, check_output_dir, check_output_file,
+                                trajectory_csv, write_json)
 from cgaplan.outputs.progress import TerminalBar
-from cgaplan.scenario import (BUILTIN_DESCRIPTIONS, BUILTIN_SCENARIOS, ScenarioError, dump_scenario,
-                       export_data, load_scenario)
+from cgaplan.scenario import (BUILTIN_DESCRIPTIONS, BUILTIN_SCENARIOS, ScenarioError, check_run_size,
+                              dump_scenario, export_data, load_scenario)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Collision-free Cartesian path planning with a continuous genetic algorithm.")
@@ -48,6 +50,40 @@ def fail(message: str) -> None:
 def _load(ref: str):
     scenario, base = load_scenario(ref)
     return scenario, scenario.compile(base)
+
+
+def check_outputs(files: dict[str, str | None], folders: dict[str, str | None] | None = None) -> None:
+    """Every output option given (option name -> path) can be written, and no two name one path;
+    checked before any planning so that no run is lost to its output.  ``-`` is standard output."""
+    seen: dict[Path, str] = {}
+    for option, path in [*files.items(), *(folders or {}).items()]:
+        if path is None or path == "-":
+            continue
+        (check_output_file if option in files else check_output_dir)(option, path)
+        key = Path(path).resolve()
+        if key in seen:
+            fail(f"{option}: {path!r} is also the {seen[key]} output")
+        seen[key] = option
+
+
+def _write(option: str, path: str, write) -> None:
+    """Write an output; a failure that the checks could not foresee (disk full) is one line too."""
+    try:
+        write()
+    except OSError as exc:
+        fail(f"{option}: cannot write {path!r}: {exc.strerror or exc}")
+
+
+def reach_message(problem, violations) -> str:
+    """One line naming the first path point out of reach (1-based) and the distances."""
+    v = violations[0]
+    axes = ", ".join("xyz"[a] for a in problem.task)
+    where = "" if len(set(problem.task)) == 3 else f" in {axes}"
+    bound = (f"beyond the arm's reach of {v.reach_m:.4f} m" if v.kind == "outer"
+             else f"inside its inner reach of {v.reach_m:.4f} m")
+    more = f"; {len(violations) - 1} more points are out of reach" if len(violations) > 1 else ""
+    return (f"path: point {v.knot + 1} of {problem.n_knots} is {v.distance_m:.4f} m from the base{where}, "
+            f"{bound}: no joint path can follow it{more}")
 
 
 class _Progress(TerminalBar):
@@ -111,6 +147,7 @@ def solve(
     plots: Optional[str] = typer.Option(None, help="write the figures as PNG into DIR"),
 ) -> None:
     """Plan a collision-free path for SCENARIO and pick the safest distinct solution."""
+    from cgaplan.model.reach import unreachable_points
     from cgaplan.objective.kernel import set_threads
     from cgaplan.planner.plan import solve as plan
 
@@ -122,6 +159,7 @@ def solve(
         fail("--threads: must be >= 1")
     if preset not in ("paper", "default"):
         fail(f"--preset: unknown preset {preset!r} (choose from paper, default)")
+    check_outputs({"--json": json_out, "--csv": csv_out, "--report": report}, {"--plots": plots})
     sc, problem = _load(scenario)
     overrides = {}
     if max_generations is not None:
@@ -131,21 +169,27 @@ def solve(
     if polish is not None:
         overrides["polish"] = {"enabled": polish}
     config = sc.config(preset, **overrides)
+    check_run_size(problem, config)
+    far = unreachable_points(problem)
+    if far:
+        _error_line(reach_message(problem, far))
+        raise typer.Exit(1)
     set_threads(threads)
     with _Progress(config.termination.max_generations, problem.name) as progress:
         result = plan(problem, config, seed=seed, progress=progress)
     data = result.to_json()
     if json_out is not None:
-        write_json(json_out, data)
+        _write("--json", json_out, lambda: write_json(json_out, data))
     if csv_out is not None:
         names = [f"joint{h + 1}" for h in range(problem.n_joints)]
-        atomic_write_text(csv_out, trajectory_csv(result.selected.joint_path_rad, problem.times(), names))
+        text = trajectory_csv(result.selected.joint_path_rad, problem.times(), names)
+        _write("--csv", csv_out, lambda: atomic_write_text(csv_out, text))
     if plots is not None:
         from cgaplan.outputs.figures import write_run_figures
-        write_run_figures(problem, result, Path(plots))
+        _write("--plots", plots, lambda: write_run_figures(problem, result, Path(plots)))
     if report is not None:
         from cgaplan.outputs.report import write_run_report
-        write_run_report(problem, result, Path(report))
+        _write("--report", report, lambda: write_run_report(problem, result, Path(report)))
     _print_closed_ok(lambda: _summary(result, err if json_out == "-" else out_console()))
     raise typer.Exit(0 if result.success else 1)
 
@@ -158,12 +202,14 @@ def branches(
     """The closed-form table of every IK branch along the path (analysis only, as Tables 1–5)."""
     from cgaplan.analysis.branches import branch_table
 
+    check_outputs({"--json": json_out})
     _, problem = _load(scenario)
     if problem.robot.name not in ("planar-2r", "puma560"):
         fail(f"robot: closed-form branches are built in only for planar-2r and puma560, not {problem.robot.name!r}")
     rows = [r.to_json() for r in branch_table(problem)]
     if json_out is not None:
-        write_json(json_out, {"scenario": problem.name, "robot": problem.robot.name, "solutions": rows})
+        table = {"scenario": problem.name, "robot": problem.robot.name, "solutions": rows}
+        _write("--json", json_out, lambda: write_json(json_out, table))
     console = err if json_out == "-" else out_console()
     t = Table("branch", "reachable", "limits", "collision-free", "D_minAll m", "point", "centre m",
               "centre point", "safest", title=f"{problem.name}: closed-form branches")
@@ -193,7 +239,8 @@ def export(
     if name not in BUILTIN_SCENARIOS:
         fail(f"NAME: no built-in scenario {name!r} (built-ins: {', '.join(BUILTIN_SCENARIOS)})")
     text = dump_scenario(export_data(name), Path(file))
-    atomic_write_text(file, text)
+    check_outputs({"FILE": file})
+    _write("FILE", file, lambda: atomic_write_text(file, text))
     print(f"wrote {file}")
 
 
@@ -209,11 +256,17 @@ _register_optional()
 def main(argv: list[str] | None = None) -> int:
     try:
         rc = app(args=argv, standalone_mode=False)
+        if rc == 130:  # typer's answer to a KeyboardInterrupt inside a command (none exits 130 itself)
+            _error_line("interrupted")
         return rc if isinstance(rc, int) else 0
     except typer.Exit as exc:
         return exc.exit_code
-    except (UsageError, ScenarioError) as exc:
+    except (UsageError, ScenarioError, OutputPathError) as exc:
         _error_line(str(exc))
+        return 2
+    except MemoryError:
+        # the size checks of the scenario are estimates: a machine may still have less
+        _error_line("memory: the run needs more memory than is free; lower cga.population or path.samples")
         return 2
     except KeyboardInterrupt:
         _error_line("interrupted")
@@ -229,12 +282,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _error_line(message: str) -> None:
-    text = " ".join(str(message).split())
+    # one line, and no control characters from a file name or key reach the terminal
+    text = "".join(c if c.isprintable() else "?" for c in " ".join(str(message).split()))
     if not text:  # e.g. no command given: click has already printed the usage
         return
     sys.stderr.write("error: " + text + "\n")
     sys.stderr.flush()
-
-
-def entry() -> None:
-    sys.exit(main())

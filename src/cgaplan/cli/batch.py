@@ -50,10 +50,14 @@ def batch(
     Exit status 0 if every run found a valid solution, 1 if any did not or failed.
     """
     from cgaplan.apps.batch import SchedulerError, plan_specs, record_ok, run_batch
+    from cgaplan.outputs.io import check_output_file
 
     overrides = _check(seeds, preset, max_generations, population)
     if out == "-":
         out = None
+    if out is not None:
+        # before any run: a batch must not fail at its end for want of a writable FILE
+        check_output_file("--out", out)
     specs = plan_specs(scenarios, range(seeds), preset, overrides)
     try:
         records = run_batch(specs, out, scheduler)
@@ -83,10 +87,10 @@ def reproduce(
     """
     from cgaplan.apps.batch import SchedulerError
     from cgaplan.apps.reproduce import reproduce as run_reproduce
+    from cgaplan.outputs.io import check_output_dir
 
     overrides = _check(seeds, preset, max_generations, population)
-    if out.exists() and not out.is_dir():
-        raise _usage(f"--out: {str(out)!r} exists and is not a folder")
+    check_output_dir("--out", out)
     args = ["cgaplan", "reproduce", "--seeds", str(seeds), "--out", str(out)]
     if preset != "default":
         args += ["--preset", preset]
