@@ -212,10 +212,10 @@ def no_planning(monkeypatch):
 
 @pytest.mark.parametrize("points, expected", [
     # knots t = k/19 along the segment: (1.2 - 0.7 t, 0.1 t) is beyond 1.001 m for k = 0..5
-    ([[1.2, 0.0], [0.5, 0.1]], "error: path: point 1 of 20 is 1.2000 m from the base in x, y, beyond the "
+    ([[1.2, 0.0], [0.5, 0.1]], "error: path: point 1 of 20 is 1.2000 m from the first joint in x, y, beyond the "
                                "arm's reach of 1.0000 m: no joint path can follow it; 5 more points are out of reach"),
     # (0.5, 0.1 + 1.4 t): beyond 1.001 m from k = 11 (y = 0.9105, sqrt(0.25 + 0.9105^2) = 1.0388) to 19
-    ([[0.5, 0.1], [0.5, 1.5]], "error: path: point 12 of 20 is 1.0388 m from the base in x, y, beyond the "
+    ([[0.5, 0.1], [0.5, 1.5]], "error: path: point 12 of 20 is 1.0388 m from the first joint in x, y, beyond the "
                                "arm's reach of 1.0000 m: no joint path can follow it; 8 more points are out of reach"),
 ])
 def test_unreachable_point_is_said_before_any_generation(tmp_path, capsys, no_planning, points, expected):
@@ -230,7 +230,7 @@ def test_inner_reach_is_said_for_a_3d_task(tmp_path, capsys, no_planning):
     data["path"] = {"points": [[0.1, 0.0, 0.0], [0.5, 0.0, 0.0]], "samples": 5}
     rc, _, err = run(capsys, "solve", write(tmp_path, data))
     assert rc == 1 and err.splitlines() == [
-        "error: path: point 1 of 5 is 0.1000 m from the base, inside its inner reach of 0.3000 m: "
+        "error: path: point 1 of 5 is 0.1000 m from the first joint, inside its inner reach of 0.3000 m: "
         "no joint path can follow it; 1 more points are out of reach"]
 
 

@@ -20,7 +20,7 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from cgaplan.cga.config import CGAConfig
+from cgaplan.cga.config import HOME
 from cgaplan.cli.app import main
 from cgaplan.scenario import BUILTIN_SCENARIOS, export_data
 
@@ -76,7 +76,7 @@ def mutated(draw) -> tuple[dict, list[str]]:
     done = []
     for _ in range(draw(st.integers(1, 3))):
         if isinstance(doc.get("cga"), dict) and draw(st.integers(0, 4)) == 0:
-            name = draw(st.sampled_from(sorted(CGAConfig.model_fields)))
+            name = draw(st.sampled_from(sorted(HOME)))
             doc["cga"][name] = draw(st.one_of(NUMBERS, JUNK))
             done.append(f"cga.{name} = {doc['cga'][name]!r}")
             continue

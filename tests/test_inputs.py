@@ -124,11 +124,11 @@ def test_run_bytes_bounds_a_measured_run():
 
     sc, _ = S.load_scenario("puma-path1")
     problem = sc.compile()
-    config = sc.config("default", population=200, max_generations=3, early_stop=False)
-    solve(problem, config, seed=0, polish=False)  # kernels compiled outside the trace
+    config = sc.config("default", population=200, max_generations=3, early_stop=False, polish={"enabled": False})
+    solve(problem, config, seed=0)  # kernels compiled outside the trace
     tracemalloc.start()
     try:
-        solve(problem, config, seed=0, polish=False)
+        solve(problem, config, seed=0)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()

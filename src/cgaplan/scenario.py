@@ -50,9 +50,10 @@ MAX_NODES = 1_000_000  # values in a scenario document, aliases expanded
 
 # run_bytes: float64 arrays the size of the population (N_p, M, N_k) and of one value per
 # individual and knot (N_p, N_k) that a run holds at its peak.  Measured with tracemalloc
-# on the seed cases (both presets, N_p = 2000, N_k = 400): 12.7 (M = 2) and 16.9 (M = 3) times
-# 8 N_p N_k bytes, i.e. about 4.3 M + 4.2; the estimate 5 M + 6 keeps a margin.  The numpy
-# reference kernel (cga.kernel = "numpy") needs more, per link and obstacle; it is not counted.
+# on the seed cases (both presets, N_p = 2000, N_k = 400, polish off): at most 11.6 (M = 2)
+# and 14.2 (M = 3) times 8 N_p N_k bytes; the estimate 5 M + 6 (16 and 21) keeps a margin
+# for the polish and for other paths through the engine.  The numpy reference kernel
+# (cga.kernel = "numpy") needs more, per link and obstacle; it is not counted.
 POPULATION_ARRAYS = 5
 KNOT_ARRAYS = 6
 

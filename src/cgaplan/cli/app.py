@@ -82,7 +82,7 @@ def reach_message(problem, violations) -> str:
     bound = (f"beyond the arm's reach of {v.reach_m:.4f} m" if v.kind == "outer"
              else f"inside its inner reach of {v.reach_m:.4f} m")
     more = f"; {len(violations) - 1} more points are out of reach" if len(violations) > 1 else ""
-    return (f"path: point {v.knot + 1} of {problem.n_knots} is {v.distance_m:.4f} m from the base{where}, "
+    return (f"path: point {v.knot + 1} of {problem.n_knots} is {v.distance_m:.4f} m from the first joint{where}, "
             f"{bound}: no joint path can follow it{more}")
 
 

@@ -3,13 +3,17 @@
 Only sound bounds are used, so a point flagged here cannot be tracked within
 tolerance whatever the joint angles and whatever the limits:
 
-* Consecutive chain points of a D-H chain are a constant distance apart.  The
-  translation a row adds is ``(a cos theta, a sin theta, d)`` (standard) or
-  ``(a, -d sin alpha, d cos alpha)`` (modified), both of length
-  ``sqrt(a^2 + d^2)`` for every ``theta``; the tool offset adds ``|tool|``.
-* The tool point is the base point plus the sum of these vectors, so by the
-  triangle inequality its distance from the base lies in
-  ``[max(0, 2 l_max - sum l), sum l]``.
+* Every robot is the chain ``C_0 Rz(q_1) C_1 ... Rz(q_M) C_M``
+  (:class:`~cgaplan.model.robot.SerialChain`), the tracked point a constant
+  vector ``v`` in the frame after its joint ``j``.  A joint turns about an axis
+  through its frame's origin, so the origin of the first joint frame, ``t(C_0)``,
+  never moves (the *anchor*), and the tracked point is the anchor plus the
+  rotated translations of ``C_1 .. C_{j-1}`` and ``v``: vectors whose lengths are
+  constant whatever the angles.  For D-H rows these are the rows' offsets, each
+  of length ``sqrt(a^2 + d^2)``, grouped by the joints between them, and the
+  tool offset.
+* By the triangle inequality the tracked point's distance from the anchor lies
+  in ``[max(0, 2 l_max - sum l), sum l]``.
 * E(i) (eq. 13) is the L1 norm over the tracked coordinates, never below their
   Euclidean distance; a desired point farther than the tolerance outside that
   interval can therefore not be within tolerance.  When only some of x, y, z are
@@ -31,8 +35,8 @@ from cgaplan.model.robot import Robot
 @dataclass(frozen=True)
 class ReachViolation:
     """A desired path point outside the arm's reach: 0-based ``knot``, its distance from the
-    base point in the tracked coordinates, and the bound it breaks (``outer``: beyond the
-    longest reach; ``inner``: inside the hollow no configuration enters)."""
+    anchor (the first joint's origin) in the tracked coordinates, and the bound it breaks
+    (``outer``: beyond the longest reach; ``inner``: inside the hollow no configuration enters)."""
 
     knot: int
     distance_m: float
@@ -40,17 +44,30 @@ class ReachViolation:
     kind: Literal["outer", "inner"]
 
 
-def link_lengths_m(robot: Robot) -> np.ndarray:
-    """The constant distances between consecutive chain points: ``sqrt(a^2 + d^2)`` for each row
-    that moves the origin, then ``|tool|`` when there is a tool.
+def tracked_point_steps_m(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The anchor (the fixed origin of the first joint frame, world coordinates) and the constant
+    lengths of the steps from it to the tracked point (see the module).
 
-    >>> from cgaplan.model.robot import puma560
-    >>> link_lengths_m(puma560()).round(5).tolist()   # sqrt(0.4318^2 + 0.14909^2), sqrt(0.02032^2 + 0.43307^2)
-    [0.45681, 0.43355]
+    A tracked point fixed to the world (attached before any joint) is its own anchor, with no steps.
+
+    >>> from cgaplan.model.robot import planar_2r, puma560
+    >>> anchor, steps = tracked_point_steps_m(planar_2r(0.5, 0.2))
+    >>> anchor.tolist(), steps.tolist()
+    ([0.0, 0.0, 0.0], [0.5, 0.2])
+    >>> tracked_point_steps_m(puma560())[1].round(5).tolist()   # joints 1-2, 2-3, 3 to the wrist
+    [0.0, 0.4318, 0.45847]
+
+    (Table 3: a2 = 0.4318 between joints 2 and 3; |(a3, d4, d3)| = |(0.02032, 0.43307, 0.14909)|
+    from joint 3 to the wrist centre.)
     """
-    rows = [np.hypot(row.a, row.d) for row in robot.rows if row.a != 0.0 or row.d != 0.0]
-    tool = [float(np.linalg.norm(robot.tool))] if robot.has_tool else []
-    return np.array(rows + tool, dtype=float)
+    chain = robot.chain
+    tracked = chain.points[-1]
+    vector = np.asarray(tracked.vector_m, dtype=float)
+    if tracked.joint == 0:
+        return vector, np.zeros(0)
+    consts = chain.constants_array()
+    between = np.linalg.norm(consts[1:tracked.joint, :3, 3], axis=1)
+    return consts[0, :3, 3].copy(), np.append(between, np.linalg.norm(vector))
 
 
 def reach_interval_m(lengths_m: np.ndarray) -> tuple[float, float]:
@@ -70,13 +87,14 @@ def reach_interval_m(lengths_m: np.ndarray) -> tuple[float, float]:
 def unreachable_points(problem: Problem) -> list[ReachViolation]:
     """Every desired point farther than the tolerance outside the reach interval (see the module).
 
-    The distance is measured from the base point in the tracked coordinates; the inner
-    bound is checked only when x, y and z are all tracked.
+    The distance is measured from the anchor (for a D-H robot, the base point or the
+    first joint's origin) in the tracked coordinates; the inner bound is checked only
+    when x, y and z are all tracked.
     """
-    inner, outer = reach_interval_m(link_lengths_m(problem.robot))
+    anchor, steps = tracked_point_steps_m(problem.robot)
+    inner, outer = reach_interval_m(steps)
     task = list(problem.task)
-    base = np.asarray(problem.robot.base, dtype=float)[task]
-    dist = np.linalg.norm(problem.desired[:, task] - base, axis=1)
+    dist = np.linalg.norm(problem.desired[:, task] - anchor[task], axis=1)
     tol = problem.tolerance
     out = [ReachViolation(int(k), float(dist[k]), outer, "outer")
            for k in np.flatnonzero(dist > outer + tol)]
