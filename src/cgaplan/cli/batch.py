@@ -7,14 +7,16 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
+import click
 import typer
 
 PRESETS = ("paper", "default")
 
 
-def _usage(message: str):
-    from cgaplan.cli.app import UsageError
-    return UsageError(message)
+def _usage(message: str) -> click.UsageError:
+    # click's own usage error: cgaplan.cli.app.main reports it as one line, exit 2, and this
+    # module need not import the app that registers it (no import cycle)
+    return click.UsageError(message)
 
 
 def _check(seeds: int, preset: str, max_generations: int | None, population: int | None) -> dict:
