@@ -89,6 +89,25 @@ def test_billion_laughs_is_refused_fast(tmp_path):
     assert time.perf_counter() - t0 < 2.0
 
 
+def test_aliases_stacked_deep_are_refused(tmp_path):
+    # each anchor is 30 levels deep, but each nests the one before: 41 x 31 levels once expanded
+    text = "a0: &a0 " + "[" * 30 + "x" + "]" * 30 + "\n" + "".join(
+        f"a{i}: &a{i} " + "[" * 30 + f"*a{i - 1}" + "]" * 30 + "\n" for i in range(1, 41))
+    data = load(tmp_path, "s.yaml", text)
+    with pytest.raises(ScenarioError, match="scenario: nested deeper than 64 levels"):
+        parse_scenario(data)
+
+
+def test_values_inside_tuples_are_counted():
+    # YAML's !!pairs builds tuples: they are walked like lists
+    deep = [1]
+    for _ in range(70):
+        deep = [deep]
+    check_size({"pairs": [("a", [1, 2])] * 10})
+    with pytest.raises(ScenarioError, match="nested deeper"):
+        check_size({"pairs": [("a", deep)]})
+
+
 def test_a_self_referencing_yaml_document_is_refused(tmp_path):
     data = load(tmp_path, "s.yaml", "a: &a [*a]\n")
     with pytest.raises(ScenarioError, match="nested deeper than"):

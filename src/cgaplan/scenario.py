@@ -101,6 +101,8 @@ def _bounded(limit: float, unit: str) -> AfterValidator:
 Length = Annotated[float, _bounded(MAX_LENGTH_M, "m")]
 Distance = Annotated[float, Field(ge=0), _bounded(MAX_LENGTH_M, "m")]
 Angle = Annotated[float, _bounded(MAX_ANGLE, "(the file's angle unit)")]
+Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
+Positive = Annotated[float, Field(gt=0)]
 
 
 class _Strict(BaseModel):
@@ -234,16 +236,12 @@ class ObstacleSpec(_Strict):
     radius: Distance
 
 
-Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
-
 
 class PenaltySpec(_Strict):
     p_min: Weight = 0.2
     w_dmin: Weight = 0.3
     w_nc: Weight = 0.5
 
-
-Positive = Annotated[float, Field(gt=0)]
 
 
 def _robot_kind(v) -> str:
@@ -488,13 +486,16 @@ def nonfinite_path(value: Any) -> list[str] | None:
     return None
 
 
+_CONTAINERS = (dict, list, tuple, set, frozenset)  # what the YAML, JSON and TOML loaders build
+
+
 def check_size(data: Any) -> None:
     """Refuse a document nested deeper than ``MAX_DEPTH`` or holding more than ``MAX_NODES``
-    values, counting a shared (aliased) value at each place it is used.
+    values, both counted with every shared (aliased) value expanded where it is used.
 
-    Linear in the number of distinct containers: each one's expanded size is computed
-    once (by identity), so ten levels of ten aliases each (1e10 values) are refused at
-    once instead of being walked.
+    Linear in the number of distinct containers: each one's expanded size and depth are
+    computed once (by identity), so ten levels of ten aliases each (1e10 values), or
+    aliases stacked to a depth of thousands, are refused at once instead of being walked.
 
     >>> lol = ["lol"] * 10
     >>> for _ in range(9):
@@ -504,25 +505,28 @@ def check_size(data: Any) -> None:
     ...
     cgaplan.scenario.ScenarioError: scenario: more than 1000000 values (YAML aliases count at each use)
     """
-    sizes: dict[int, int] = {}
-    # post-order walk without recursion: (container, depth, children done?)
+    expanded: dict[int, tuple[int, int]] = {}  # id -> (values, levels), aliases expanded
+    # post-order walk without recursion: (container, depth on this walk, children done?)
     stack: list[tuple[Any, int, bool]] = [(data, 1, False)]
     while stack:
         node, depth, done = stack.pop()
-        if depth > MAX_DEPTH:
+        if depth > MAX_DEPTH:  # also ends the walk of a document that contains itself
             raise ScenarioError(f"scenario: nested deeper than {MAX_DEPTH} levels")
-        children = list(node.values()) if isinstance(node, dict) else node
-        if done:
-            size = 1 + sum(sizes.get(id(c), 1) for c in children)
-            if size > MAX_NODES:
-                raise ScenarioError(f"scenario: more than {MAX_NODES} values (YAML aliases count at each use)")
-            sizes[id(node)] = size
+        children = list(node.values()) if isinstance(node, dict) else list(node)
+        if not done:
+            if id(node) not in expanded:
+                stack.append((node, depth, True))
+                stack.extend((c, depth + 1, False) for c in children
+                             if isinstance(c, _CONTAINERS) and id(c) not in expanded)
             continue
-        if id(node) in sizes:
-            continue
-        stack.append((node, depth, True))
-        stack.extend((c, depth + 1, False) for c in children
-                     if isinstance(c, (dict, list)) and id(c) not in sizes)
+        inner = [expanded[id(c)] for c in children if isinstance(c, _CONTAINERS)]
+        values = 1 + len(children) - len(inner) + sum(v for v, _ in inner)
+        levels = 1 + max((lv for _, lv in inner), default=0)
+        if values > MAX_NODES:
+            raise ScenarioError(f"scenario: more than {MAX_NODES} values (YAML aliases count at each use)")
+        if levels > MAX_DEPTH:
+            raise ScenarioError(f"scenario: nested deeper than {MAX_DEPTH} levels")
+        expanded[id(node)] = (values, levels)
 
 
 def parse_scenario(data: Any) -> Scenario:
@@ -587,10 +591,16 @@ def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict:
     return out
 
 
+def _load_yaml(text: str) -> Any:
+    return yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader: tags never build objects
+
+
+def _load_json(text: str) -> Any:
+    return json.loads(text, object_pairs_hook=_unique_pairs)
+
+
 _PARSERS: dict[str, Callable[[str], Any]] = {
-    ".yaml": lambda text: yaml.load(text, Loader=_UniqueKeyLoader),  # noqa: S506 - a SafeLoader subclass
-    ".yml": lambda text: yaml.load(text, Loader=_UniqueKeyLoader),  # noqa: S506
-    ".json": lambda text: json.loads(text, object_pairs_hook=_unique_pairs),
+    ".yaml": _load_yaml, ".yml": _load_yaml, ".json": _load_json,
     ".toml": tomllib.loads,  # TOML forbids repeated keys itself
 }
 

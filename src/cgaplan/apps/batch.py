@@ -148,9 +148,9 @@ def sigint_ignored_by_children():
     blocks SIGINT meanwhile, so a Ctrl-C during the start is not ignored but kept pending
     (Linux keeps a blocked signal even while it is ignored) and arrives when the block ends,
     unless another of its threads (a progress bar's) takes it first.  Only the main thread
-    may change signal handling; elsewhere the block does nothing.
+    may change signal handling, and only POSIX has signal masks; elsewhere the block does nothing.
     """
-    if threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
         yield
         return
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})

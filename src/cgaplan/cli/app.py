@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import typer
 from rich.console import Console
@@ -22,6 +22,10 @@ from cgaplan.outputs.io import (OutputPathError, atomic_write_text, check_output
 from cgaplan.outputs.progress import TerminalBar
 from cgaplan.scenario import (BUILTIN_DESCRIPTIONS, BUILTIN_SCENARIOS, ScenarioError, check_run_size,
                               dump_scenario, export_data, load_scenario)
+
+if TYPE_CHECKING:
+    from cgaplan.model.problem import Problem
+    from cgaplan.model.reach import ReachViolation
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Collision-free Cartesian path planning with a continuous genetic algorithm.")
@@ -54,10 +58,10 @@ def _load(ref: str):
 
 def check_outputs(files: dict[str, str | None], folders: dict[str, str | None] | None = None) -> None:
     """Every output option given (option name -> path) can be written, and no two name one path;
-    checked before any planning so that no run is lost to its output.  ``-`` is standard output."""
+    checked before any planning so that no run is lost to its output.  None: not asked for."""
     seen: dict[Path, str] = {}
     for option, path in [*files.items(), *(folders or {}).items()]:
-        if path is None or path == "-":
+        if path is None:
             continue
         (check_output_file if option in files else check_output_dir)(option, path)
         key = Path(path).resolve()
@@ -66,7 +70,7 @@ def check_outputs(files: dict[str, str | None], folders: dict[str, str | None] |
         seen[key] = option
 
 
-def _write(option: str, path: str, write) -> None:
+def _write(option: str, path: str, write: Callable[[], object]) -> None:
     """Write an output; a failure that the checks could not foresee (disk full) is one line too."""
     try:
         write()
@@ -74,7 +78,7 @@ def _write(option: str, path: str, write) -> None:
         fail(f"{option}: cannot write {path!r}: {exc.strerror or exc}")
 
 
-def reach_message(problem, violations) -> str:
+def reach_message(problem: Problem, violations: list[ReachViolation]) -> str:
     """One line naming the first path point out of reach (1-based) and the distances."""
     v = violations[0]
     axes = ", ".join("xyz"[a] for a in problem.task)
@@ -82,8 +86,8 @@ def reach_message(problem, violations) -> str:
     bound = (f"beyond the arm's reach of {v.reach_m:.4f} m" if v.kind == "outer"
              else f"inside its inner reach of {v.reach_m:.4f} m")
     more = f"; {len(violations) - 1} more points are out of reach" if len(violations) > 1 else ""
-    return (f"path: point {v.knot + 1} of {problem.n_knots} is {v.distance_m:.4f} m from the first joint{where}, "
-            f"{bound}: no joint path can follow it{more}")
+    return (f"path: point {v.knot + 1} of {problem.n_knots} is {v.distance_m:.4f} m from the first joint"
+            f"{where}, {bound}: no joint path can follow it{more}")
 
 
 class _Progress(TerminalBar):
@@ -159,7 +163,8 @@ def solve(
         fail("--threads: must be >= 1")
     if preset not in ("paper", "default"):
         fail(f"--preset: unknown preset {preset!r} (choose from paper, default)")
-    check_outputs({"--json": json_out, "--csv": csv_out, "--report": report}, {"--plots": plots})
+    check_outputs({"--json": None if json_out == "-" else json_out, "--csv": csv_out, "--report": report},
+                  {"--plots": plots})
     sc, problem = _load(scenario)
     overrides = {}
     if max_generations is not None:
@@ -202,7 +207,7 @@ def branches(
     """The closed-form table of every IK branch along the path (analysis only, as Tables 1–5)."""
     from cgaplan.analysis.branches import branch_table
 
-    check_outputs({"--json": json_out})
+    check_outputs({"--json": None if json_out == "-" else json_out})
     _, problem = _load(scenario)
     if problem.robot.name not in ("planar-2r", "puma560"):
         fail(f"robot: closed-form branches are built in only for planar-2r and puma560, not {problem.robot.name!r}")
@@ -266,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except MemoryError:
         # the size checks of the scenario are estimates: a machine may still have less
-        _error_line("memory: the run needs more memory than is free; lower cga.population or path.samples")
+        _error_line("memory: out of memory (a smaller cga.population or path.samples needs less)")
         return 2
     except KeyboardInterrupt:
         _error_line("interrupted")

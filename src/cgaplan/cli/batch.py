@@ -58,8 +58,10 @@ def batch(
     if out == "-":
         out = None
     if out is not None:
-        # before any run: a batch must not fail at its end for want of a writable FILE
+        # before any run: a batch must not fail at its end for want of a writable FILE (the
+        # lines go to FILE.partial first)
         check_output_file("--out", out)
+        check_output_file("--out", out + ".partial")
     specs = plan_specs(scenarios, range(seeds), preset, overrides)
     try:
         records = run_batch(specs, out, scheduler)
