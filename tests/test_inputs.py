@@ -32,9 +32,9 @@ def load(tmp_path, name, text):
 DEEP = 100_000
 
 
+# (the 100 000-deep YAML flow document, slow to scan, is tests/test_cli.py's)
 @pytest.mark.parametrize("name, text", [
     ("d.json", '{"a": ' + "[" * DEEP + "]" * DEEP + "}"),
-    ("d.yaml", "a: " + "[" * DEEP + "]" * DEEP),
     ("d.toml", "a = " + "[" * DEEP + "]" * DEEP),
     ("block.yaml", "a:\n" + "".join("  " * i + "-\n" for i in range(1, 3000))),
 ])
