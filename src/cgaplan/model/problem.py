@@ -41,6 +41,11 @@ class Problem:
     max_joint_step: float = math.pi / 6  # radians per knot; a larger step is a jump
     # the interpolated tool point's largest deviation between knots must stay below this (off: None)
     between_knots_tolerance: float | None = None
+    # time parametrisation (cgaplan.planner.timing): per joint, rad/s and rad/s^2; the tool's
+    # speed along the path, m/s (welding: the speed along the seam is what matters)
+    velocity_limits: tuple[float, ...] | None = None
+    acceleration_limits: tuple[float, ...] | None = None
+    tool_speed: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "desired", np.ascontiguousarray(self.desired, dtype=float))
