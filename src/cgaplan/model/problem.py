@@ -46,6 +46,8 @@ class Problem:
     velocity_limits: tuple[float, ...] | None = None
     acceleration_limits: tuple[float, ...] | None = None
     tool_speed: float | None = None
+    # the robot's current joints, radians: the path starts there, which fixes the branch (None: free)
+    start: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "desired", np.ascontiguousarray(self.desired, dtype=float))
