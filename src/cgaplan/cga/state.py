@@ -102,7 +102,7 @@ class SearchState:
 
 def values(ev: Evaluation, k: int) -> dict:
     """Individual ``k``'s objective values as plain numbers (what a :class:`Candidate` holds)."""
-    return {
+    out = {
         "fitness": float(ev.fitness[k]),
         "total_deviation": float(ev.total_deviation[k]),
         "max_deviation": float(ev.max_deviation[k]),
@@ -114,6 +114,10 @@ def values(ev: Evaluation, k: int) -> dict:
         "dcentre_point": int(ev.dcentre_point[k]),
         "jumps": int(ev.jumps[k]) if ev.jumps is not None else 0,
     }
+    if ev.orientation_tolerance_rad is not None:  # only then: position runs keep their values
+        out["max_orientation_error"] = float(ev.max_orientation_error[k])
+        out["orientation_tolerance"] = ev.orientation_tolerance_rad
+    return out
 
 
 def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = True) -> bool:
@@ -124,7 +128,9 @@ def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = Tru
     (False, True)
     """
     return bool(acceptable(values["max_deviation"], values["n_col"], values["jumps"], tolerance,
-                           require_clearance=needs_clearance))
+                           require_clearance=needs_clearance,
+                           max_orientation_error_rad=values.get("max_orientation_error", 0.0),
+                           orientation_tolerance_rad=values.get("orientation_tolerance")))
 
 
 def island_leaders(fitness: np.ndarray, islands: Sequence[Island]) -> tuple[int, ...]:

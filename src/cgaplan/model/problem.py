@@ -9,12 +9,72 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from cgaplan.model.robot import Robot
 
 TASK_AXES = {"x": 0, "y": 1, "z": 2}
+TaskKind = Literal["position", "pose", "axis"]
+DEFAULT_ORIENTATION_TOLERANCE_RAD = math.radians(0.5)
+
+
+@dataclass(frozen=True, eq=False)
+class OrientationTask:
+    """What the tool's orientation must follow, besides the tracked position coordinates.
+
+    ``kind``: ``"position"``, the orientation is free (the paper's task); ``"pose"``, the
+    whole tool rotation follows ``rotations`` (N_k, 3, 3), one desired rotation per knot;
+    ``"axis"``, the tool's z axis follows the unit directions ``axes`` (N_k, 3) and the
+    spin about it is free.  ``tolerance_rad`` is the largest angle error at a knot a
+    solution may have (the geodesic angle for a pose, the angle between the axes for
+    an axis).
+
+    >>> OrientationTask("axis", axes=np.array([[0.0, 0.0, -2.0]])).axes.tolist()
+    [[0.0, 0.0, -1.0]]
+    """
+
+    kind: TaskKind = "position"
+    rotations: np.ndarray | None = None
+    axes: np.ndarray | None = None
+    tolerance_rad: float = DEFAULT_ORIENTATION_TOLERANCE_RAD
+
+    def __post_init__(self) -> None:
+        takes = {"position": "neither rotations nor axes", "pose": "rotations and no axes",
+                 "axis": "axes and no rotations"}
+        if self.kind not in takes:
+            raise ValueError(f"task: unknown kind {self.kind!r}, expected one of {sorted(takes)}")
+        given = (self.rotations is not None, self.axes is not None)
+        if given != (self.kind == "pose", self.kind == "axis"):
+            raise ValueError(f"task: a {self.kind!r} task takes {takes[self.kind]}")
+        if not (math.isfinite(self.tolerance_rad) and self.tolerance_rad > 0.0):
+            raise ValueError(f"orientation_tolerance: {self.tolerance_rad} rad, expected a positive angle")
+        if self.rotations is not None:
+            r = np.ascontiguousarray(self.rotations, dtype=float)
+            if r.ndim != 3 or r.shape[1:] != (3, 3) or not np.all(np.isfinite(r)):
+                raise ValueError(f"orientations: shape {r.shape}, expected finite (N_k, 3, 3)")
+            off = np.abs(np.swapaxes(r, 1, 2) @ r - np.eye(3)).max(initial=0.0)
+            if off > 1e-9 or np.any(np.linalg.det(r) < 0.0):
+                raise ValueError("orientations: each must be a rotation (orthonormal, determinant +1)")
+            object.__setattr__(self, "rotations", r)
+        if self.axes is not None:
+            a = np.asarray(self.axes, dtype=float)
+            norm = np.linalg.norm(a, axis=-1, keepdims=True) if a.ndim == 2 else np.zeros(0)
+            if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(norm) & (norm > 0.0)):
+                raise ValueError(f"axes: shape {a.shape}, expected (N_k, 3) finite directions")
+            object.__setattr__(self, "axes", np.ascontiguousarray(a / norm))
+
+    @property
+    def tracked(self) -> bool:
+        """Whether the orientation is part of the task (pose or axis)."""
+        return self.kind != "position"
+
+    @property
+    def n_knots(self) -> int | None:
+        """Knots the desired orientations are given for (None: nothing given)."""
+        given = self.rotations if self.rotations is not None else self.axes
+        return None if given is None else len(given)
 
 
 @dataclass(frozen=True)
@@ -41,9 +101,13 @@ class Problem:
     max_joint_step: float = math.pi / 6  # radians per knot; a larger step is a jump
     # the interpolated tool point's largest deviation between knots must stay below this (off: None)
     between_knots_tolerance: float | None = None
+    orientation: OrientationTask = field(default_factory=OrientationTask)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "desired", np.ascontiguousarray(self.desired, dtype=float))
+        given = self.orientation.n_knots
+        if given is not None and given != self.n_knots:
+            raise ValueError(f"orientations: {given} given for {self.n_knots} path points")
         centres = np.asarray(self.obstacle_centres, dtype=float).reshape(-1, 3)
         object.__setattr__(self, "obstacle_centres", np.ascontiguousarray(centres))
         radii = np.asarray(self.obstacle_radii, dtype=float).reshape(-1)
@@ -73,6 +137,29 @@ class Problem:
     def desired_task(self) -> np.ndarray:
         """Desired path restricted to the tracked coordinates, (N_k, N)."""
         return self.desired[:, list(self.task)]
+
+    @property
+    def task_kind(self) -> TaskKind:
+        return self.orientation.kind
+
+    @property
+    def orientation_scale_m_per_rad(self) -> float:
+        """What an angle error costs in E(i): ``tolerance / orientation_tolerance`` metres per radian.
+
+        One orientation tolerance of angle costs as much as one (position) tolerance of
+        deviation, so the orientation term of E(i) is ``tolerance_m * angle_rad /
+        orientation_tolerance_rad``; with the defaults 1 mm weighs as much as 0.5 deg.
+        The combined E(i) is what the fitness reads.  A solution is judged on the two
+        separately (:func:`cgaplan.objective.criteria.acceptable`): the largest position
+        deviation within the tolerance and the largest angle error within the
+        orientation tolerance.
+
+        >>> from cgaplan.model.robot import planar_2r
+        >>> p = Problem("p", planar_2r(), np.zeros((1, 3)), (0, 1), np.zeros((0, 3)), [])
+        >>> round(p.orientation_scale_m_per_rad * math.radians(0.5), 15)   # 0.5 deg <-> 1 mm
+        0.001
+        """
+        return self.tolerance / self.orientation.tolerance_rad
 
     def times(self) -> np.ndarray | None:
         """Time stamp of each knot from the path update rate (eq. 11), if known."""

@@ -27,7 +27,9 @@ either convention.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -36,6 +38,9 @@ import numpy as np
 Convention = Literal["standard", "modified"]
 Matrix4 = tuple[tuple[float, ...], ...]
 """A rigid transform as four rows of four floats: exact, immutable, comparable."""
+AnalyticIK = Callable[[np.ndarray], np.ndarray]
+"""Closed-form IK: tool poses ``(..., 4, 4)`` in the world to joint vectors ``(..., B, M)``,
+one per branch in a fixed order, NaN where a branch does not reach the pose."""
 
 IDENTITY4: Matrix4 = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
 
@@ -423,6 +428,8 @@ class Robot:
     base: tuple[float, float, float] = (0.0, 0.0, 0.0)
     tool_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
     given_chain: SerialChain | None = None
+    # a capability the factory attaches, not part of what the robot is
+    analytic_ik: AnalyticIK | None = field(default=None, compare=False, repr=False)
     chain: SerialChain = field(init=False, repr=False)
     link_frames: tuple[int, ...] = field(init=False)
 
@@ -555,4 +562,76 @@ def puma560(link_radius: float = 0.0) -> Robot:
     )
 
 
-BUILTIN_ROBOTS = {"planar-2r": planar_2r, "puma560": puma560}
+PUMA560_BRANCHES = ("lun", "luf", "ldn", "ldf", "run", "ruf", "rdn", "rdf")
+"""The PUMA's eight IK branches in roboticstoolbox's letters: left/right arm, elbow
+up/down, wrist not flipped/flipped."""
+
+
+def into_limits(q_rad: np.ndarray, limits_rad: np.ndarray) -> np.ndarray:
+    """Joint angles ``(..., M)`` turned by whole turns into their ``limits_rad`` (M, 2) where one lands inside.
+
+    Angles already inside, or with no whole turn that fits, are kept as they are.
+
+    >>> into_limits(np.array([-3.0, 1.0, 4.0]), np.array([[0.0, 4.0], [-1.0, 1.0], [-2.0, 2.0]])).round(6).tolist()
+    [3.283185, 1.0, 4.0]
+    """
+    q = np.asarray(q_rad, dtype=float)
+    lo, hi = limits_rad[:, 0], limits_rad[:, 1]
+    turned = lo + np.mod(q - lo, 2 * np.pi)
+    inside = (q >= lo) & (q <= hi)
+    return np.where(~inside & (turned <= hi), turned, q)
+
+
+@functools.lru_cache(maxsize=1)
+def _rtb_puma560():
+    import roboticstoolbox as rtb  # a test-only dependency: loaded when the IK is first asked for
+
+    return rtb.models.DH.Puma560()
+
+
+def puma560_ik(tool: Matrix4, limits_rad: np.ndarray, poses) -> np.ndarray:
+    """The eight branches of the six-joint PUMA 560 for tool ``poses`` (..., 4, 4): ``(..., 8, 6)``.
+
+    roboticstoolbox's closed form (Paul and Zhang 1986) on the flange pose
+    ``pose tool^-1``, branch by branch (:data:`PUMA560_BRANCHES`); the rows of
+    :func:`puma560_full` are its rows, so its joint angles are ours unchanged, then
+    turned by whole turns into the limits where they fit (:func:`into_limits`).  NaN
+    where a branch does not reach.
+    """
+    poses = np.asarray(poses, dtype=float)
+    flange = (poses.reshape(-1, 4, 4) @ np.linalg.inv(np.array(tool, dtype=float)))
+    puma = _rtb_puma560()
+    out = np.empty((len(flange), len(PUMA560_BRANCHES), 6))
+    for b, config in enumerate(PUMA560_BRANCHES):
+        out[:, b] = np.asarray(puma.ikine_a(flange, config).q).reshape(-1, 6)
+    return into_limits(out, limits_rad).reshape(poses.shape[:-2] + out.shape[1:])
+
+
+def puma560_full(link_radius: float = 0.0, tool: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 tool_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Robot:
+    """The six-joint PUMA 560 of roboticstoolbox's ``models.DH.Puma560``, with its analytic IK.
+
+    Standard D-H as roboticstoolbox gives it (Corke and Armstrong-Helouvry 1994): the
+    pedestal of 26.45 in is row 1's ``d``, the shoulder offset ``d3 = 0.15005``, and the
+    last frame's origin is the wrist centre, which is the tracked point without a
+    ``tool``; joint limits are roboticstoolbox's.  (The three-joint :func:`puma560` is
+    the paper's Table 3, whose lengths differ in the fourth digit.)  ``analytic_ik`` is
+    :func:`puma560_ik` for this tool.
+    """
+    deg = math.pi / 180
+    inch = 0.0254
+    rows = (
+        DHRow(alpha=math.pi / 2, d=26.45 * inch, limits=(-160 * deg, 160 * deg)),
+        DHRow(a=0.4318, limits=(-45 * deg, 225 * deg)),
+        DHRow(alpha=-math.pi / 2, a=0.0203, d=0.15005, limits=(-225 * deg, 45 * deg)),
+        DHRow(alpha=math.pi / 2, d=0.4318, limits=(-110 * deg, 170 * deg)),
+        DHRow(alpha=-math.pi / 2, limits=(-100 * deg, 100 * deg)),
+        DHRow(limits=(-266 * deg, 266 * deg)),
+    )
+    limits = np.array([row.limits for row in rows])
+    ik = functools.partial(puma560_ik, matrix4(pose_matrix(tool, tool_rpy_rad)), limits)
+    return Robot(name="puma560-full", rows=rows, convention="standard", link_radius=(link_radius,),
+                 tool=tool, tool_rpy_rad=tool_rpy_rad, analytic_ik=ik)
+
+
+BUILTIN_ROBOTS = {"planar-2r": planar_2r, "puma560": puma560, "puma560-full": puma560_full}

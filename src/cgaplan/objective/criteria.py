@@ -16,14 +16,18 @@ import numpy as np
 
 def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_limits=True,
                require_clearance: bool = True, dmin_swept_m=np.inf,
-               max_deviation_between_knots_m=0.0, between_knots_tolerance_m: float | None = None):
+               max_deviation_between_knots_m=0.0, between_knots_tolerance_m: float | None = None,
+               max_orientation_error_rad=0.0, orientation_tolerance_rad: float | None = None):
     """A solution: on the path within tolerance, without a jump, within the limits and
     (unless ``require_clearance`` is off, as in the paper's own stopping rule) collision-free,
     at the knots (``collisions``) and over the whole motion between them (``dmin_swept_m``,
     a certified lower bound of the least clearance, must be positive).  With a
     ``between_knots_tolerance_m``, the interpolated tool point must also stay that close
-    to the path.  The engine's stopping rule sees knots only and leaves the swept
-    figures at their defaults; the planner's assessment gives them.
+    to the path.  With an ``orientation_tolerance_rad`` (a task that tracks the tool's
+    orientation), the largest angle error at a knot must be within it too: position and
+    angle are judged apart, although the fitness adds them.  The engine's stopping rule
+    sees knots only and leaves the swept figures at their defaults; the planner's
+    assessment gives them.
 
     Works on scalars and on arrays (one value per individual) alike.
 
@@ -33,12 +37,17 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
     [True, False, False]
     >>> bool(acceptable(0.0005, 3, 0, 0.001, require_clearance=False))
     True
+    >>> acceptable(0.0005, 0, 0, 0.001, max_orientation_error_rad=np.radians([0.4, 0.6]),
+    ...            orientation_tolerance_rad=np.radians(0.5)).tolist()
+    [True, False]
     """
     ok = (np.asarray(max_deviation_m) <= tolerance_m) & (np.asarray(jumps) == 0) & np.asarray(within_limits)
     if require_clearance:
         ok = ok & (np.asarray(collisions) == 0) & (np.asarray(dmin_swept_m) > 0)
     if between_knots_tolerance_m is not None:
         ok = ok & (np.asarray(max_deviation_between_knots_m) <= between_knots_tolerance_m)
+    if orientation_tolerance_rad is not None:
+        ok = ok & (np.asarray(max_orientation_error_rad) <= orientation_tolerance_rad)
     return ok
 
 
@@ -68,10 +77,19 @@ class Criteria:
     dmin_swept_interval: int = 0  # 0-based knot i of the interval [i, i + 1]
     max_deviation_between_knots_m: float = math.nan
     between_knots_tolerance_m: float | None = None
+    # the tool's largest angle error at a knot and its tolerance; None: the orientation is free
+    max_orientation_error_deg: float = 0.0
+    orientation_tolerance_deg: float | None = None
 
     @property
     def within_tolerance(self) -> bool:
-        return self.max_deviation_m <= self.tolerance_m
+        """On the path at every knot: the position, and the orientation where it is tracked."""
+        return self.max_deviation_m <= self.tolerance_m and self.within_orientation_tolerance
+
+    @property
+    def within_orientation_tolerance(self) -> bool:
+        tol = self.orientation_tolerance_deg
+        return tol is None or self.max_orientation_error_deg <= tol
 
     @property
     def collision_free(self) -> bool:
@@ -86,7 +104,10 @@ class Criteria:
         return bool(acceptable(self.max_deviation_m, self.collisions, self.jumps, self.tolerance_m,
                                self.within_limits, dmin_swept_m=self.dmin_swept_m,
                                max_deviation_between_knots_m=self.max_deviation_between_knots_m,
-                               between_knots_tolerance_m=self.between_knots_tolerance_m))
+                               between_knots_tolerance_m=self.between_knots_tolerance_m,
+                               max_orientation_error_rad=math.radians(self.max_orientation_error_deg),
+                               orientation_tolerance_rad=(None if self.orientation_tolerance_deg is None
+                                                          else math.radians(self.orientation_tolerance_deg))))
 
     def to_json(self) -> dict[str, Any]:
         """The criteria as written out: point numbers 1-based, verdicts spelled out."""
@@ -111,6 +132,8 @@ class Criteria:
             "dmin_swept_interval": self.dmin_swept_interval + 1,
             "max_deviation_between_knots_m": self.max_deviation_between_knots_m,
             "between_knots_tolerance_m": self.between_knots_tolerance_m,
+            "max_orientation_error_deg": self.max_orientation_error_deg,
+            "orientation_tolerance_deg": self.orientation_tolerance_deg,
             "valid": self.valid,
         }
 

@@ -19,6 +19,10 @@ against, to 1e-12), laid out for speed:
   so they vectorise (libm's scalar calls cost as much as all the rest together);
   they agree with libm to about one ulp.  Arguments beyond ``_TRIG_SAFE`` fall
   back to libm.
+* A task that tracks the tool's orientation reads the frame ``G_M`` after the last
+  joint once more: the tool rotation is ``G_M`` times the constant rotation of
+  ``C_M T_tool``.  A position task skips that code, so its results are the ones
+  the kernel gave before orientations existed, bit for bit.
 * No ``fastmath``: contraction or reassociation would move results away from the
   reference.  The error model is numpy's, so a division carries no zero check
   that would stop vectorisation.
@@ -169,6 +173,53 @@ def _deviation(nt, d, pts, row, e):
 
 
 @njit(**_JIT)
+def _orientation(nt, g, T, d, kind, ang):
+    """The tool's angle error on one tile into ``ang``: ``R = G_M T`` against the desired ``d``.
+
+    ``kind`` 1 (pose): ``d`` rows are the desired rotations ``R_d`` row-major and the
+    error is the geodesic angle of ``M = R_d^T R``, ``atan2(|vee(M - M^T)| / 2,
+    (trace M - 1) / 2)``.  ``kind`` 2 (axis): ``d`` rows are the desired unit axis and
+    the error is ``atan2(|z x d|, z . d)`` for the tool's z axis ``z = G_M T e_z``.
+    """
+    for i in range(nt):
+        g00 = g[0 * TILE + i]; g01 = g[1 * TILE + i]; g02 = g[2 * TILE + i]
+        g10 = g[3 * TILE + i]; g11 = g[4 * TILE + i]; g12 = g[5 * TILE + i]
+        g20 = g[6 * TILE + i]; g21 = g[7 * TILE + i]; g22 = g[8 * TILE + i]
+        z0 = g00 * T[2] + g01 * T[5] + g02 * T[8]
+        z1 = g10 * T[2] + g11 * T[5] + g12 * T[8]
+        z2 = g20 * T[2] + g21 * T[5] + g22 * T[8]
+        if kind == 2:
+            d0 = d[0, i]
+            d1 = d[1, i]
+            d2 = d[2, i]
+            cx = z1 * d2 - z2 * d1
+            cy = z2 * d0 - z0 * d2
+            cz = z0 * d1 - z1 * d0
+            ang[i] = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), z0 * d0 + z1 * d1 + z2 * d2)
+            continue
+        x0 = g00 * T[0] + g01 * T[3] + g02 * T[6]
+        x1 = g10 * T[0] + g11 * T[3] + g12 * T[6]
+        x2 = g20 * T[0] + g21 * T[3] + g22 * T[6]
+        y0 = g00 * T[1] + g01 * T[4] + g02 * T[7]
+        y1 = g10 * T[1] + g11 * T[4] + g12 * T[7]
+        y2 = g20 * T[1] + g21 * T[4] + g22 * T[7]
+        # M_jk = sum_a R_d[a, j] R[a, k]; R's columns are the tool axes x, y, z
+        m00 = d[0, i] * x0 + d[3, i] * x1 + d[6, i] * x2
+        m11 = d[1, i] * y0 + d[4, i] * y1 + d[7, i] * y2
+        m22 = d[2, i] * z0 + d[5, i] * z1 + d[8, i] * z2
+        m01 = d[0, i] * y0 + d[3, i] * y1 + d[6, i] * y2
+        m10 = d[1, i] * x0 + d[4, i] * x1 + d[7, i] * x2
+        m02 = d[0, i] * z0 + d[3, i] * z1 + d[6, i] * z2
+        m20 = d[2, i] * x0 + d[5, i] * x1 + d[8, i] * x2
+        m12 = d[1, i] * z0 + d[4, i] * z1 + d[7, i] * z2
+        m21 = d[2, i] * y0 + d[5, i] * y1 + d[8, i] * y2
+        wx = m21 - m12
+        wy = m02 - m20
+        wz = m10 - m01
+        ang[i] = math.atan2(0.5 * math.sqrt(wx * wx + wy * wy + wz * wz), 0.5 * (m00 + m11 + m22 - 1.0))
+
+
+@njit(**_JIT)
 def _link(nt, pts, p1, p2, lk):
     """The direction P2 - P1 of the link from chain point ``p1`` to ``p2`` and 1 / |P2 - P1|^2 (eq. 5),
     shared by every obstacle."""
@@ -211,8 +262,8 @@ def _clearance(nt, pts, p1, lk, cx, cy, cz, rad, km, kd):
 
 @njit(parallel=True, **_JIT)
 def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, centres, obs_r, link_r,
-              eps, p_min, w_d, w_nc,
-              fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt):
+              eps, p_min, w_d, w_nc, kind, T, odes, o_scale,
+              fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt, o_pt, o_max):
     n_p, n_j, n_k = pop.shape
     n_pts = pt_joint.shape[0]
     n_obs = centres.shape[0]
@@ -226,6 +277,7 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, cent
         pts = np.empty((3 * n_pts, TILE))
         lk = np.empty((4, TILE))
         kd = np.empty(TILE)
+        ang = np.empty(TILE)
         # points before the first joint do not move: written once per block
         for n in range(n_pts):
             if pt_joint[n] == 0:
@@ -240,6 +292,8 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, cent
             dc_best = np.inf
             dc_best_i = 0
             n_col = 0
+            pos_max = 0.0
+            o_best = 0.0
             for i0 in range(0, n_k, TILE):
                 nt = min(TILE, n_k - i0)
                 for k in range(n_j):
@@ -265,6 +319,18 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, cent
                     kd[i] = np.inf
                 for t in range(n_task):
                     _deviation(nt, des[t, i0:i0 + nt], pts, 3 * last + task_idx[t], e)
+                if kind != 0:
+                    # E(i) = position deviation + scale * angle; the position part's largest is
+                    # max_deviation, as the reference reports it
+                    _orientation(nt, g, T, odes[:, i0:i0 + nt], kind, ang)
+                    o = o_pt[p, i0:i0 + nt]
+                    for i in range(nt):
+                        if e[i] > pos_max:
+                            pos_max = e[i]
+                        if ang[i] > o_best:
+                            o_best = ang[i]
+                        o[i] = ang[i]
+                        e[i] += o_scale * ang[i]
                 for l in range(n_links):
                     p1 = link_ends[l, 0]
                     _link(nt, pts, p1, link_ends[l, 1], lk)
@@ -292,7 +358,8 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, cent
             else:
                 pp = p_min + w_d * (eps - dmin_best) / eps + w_nc * n_col / n_k
             tot[p] = e_sum
-            maxdev[p] = e_max
+            maxdev[p] = e_max if kind == 0 else pos_max
+            o_max[p] = o_best
             pen[p] = pp
             fit[p] = 1.0 / (1.0 + e_sum + pp)
             dmin_all[p] = dmin_best
@@ -317,6 +384,30 @@ def compile_chain(robot: Robot):
             np.ascontiguousarray(chain.point_vectors_m), np.ascontiguousarray(chain.link_ends))
 
 
+def compile_tool_rotation(robot: Robot) -> np.ndarray:
+    """The constant rotation from the frame after the last joint to the tool, ``(C_M T_tool)`` row-major (9,).
+
+    The tool rotation is then ``G_M`` times it, as in :func:`cgaplan.model.kinematics.tool_frame`.
+    """
+    chain = robot.chain
+    return np.ascontiguousarray((chain.constants_array()[-1] @ chain.tool_array())[:3, :3].reshape(9))
+
+
+def compile_orientation(problem: Problem) -> tuple[int, np.ndarray]:
+    """The orientation task in kernel layout: ``(kind, desired)``.
+
+    ``kind`` 0 (position only), 1 (pose) or 2 (axis); ``desired`` one row per entry of
+    the desired rotation (row-major, 9 rows) or axis (3 rows), a column per knot, and
+    no rows for a position task.
+    """
+    task = problem.orientation
+    if task.kind == "pose":
+        return 1, np.ascontiguousarray(task.rotations.reshape(-1, 9).T)
+    if task.kind == "axis":
+        return 2, np.ascontiguousarray(task.axes.T)
+    return 0, np.zeros((0, problem.n_knots))
+
+
 class FastEvaluator:
     """Holds a problem's arrays in kernel layout; call it on a population ``(N_p, M, N_k)``."""
 
@@ -334,6 +425,9 @@ class FastEvaluator:
             raise ValueError("link_radius: one radius per link is needed")
         self.w = problem.penalty
         self.n_joints = robot.n_joints
+        self.kind, self.odes = compile_orientation(problem)
+        self.tool_rot = compile_tool_rotation(robot)
+        self.o_scale = float(problem.orientation_scale_m_per_rad)
 
     def __call__(self, population: np.ndarray) -> Evaluation:
         pop = np.ascontiguousarray(population, dtype=float)
@@ -345,14 +439,21 @@ class FastEvaluator:
         ints = [np.empty(n_p, dtype=np.int64) for _ in range(3)]
         e_pt = np.empty((n_p, n_k))
         c_pt = np.empty((n_p, n_k))
+        # a position task leaves the orientation rows to these zeros
+        o_pt = np.zeros((n_p, n_k))
+        o_max = np.zeros(n_p)
         pr, w = self.problem, self.w
         _evaluate(pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v, self.link_ends, self.des,
                   self.task_idx, self.centres, self.obs_r, self.link_r,
                   float(pr.safety_distance), float(w.p_min), float(w.w_dmin), float(w.w_nc),
-                  f[0], f[1], f[2], f[3], f[4], ints[0], ints[1], f[5], ints[2], e_pt, c_pt)
+                  self.kind, self.tool_rot, self.odes, self.o_scale,
+                  f[0], f[1], f[2], f[3], f[4], ints[0], ints[1], f[5], ints[2], e_pt, c_pt, o_pt, o_max)
+        tracked = pr.orientation.tracked
         return Evaluation(fitness=f[0], total_deviation=f[1], max_deviation=f[2], penalty=f[3],
                           dmin_all=f[4], dmin_point=ints[0], n_col=ints[1], dcentre_all=f[5],
-                          dcentre_point=ints[2], point_deviation=e_pt, knot_clearance=c_pt)
+                          dcentre_point=ints[2], point_deviation=e_pt, knot_clearance=c_pt,
+                          orientation_error=o_pt, max_orientation_error=o_max,
+                          orientation_tolerance_rad=pr.orientation.tolerance_rad if tracked else None)
 
 
 def set_threads(n: int | None) -> int:

@@ -7,6 +7,7 @@ the fitness the run optimised.
 
 from __future__ import annotations
 
+import math
 from typing import Callable, Literal
 
 import numpy as np
@@ -68,6 +69,7 @@ class Objective:
         between = max_deviation_between_knots(pr.robot, q, pr.desired_task, pr.task_index,
                                               resolution_m=min(1e-5, pr.tolerance / 10))
         lim = self.problem.limits
+        tracked = pr.orientation.tracked
         inside = bool(np.all((q >= lim[:, :1] - 1e-12) & (q <= lim[:, 1:] + 1e-12)))
         steps = joint_steps(q)
         return Criteria(
@@ -88,4 +90,6 @@ class Objective:
             dmin_swept_interval=swept.interval,
             max_deviation_between_knots_m=between.max_deviation_m,
             between_knots_tolerance_m=pr.between_knots_tolerance,
+            max_orientation_error_deg=math.degrees(float(ev.max_orientation_error[0])),
+            orientation_tolerance_deg=math.degrees(pr.orientation.tolerance_rad) if tracked else None,
         )

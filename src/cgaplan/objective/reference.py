@@ -10,8 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cgaplan.model.geometry import centre_distance
-from cgaplan.model.kinematics import population_points
-from cgaplan.model.problem import PenaltyWeights, Problem
+from cgaplan.model.kinematics import population_points, tool_frame
+from cgaplan.model.problem import OrientationTask, PenaltyWeights, Problem
+from cgaplan.model.task import angle_between_axes, rotation_angle
 
 
 def point_deviation(desired_task: np.ndarray, generated_task: np.ndarray) -> np.ndarray:
@@ -21,6 +22,38 @@ def point_deviation(desired_task: np.ndarray, generated_task: np.ndarray) -> np.
     [0.007]
     """
     return np.sum(np.abs(desired_task - generated_task), axis=-1)
+
+
+def orientation_error(task: OrientationTask, rotations: np.ndarray, knots=slice(None)) -> np.ndarray:
+    """The tool's angle error, radians, for tool rotations ``(..., n, 3, 3)`` at ``knots`` (default: all).
+
+    A pose: the geodesic angle between the desired and the tool rotation; an axis:
+    the angle between the desired direction and the tool's z axis (the rotation's
+    last column).  Zero when only positions are tracked.
+
+    >>> import math
+    >>> from cgaplan.model.task import rpy_to_matrix
+    >>> turned = rpy_to_matrix([[0.0, 0.0, 0.25], [0.25, 0.0, 0.0]])   # about z, about x
+    >>> pose = OrientationTask("pose", rotations=np.stack([np.eye(3)] * 2))
+    >>> axis = OrientationTask("axis", axes=np.array([[0.0, 0.0, 1.0]] * 2))
+    >>> orientation_error(pose, turned).round(12).tolist(), orientation_error(axis, turned).round(12).tolist()
+    ([0.25, 0.25], [0.0, 0.25])
+    """
+    if task.kind == "pose":
+        return rotation_angle(task.rotations[knots], rotations)
+    if task.kind == "axis":
+        return angle_between_axes(rotations[..., :, 2], task.axes[knots])
+    return np.zeros(rotations.shape[:-2])
+
+
+def knot_deviation(position_dev: np.ndarray, angle_rad: np.ndarray, scale_m_per_rad: float) -> np.ndarray:
+    """E(i) of a task that tracks the orientation: eq. 13's position deviation plus
+    ``scale * angle`` (:attr:`cgaplan.model.problem.Problem.orientation_scale_m_per_rad`).
+
+    >>> float(knot_deviation(np.array(0.0004), np.array(np.radians(0.25)), 0.001 / np.radians(0.5)))
+    0.0009
+    """
+    return position_dev + scale_m_per_rad * angle_rad
 
 
 def total_deviation(point_dev: np.ndarray) -> np.ndarray:
@@ -67,12 +100,22 @@ class Evaluation:
     n_col: np.ndarray
     dcentre_all: np.ndarray  # least zero-radius distance to an obstacle centre
     dcentre_point: np.ndarray
-    point_deviation: np.ndarray  # (N_p, N_k)
+    point_deviation: np.ndarray  # (N_p, N_k): E(i), the orientation term included
     knot_clearance: np.ndarray  # (N_p, N_k): least D_min over links and obstacles at each knot
     jumps: np.ndarray | None = None  # knot steps above max_joint_step, when counted
+    # the tool's angle error at each knot and its largest, radians (zeros: orientation free)
+    orientation_error: np.ndarray | None = None  # (N_p, N_k)
+    max_orientation_error: np.ndarray | None = None
+    orientation_tolerance_rad: float | None = None  # what they are judged against (None: free)
+
+    def __post_init__(self) -> None:
+        if self.orientation_error is None:
+            self.orientation_error = np.zeros_like(self.point_deviation, dtype=float)
+        if self.max_orientation_error is None:
+            self.max_orientation_error = np.zeros_like(self.fitness, dtype=float)
 
     def take(self, idx) -> "Evaluation":
-        return Evaluation(**{k: None if v is None else v[idx] for k, v in self.__dict__.items()})
+        return Evaluation(**{k: v[idx] if isinstance(v, np.ndarray) else v for k, v in self.__dict__.items()})
 
 
 def clearance(problem: Problem, population: np.ndarray):
@@ -91,12 +134,24 @@ def clearance(problem: Problem, population: np.ndarray):
 
 
 def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:
-    """Evaluate a population ``(N_p, M, N_k)``: deviation, clearance, penalty and fitness."""
+    """Evaluate a population ``(N_p, M, N_k)``: deviation, clearance, penalty and fitness.
+
+    ``max_deviation`` is the largest position deviation (eq. 13); when the task tracks
+    the orientation, ``point_deviation`` and the fitness add its term (:func:`knot_deviation`).
+    """
     population = np.asarray(population, dtype=float)
     n_p, _, n_k = population.shape
     dmin, dm, pts = clearance(problem, population)
     generated = pts[:, :, -1, :][:, :, list(problem.task)]
-    e_i = point_deviation(problem.desired_task[None], generated)
+    e_pos = point_deviation(problem.desired_task[None], generated)
+    task = problem.orientation
+    if task.tracked:
+        rotations = tool_frame(problem.robot, np.swapaxes(population, -1, -2))[..., :3, :3]
+        angle = orientation_error(task, rotations)
+        e_i = knot_deviation(e_pos, angle, problem.orientation_scale_m_per_rad)
+    else:
+        angle = np.zeros((n_p, n_k))
+        e_i = e_pos
     e = total_deviation(e_i)
     if dmin.shape[-1] == 0 or dmin.shape[-2] == 0:
         dmin_knot = np.full((n_p, n_k), np.inf)
@@ -112,7 +167,7 @@ def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:
     return Evaluation(
         fitness=fitness(e, pen),
         total_deviation=e,
-        max_deviation=e_i.max(axis=1),
+        max_deviation=e_pos.max(axis=1),
         penalty=pen,
         dmin_all=dmin_all,
         dmin_point=dmin_point,
@@ -121,4 +176,7 @@ def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:
         dcentre_point=dc_point,
         point_deviation=e_i,
         knot_clearance=dmin_knot,
+        orientation_error=angle,
+        max_orientation_error=angle.max(axis=1),
+        orientation_tolerance_rad=task.tolerance_rad if task.tracked else None,
     )

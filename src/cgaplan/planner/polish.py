@@ -5,6 +5,10 @@ few Levenberg–Marquardt steps per knot take it to the path to machine
 precision.  Only FK is used (the Jacobian is FK's central difference), the
 damping keeps steps bounded near singularities, and each knot only accepts a
 step that lowers its deviation, so a knot never wanders to another branch.
+
+Where the task tracks the tool's orientation, the residual gains its rows
+(:func:`orientation_residual`), scaled like the objective's orientation term, and
+a knot's deviation is the objective's E(i), position and orientation together.
 """
 
 from __future__ import annotations
@@ -13,8 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cgaplan.model.kinematics import end_effector, jacobian_position
-from cgaplan.model.problem import Problem
+from cgaplan.model.kinematics import end_effector, jacobian_position, tool_frame
+from cgaplan.model.problem import OrientationTask, Problem
+from cgaplan.model.task import normal_basis, rotation_vector
+from cgaplan.objective.reference import knot_deviation, orientation_error
 
 
 @dataclass(frozen=True)
@@ -37,16 +43,74 @@ def damped_least_squares(jac: np.ndarray, residual: np.ndarray, damping: np.ndar
     return np.einsum("...nm,...n->...m", jac, y)
 
 
+def orientation_residual(task: OrientationTask, rotations: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """What the tool rotations ``(n, 3, 3)`` at ``knots`` (n,) lack of the desired orientation, ``(n, 3 or 2)``.
+
+    A pose: the rotation vector of ``R R_d^T`` (the turn, in the world, from the desired
+    rotation to the tool's).  An axis: the cross product ``z x a_d`` of the tool's z axis
+    and the desired axis, in the two directions normal to ``a_d`` (:func:`normal_basis`;
+    its third component, along ``a_d``, is always zero); the spin about the axis is free.
+    Each is zero where the knot's orientation is met and has the angle error for length,
+    or its sine for an axis.
+
+    >>> from cgaplan.model.task import rpy_to_matrix
+    >>> axis = OrientationTask("axis", axes=np.array([[0.0, 0.0, 1.0]]))
+    >>> orientation_residual(axis, rpy_to_matrix([[0.0, 0.1, 0.0]]), np.array([0])).round(12).tolist()
+    [[-0.099833416647, 0.0]]
+    """
+    if task.kind == "pose":
+        return rotation_vector(rotations @ np.swapaxes(task.rotations[knots], -1, -2))
+    if task.kind == "axis":
+        a = task.axes[knots]
+        return np.einsum("nij,nj->ni", normal_basis(a), np.cross(rotations[..., :, 2], a))
+    return np.zeros((len(knots), 0))
+
+
+def task_residual(problem: Problem, q: np.ndarray, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(r, E(i))`` at joint vectors ``q`` (n, M) of ``knots`` (n,): the residual
+    ``desired - generated`` of the tracked coordinates, then ``-scale`` times the
+    orientation residual, and each knot's deviation as the objective counts it."""
+    generated = end_effector(problem.robot, q)[:, list(problem.task)]
+    r = problem.desired_task[knots] - generated
+    err = np.abs(r).sum(axis=1)
+    task = problem.orientation
+    if not task.tracked:
+        return r, err
+    rotations = tool_frame(problem.robot, q)[:, :3, :3]
+    scale = problem.orientation_scale_m_per_rad
+    r_o = -scale * orientation_residual(task, rotations, knots)
+    angle = orientation_error(task, rotations, knots)
+    return np.concatenate([r, r_o], axis=1), knot_deviation(err, angle, scale)
+
+
+def orientation_jacobian(problem: Problem, q: np.ndarray, knots: np.ndarray, step: float = 1e-7) -> np.ndarray:
+    """The scaled orientation residual's Jacobian ``(n, 3 or 2, M)`` by central differences of FK."""
+    task, robot = problem.orientation, problem.robot
+    m = q.shape[-1]
+    cols = []
+    for k in range(m):
+        dq = np.zeros(m)
+        dq[k] = step
+        ahead = orientation_residual(task, tool_frame(robot, q + dq)[:, :3, :3], knots)
+        behind = orientation_residual(task, tool_frame(robot, q - dq)[:, :3, :3], knots)
+        cols.append((ahead - behind) / (2 * step))
+    return problem.orientation_scale_m_per_rad * np.stack(cols, axis=-1)
+
+
 def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e-9,
                 max_iterations: int = 60) -> PolishOutcome:
-    """Refine a joint path ``(N_k, M)`` knot by knot until every E(i) <= ``target`` (metres)."""
+    """Refine a joint path ``(N_k, M)`` knot by knot until every E(i) <= ``target`` (metres).
+
+    E(i) includes the orientation term where the task tracks it, so with the default
+    target the angle errors fall below ``target / orientation_scale_m_per_rad`` too.
+    """
     robot = problem.robot
     task = list(problem.task)
-    desired = problem.desired_task
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     q0 = np.array(joint_path_rad, dtype=float, order="C")
     q = q0.copy()
-    err = np.abs(desired - end_effector(robot, q)[:, task]).sum(axis=1)
+    knots = np.arange(len(q))
+    _, err = task_residual(problem, q, knots)
     lam = np.full(len(q), 1e-3)
     it = 0
     for it in range(1, max_iterations + 1):
@@ -54,11 +118,13 @@ def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e
         if not active.any():
             it -= 1
             break
-        qa = q[active]
-        r = desired[active] - end_effector(robot, qa)[:, task]
+        qa, ka = q[active], knots[active]
+        r, _ = task_residual(problem, qa, ka)
         jac = jacobian_position(robot, qa)[:, task, :]
+        if problem.orientation.tracked:
+            jac = np.concatenate([jac, orientation_jacobian(problem, qa, ka)], axis=1)
         trial = np.clip(qa + damped_least_squares(jac, r, lam[active]), lo, hi)
-        new_err = np.abs(desired[active] - end_effector(robot, trial)[:, task]).sum(axis=1)
+        _, new_err = task_residual(problem, trial, ka)
         better = new_err < err[active]
         idx = np.flatnonzero(active)
         q[idx[better]] = trial[better]
