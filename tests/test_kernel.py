@@ -6,6 +6,7 @@ and the kernel must give bit-identical results whatever the thread count.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numba
@@ -14,14 +15,15 @@ import pytest
 
 from cgaplan.objective import kernel
 from cgaplan.objective.kernel import FastEvaluator, set_threads
-from cgaplan.model.kinematics import population_points
+from cgaplan.model.kinematics import population_points, tool_frame
+from cgaplan.model.task import rotation_from_vector
 from cgaplan.objective.reference import evaluate
-from cgaplan.model.problem import PenaltyWeights, Problem
+from cgaplan.model.problem import OrientationTask, PenaltyWeights, Problem
 from cgaplan.model.robot import (ChainPoint, DHRow, Link, Robot, SerialChain, matrix4, planar_2r,
                                  pose_matrix, puma560)
 
 FLOAT_FIELDS = ("fitness", "total_deviation", "max_deviation", "penalty", "dmin_all",
-                "dcentre_all", "point_deviation", "knot_clearance")
+                "dcentre_all", "point_deviation", "knot_clearance", "orientation_error", "max_orientation_error")
 INT_FIELDS = ("dmin_point", "n_col", "dcentre_point")
 
 
@@ -228,24 +230,88 @@ def test_compiled_chain_reproduces_fk():
     rng = np.random.default_rng(13)
     for n in range(30):
         robot = random_robot(rng) if n % 2 else random_chain_robot(rng)
-        k_, c_, pt_joint, pt_v, link_ends = kernel.compile_chain(robot)
+        *_, pt_joint, pt_v, link_ends = kernel.compile_chain(robot)
         ends = [(lk.start, lk.end) for lk in robot.chain.links]
         np.testing.assert_array_equal(link_ends, np.array(ends, dtype=np.int64).reshape(-1, 2))
         q = rng.uniform(-3, 3, robot.n_joints)
-        offs = robot.chain.offsets_rad
-        frames = [np.eye(4)]
-        g = frames[0]
-        for k in range(robot.n_joints):
-            cst = np.eye(4)
-            src = k_ if k == 0 else c_[k]
-            cst[:3, :3] = src[:9].reshape(3, 3)
-            cst[:3, 3] = src[9:]
-            rz = np.eye(4)
-            t = q[k] + offs[k]
-            rz[:2, :2] = [[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]]
-            g = (cst if k == 0 else g @ cst) @ rz
-            frames.append(g)
+        frames = kernel_frames(robot, q)
         pts = [frames[pt_joint[n]][:3, :3] @ pt_v[n] + frames[pt_joint[n]][:3, 3]
                for n in range(len(pt_joint))]
         from cgaplan.model.kinematics import chain_points
         np.testing.assert_allclose(np.array(pts), chain_points(robot, q), atol=1e-13)
+
+
+# --- tasks that track the tool's orientation ------------------------------------------------
+def with_orientation(rng: np.random.Generator, problem: Problem, pop: np.ndarray, kind: str) -> Problem:
+    """The problem asked also for a pose or an axis per knot: near the first individual's own
+    tool rotations (angles from 0 to beyond a half turn), some knots exactly on them."""
+    own = tool_frame(problem.robot, np.swapaxes(pop[0], 0, 1))[:, :3, :3]
+    size = rng.choice([0.0, 1e-6, 0.3, 3.0], (problem.n_knots, 1))
+    size[0] = 3.0  # at least one large error on every path
+    turn = rng.normal(size=(problem.n_knots, 3)) * size
+    desired = own @ rotation_from_vector(turn)
+    tol = float(rng.uniform(1e-3, 0.1))
+    task = (OrientationTask("pose", rotations=desired, tolerance_rad=tol) if kind == "pose"
+            else OrientationTask("axis", axes=desired[:, :, 2] * rng.uniform(0.5, 2.0), tolerance_rad=tol))
+    return dataclasses.replace(problem, orientation=task, tolerance=float(rng.uniform(1e-4, 1e-2)))
+
+
+@pytest.mark.parametrize("kind", ["pose", "axis"])
+@pytest.mark.parametrize("seed", range(16))
+def test_orientation_tasks_match_reference(seed, kind):
+    rng = np.random.default_rng(900 + seed)
+    robot = random_robot(rng) if seed % 2 else random_chain_robot(rng)
+    problem, pop = random_case(rng, robot=robot)
+    problem = with_orientation(rng, problem, pop, kind)
+    fast, ref = FastEvaluator(problem)(pop), evaluate(problem, pop)
+    assert_matches(fast, ref)
+    assert fast.orientation_tolerance_rad == ref.orientation_tolerance_rad == problem.orientation.tolerance_rad
+    assert ref.max_orientation_error.min() > 1e-3  # the angles are really there
+
+
+def test_orientation_kernel_on_builtins_and_threads():
+    rng = np.random.default_rng(15)
+    problem, pop = random_case(rng, robot=puma560(0.02), n_obs=3, n_k=150, n_p=41)
+    for kind in ("pose", "axis"):
+        prob = with_orientation(rng, problem, pop, kind)
+        fe = FastEvaluator(prob)
+        assert_matches(fe(pop), evaluate(prob, pop))
+        before = numba.get_num_threads()
+        try:
+            set_threads(1)
+            one = fe(pop)
+            set_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+            two = fe(pop)
+        finally:
+            numba.set_num_threads(before)
+        for f in FLOAT_FIELDS + INT_FIELDS:
+            assert np.array_equal(getattr(one, f), getattr(two, f)), f
+
+
+def test_compiled_tool_rotation_is_the_tool_frame():
+    rng = np.random.default_rng(16)
+    for n in range(20):
+        robot = random_robot(rng) if n % 2 else random_chain_robot(rng)
+        q = rng.uniform(-3, 3, robot.n_joints)
+        *_, g_m = kernel_frames(robot, q)
+        np.testing.assert_allclose(g_m[:3, :3] @ kernel.compile_tool_rotation(robot).reshape(3, 3),
+                                   tool_frame(robot, q)[:3, :3], atol=1e-14)
+
+
+def kernel_frames(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
+    """G_0 .. G_M read back by hand from the compiled joint steps ``C_0 Rz C_1 ...``."""
+    k_, c_, *_ = kernel.compile_chain(robot)
+    offs = robot.chain.offsets_rad
+    frames = [np.eye(4)]
+    g = frames[0]
+    for k in range(robot.n_joints):
+        cst = np.eye(4)
+        src = k_ if k == 0 else c_[k]
+        cst[:3, :3] = src[:9].reshape(3, 3)
+        cst[:3, 3] = src[9:]
+        rz = np.eye(4)
+        t = q[k] + offs[k]
+        rz[:2, :2] = [[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]]
+        g = (cst if k == 0 else g @ cst) @ rz
+        frames.append(g)
+    return frames

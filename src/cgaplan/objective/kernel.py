@@ -401,9 +401,9 @@ def compile_orientation(problem: Problem) -> tuple[int, np.ndarray]:
     no rows for a position task.
     """
     task = problem.orientation
-    if task.kind == "pose":
+    if task.rotations is not None:
         return 1, np.ascontiguousarray(task.rotations.reshape(-1, 9).T)
-    if task.kind == "axis":
+    if task.axes is not None:
         return 2, np.ascontiguousarray(task.axes.T)
     return 0, np.zeros((0, problem.n_knots))
 

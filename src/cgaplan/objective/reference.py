@@ -5,7 +5,7 @@ All functions take whole populations of joint paths, shape ``(N_p, M, N_k)``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,9 +39,9 @@ def orientation_error(task: OrientationTask, rotations: np.ndarray, knots=slice(
     >>> orientation_error(pose, turned).round(12).tolist(), orientation_error(axis, turned).round(12).tolist()
     ([0.25, 0.25], [0.0, 0.25])
     """
-    if task.kind == "pose":
+    if task.rotations is not None:
         return rotation_angle(task.rotations[knots], rotations)
-    if task.kind == "axis":
+    if task.axes is not None:
         return angle_between_axes(rotations[..., :, 2], task.axes[knots])
     return np.zeros(rotations.shape[:-2])
 
@@ -103,16 +103,17 @@ class Evaluation:
     point_deviation: np.ndarray  # (N_p, N_k): E(i), the orientation term included
     knot_clearance: np.ndarray  # (N_p, N_k): least D_min over links and obstacles at each knot
     jumps: np.ndarray | None = None  # knot steps above max_joint_step, when counted
-    # the tool's angle error at each knot and its largest, radians (zeros: orientation free)
-    orientation_error: np.ndarray | None = None  # (N_p, N_k)
-    max_orientation_error: np.ndarray | None = None
+    # the tool's angle error at each knot (N_p, N_k) and its largest, radians; left out (as
+    # hand-made evaluations do), zeros: the orientation is free
+    orientation_error: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    max_orientation_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
     orientation_tolerance_rad: float | None = None  # what they are judged against (None: free)
 
     def __post_init__(self) -> None:
-        if self.orientation_error is None:
-            self.orientation_error = np.zeros_like(self.point_deviation, dtype=float)
-        if self.max_orientation_error is None:
-            self.max_orientation_error = np.zeros_like(self.fitness, dtype=float)
+        if self.orientation_error.size == 0:
+            self.orientation_error = np.zeros(np.shape(self.point_deviation))
+        if self.max_orientation_error.size == 0:
+            self.max_orientation_error = np.zeros(np.shape(self.fitness))
 
     def take(self, idx) -> "Evaluation":
         return Evaluation(**{k: v[idx] if isinstance(v, np.ndarray) else v for k, v in self.__dict__.items()})

@@ -58,9 +58,9 @@ def orientation_residual(task: OrientationTask, rotations: np.ndarray, knots: np
     >>> orientation_residual(axis, rpy_to_matrix([[0.0, 0.1, 0.0]]), np.array([0])).round(12).tolist()
     [[-0.099833416647, 0.0]]
     """
-    if task.kind == "pose":
+    if task.rotations is not None:
         return rotation_vector(rotations @ np.swapaxes(task.rotations[knots], -1, -2))
-    if task.kind == "axis":
+    if task.axes is not None:
         a = task.axes[knots]
         return np.einsum("nij,nj->ni", normal_basis(a), np.cross(rotations[..., :, 2], a))
     return np.zeros((len(knots), 0))
