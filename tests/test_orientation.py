@@ -151,10 +151,13 @@ def test_the_stopping_rule_sees_the_angle():
 
 
 # --- the six-joint PUMA 560 -------------------------------------------------------------------
-rtb = pytest.importorskip("roboticstoolbox")
+@pytest.fixture
+def rtb():
+    """roboticstoolbox: the oracle of the PUMA's FK and the source of its analytic IK (a test-only dependency)."""
+    return pytest.importorskip("roboticstoolbox")
 
 
-def test_puma560_full_is_roboticstoolbox_puma(rng):
+def test_puma560_full_is_roboticstoolbox_puma(rng, rtb):
     ours = puma560_full()
     theirs = rtb.models.DH.Puma560()
     np.testing.assert_array_equal(ours.limits, np.asarray(theirs.qlim).T)
@@ -173,7 +176,7 @@ def test_the_analytic_ik_is_a_capability_not_part_of_the_robot():
 
 
 @pytest.mark.parametrize("tool", [((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), ((0.02, -0.01, 0.15), (0.3, -0.2, 1.0))])
-def test_every_branch_reaches_the_pose(rng, tool):
+def test_every_branch_reaches_the_pose(rng, rtb, tool):
     robot = puma560_full(tool=tool[0], tool_rpy_rad=tool[1])
     lim = robot.limits
     q = rng.uniform(lim[:, 0], lim[:, 1], (25, 6))
@@ -199,7 +202,7 @@ def reachable_pose_path(robot, n_knots=30):
 
 
 @pytest.mark.parametrize("kind", ["pose", "axis"])
-def test_polish_reaches_the_pose_path_from_the_analytic_ik(kind):
+def test_polish_reaches_the_pose_path_from_the_analytic_ik(rtb, kind):
     robot = puma560_full()
     q_path, poses = reachable_pose_path(robot)
     # the branch the CGA would have found: the IK's branch through the path's first knot
@@ -212,8 +215,8 @@ def test_polish_reaches_the_pose_path_from_the_analytic_ik(kind):
     prob = Problem("pose-path", robot, poses[:, :3, 3], (0, 1, 2), np.zeros((0, 3)), [], orientation=task)
     before = evaluate(prob, start.T[None])
     assert before.max_orientation_error[0] > 1e-4 and before.max_deviation[0] > 1e-4
-    out = polish_path(prob, start.T)
-    reached = tool_frame(robot, out.joint_path.T)
+    out = polish_path(prob, start)
+    reached = tool_frame(robot, out.joint_path_rad)
     assert np.abs(reached[:, :3, 3] - poses[:, :3, 3]).sum(axis=1).max() <= 1e-9
     angle = (rotation_angle(rotations, reached[:, :3, :3]) if kind == "pose"
              else angle_between_axes(reached[:, :3, 2], rotations[:, :, 2]))

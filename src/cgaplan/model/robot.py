@@ -413,7 +413,8 @@ class Robot:
     tool frame's orientation there, ``link_radius`` one value or one per link.  A
     robot given as a chain (e.g. from a URDF) leaves those at their defaults: its
     chain carries base, tool and radii.  Either way ``chain`` is what FK, distances
-    and the kernel read.
+    and the kernel read.  ``analytic_ik``, where a factory knows one, is the robot's
+    closed-form IK (:data:`AnalyticIK`); it takes no part in equality or hashing.
 
     >>> r = planar_2r()
     >>> r.n_joints, r.link_frames, r.chain.link_ends.tolist()
