@@ -154,6 +154,7 @@ class Solution(_ArrayFields):
     branch: BranchMatch | None = None  # set by cgaplan.analysis.labels for the built-in robots
     polish: PolishVerdict | None = None  # None: not polished
     cga: Criteria | None = None  # the CGA's own criteria, before polish (None: not polished)
+    label: str | None = None  # where a redundant task's front put it ("safest", "smoothest"); None: the CGA's
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joint_path_rad", frozen_array(self.joint_path_rad))
@@ -163,7 +164,7 @@ class Solution(_ArrayFields):
         return {"selected": self.selected, **self.criteria.to_json(), "found_generation": self.found_generation,
                 "joint_limit_feasible": self.criteria.within_limits,
                 "polish": None if self.polish is None else self.polish.to_json(),
-                "cga": None if self.cga is None else self.cga.to_json(), **match,
+                "cga": None if self.cga is None else self.cga.to_json(), "label": self.label, **match,
                 "joint_path_rad": self.joint_path_rad.tolist()}
 
     @classmethod
@@ -172,7 +173,8 @@ class Solution(_ArrayFields):
                    found_generation=int(data["found_generation"]), selected=bool(data["selected"]),
                    branch=BranchMatch.from_json(data),
                    polish=None if data.get("polish") is None else PolishVerdict.from_json(data["polish"]),
-                   cga=None if data.get("cga") is None else criteria_from_json(data["cga"]))
+                   cga=None if data.get("cga") is None else criteria_from_json(data["cga"]),
+                   label=data.get("label"))
 
 
 @dataclass(frozen=True)

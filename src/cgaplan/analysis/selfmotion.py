@@ -13,7 +13,9 @@ the path.  The planner never calls this; the tests and benchmarks do.
 Resolution: the grid optimum is attained by a real path, so it is a lower bound
 of the true optimum; it lies below it by at most the largest change of a knot's
 clearance between neighbouring grid values (``resolution_m``, measured on the
-grid), apart from paths the grid cannot follow within the step limit.
+grid at the optimum's nodes), apart from paths the grid cannot follow within the
+step limit.  For 720 values (0.5 degree) that is about a millimetre on the cases
+of benchmarks/redundancy.py.
 """
 
 from __future__ import annotations
@@ -75,6 +77,18 @@ def configuration_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(q_rad).any(axis=-1), -np.inf, c)
 
 
+def step_within(a_rad: np.ndarray, b_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
+    """Whether each node of ``a_rad`` (A, M) is within ``max_step_rad`` of each of ``b_rad`` (B, M) in every joint: (A, B).
+
+    >>> step_within(np.array([[0.0, 0.0]]), np.array([[0.1, -0.2], [0.1, 0.6]]), 0.5).tolist()
+    [[True, False]]
+    """
+    ok = np.ones((len(a_rad), len(b_rad)), dtype=bool)
+    for h in range(a_rad.shape[1]):  # one joint at a time: no (A, B, M) temporary
+        ok &= np.abs(a_rad[:, None, h] - b_rad[None, :, h]) <= max_step_rad
+    return ok
+
+
 def maxmin_path(q_rad: np.ndarray, clearance_m: np.ndarray, max_step_rad: float) -> tuple[float, np.ndarray]:
     """Max over paths of the min over knots of ``clearance_m``, one node per knot, steps within the limit.
 
@@ -90,10 +104,17 @@ def maxmin_path(q_rad: np.ndarray, clearance_m: np.ndarray, max_step_rad: float)
     value = clearance_m[0].astype(float)
     back = np.zeros(clearance_m.shape, dtype=np.int64)
     for k in range(1, n_k):
-        step = np.abs(q_rad[k][:, None, :] - q_rad[k - 1][None, :, :]).max(axis=-1)  # (G_k, G_{k-1})
-        reach = np.where(step <= max_step_rad, value[None, :], -np.inf)
-        back[k] = np.argmax(reach, axis=1)
-        value = np.minimum(clearance_m[k], reach[np.arange(len(back[k])), back[k]])
+        # only nodes that exist and are reached: the pairwise step test is the whole cost
+        here = np.flatnonzero(clearance_m[k] > -np.inf)
+        there = np.flatnonzero(value > -np.inf)
+        new = np.full(clearance_m.shape[1], -np.inf)
+        if here.size and there.size:
+            near = step_within(q_rad[k, here], q_rad[k - 1, there], max_step_rad)
+            reach = np.where(near, value[there][None, :], -np.inf)
+            pick = np.argmax(reach, axis=1)
+            back[k, here] = there[pick]
+            new[here] = np.minimum(clearance_m[k, here], reach[np.arange(here.size), pick])
+        value = new
     end = int(np.argmax(value))
     if not np.isfinite(value[end]) and value[end] < 0:
         return -np.inf, np.full(n_k, -1)
@@ -110,7 +131,7 @@ class SelfMotionOptimum:
 
     dmin_all_m: float
     joint_path_rad: np.ndarray  # (N_k, 3)
-    resolution_m: float  # the true optimum lies at most about this far above dmin_all_m
+    resolution_m: float  # the true optimum lies about this far above dmin_all_m at most
     n_phi: int
 
 
@@ -121,11 +142,13 @@ def planar_3r_optimum(problem: Problem, n_phi: int = 720) -> SelfMotionOptimum:
     value, nodes = maxmin_path(q, c, problem.max_joint_step)
     if nodes[0] < 0:
         raise ValueError("problem: no step-limited path exists on the grid")
-    # neighbouring phi on the same elbow (cyclic): how much a knot's clearance can hide between grid values
-    halves = c.reshape(c.shape[0], 2, n_phi)
-    with np.errstate(invalid="ignore"):  # -inf - -inf: two missing neighbours, no gap
-        gap = np.abs(np.diff(np.concatenate([halves, halves[..., :1]], axis=-1), axis=-1))
-    finite = np.isfinite(gap)
-    resolution = float(gap[finite].max()) if finite.any() else 0.0
+    # the clearance change to the neighbouring phi (same elbow) at the optimum's nodes: how much a
+    # knot's best can hide between grid values there
+    elbow, j = np.divmod(nodes, n_phi)
+    knots = np.arange(q.shape[0])
+    around = np.stack([c[knots, elbow * n_phi + (j + d) % n_phi] for d in (-1, 1)])
+    with np.errstate(invalid="ignore"):  # a missing neighbour (-inf) bounds nothing
+        gap = np.abs(around - c[knots, nodes])
+    resolution = float(gap[np.isfinite(gap)].max(initial=0.0))
     path = q[np.arange(q.shape[0]), nodes]
     return SelfMotionOptimum(dmin_all_m=value, joint_path_rad=path, resolution_m=resolution, n_phi=n_phi)

@@ -102,9 +102,21 @@ class PolishConfig(_Section):
         "polish, and report, candidates within this many tolerances of the path"))
 
 
+class RedundancyConfig(_Section):
+    """Spare joints spent on clearance, when the arm has more joints than the task has coordinates
+    (:mod:`cgaplan.planner.redundancy`)."""
+
+    use_spare_joints: bool = Field(True, description="run the stage on redundant tasks (others never)")
+    self_motion_samples: int = Field(128, ge=1, description="self-motion samples per round, each a whole path")
+    clearance_slack_m: float = Field(0.005, ge=0, description=(
+        "within this of the best D_minAll, the least joint travel is chosen"))
+    ascent_iterations: int = Field(20, ge=0, description="null-space clearance ascent steps on the safest path")
+    smoothing_iterations: int = Field(20, ge=0, description="null-space smoothing steps on the smoothest path")
+
+
 SECTIONS: dict[str, type[_Section]] = {
     "objective": ObjectiveConfig, "operators": OperatorsConfig, "islands": IslandsConfig,
-    "termination": TerminationConfig, "polish": PolishConfig,
+    "termination": TerminationConfig, "polish": PolishConfig, "redundancy": RedundancyConfig,
 }
 # every parameter name has one section: what lets flat (older) files keep working
 HOME = {name: section for section, model in SECTIONS.items() for name in model.model_fields}
@@ -121,6 +133,7 @@ class PlannerConfig(BaseModel):
     islands: IslandsConfig = IslandsConfig()
     termination: TerminationConfig = TerminationConfig()
     polish: PolishConfig = PolishConfig()
+    redundancy: RedundancyConfig = RedundancyConfig()
     kernel: Literal["numba", "numpy"] = Field("numba", description=(
         "compiled kernels, or the plain numpy reference of the same maths"))
 
@@ -167,7 +180,8 @@ def _merge(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
 PRESETS: dict[str, PlannerConfig] = {
     # The paper's parameters and operators as printed (§5); no polish, the paper has none.
     "paper": PlannerConfig(preset="paper", termination=TerminationConfig(stop_needs_clearance=False),
-                           polish=PolishConfig(enabled=False)),
+                           polish=PolishConfig(enabled=False),
+                           redundancy=RedundancyConfig(use_spare_joints=False)),
     # Ours: the same operators plus log-uniform step sizes, deviation-guided bump centres,
     # knot-wise crossover and elite, continuation, a continuity penalty, and islands that
     # keep several branches alive (docs/paper-notes.md says why each is there).

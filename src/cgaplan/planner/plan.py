@@ -19,6 +19,7 @@ from cgaplan.cga.engine import History as EngineHistory
 from cgaplan.cga.operators import curve_distance
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
+from cgaplan.planner.redundancy import is_redundant, joint_travel, redundancy_front
 from cgaplan.model.problem import Problem
 from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution
 
@@ -66,6 +67,31 @@ def try_polish(problem: Problem, sol: Solution, config: PlannerConfig) -> Soluti
     return replace(new if reason is None else sol, polish=verdict, cga=before)
 
 
+def spare_joint_solutions(problem: Problem, sols: list[Solution], config: PlannerConfig,
+                          rng: np.random.Generator) -> list[Solution]:
+    """The redundancy stage's front (safest, smoothest), seeded by the solutions near the path; valid ones only."""
+    seeds = [s.joint_path_rad for s in sols if s.criteria.within_limits
+             and s.criteria.max_deviation_m <= config.polish.eligible_factor * problem.tolerance]
+    if not seeds:
+        return []
+    rc = config.redundancy
+    front = redundancy_front(problem, np.stack(seeds), rng, n_samples=rc.self_motion_samples,
+                             clearance_slack_m=rc.clearance_slack_m, ascent_iterations=rc.ascent_iterations,
+                             smoothing_iterations=rc.smoothing_iterations)
+    out = [replace(assess(problem, f.joint_path_rad, 0, config.objective.jump_penalty), label=f.label)
+           for f in front]
+    return [s for s in out if s.criteria.valid]
+
+
+def choose(valid: list[Solution], slack_m: float | None) -> Solution:
+    """The safest valid solution; with a slack (redundant tasks), the least joint travel within it of the safest."""
+    best = max(valid, key=lambda s: s.criteria.dmin_all_m)
+    if slack_m is None:
+        return best
+    near = [s for s in valid if s.criteria.dmin_all_m >= best.criteria.dmin_all_m - slack_m]
+    return min(near, key=lambda s: joint_travel(s.joint_path_rad))
+
+
 def history_record(h: EngineHistory, n_joints: int) -> History:
     """The engine's trace of the best individual per generation, as a record."""
     return History(best_fitness=np.asarray(h.best_fitness, dtype=float),
@@ -92,13 +118,16 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
     if polish:
         sols = [try_polish(problem, s, config)
                 if s.criteria.max_deviation_m <= near_path and s.criteria.within_limits else s for s in sols]
+    spare = config.redundancy.use_spare_joints and is_redundant(problem)
+    if spare:
+        sols = sols + spare_joint_solutions(problem, sols, config, rng)
     # islands abandoned far from the path are search history, not solution branches
     near = [s for s in sols if s.criteria.max_deviation_m <= near_path]
     discarded = len(sols) - len(near)
     sols = near or [max(sols, key=lambda s: s.criteria.fitness)]
     valid = [s for s in sols if s.criteria.valid]
     if valid:
-        chosen = max(valid, key=lambda s: s.criteria.dmin_all_m)
+        chosen = choose(valid, config.redundancy.clearance_slack_m if spare else None)
     else:
         chosen = max(sols, key=lambda s: s.criteria.fitness)
     # most useful first: valid ones by clearance, then the rest by fitness

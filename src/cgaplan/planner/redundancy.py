@@ -1,0 +1,328 @@
+"""Spend the spare joints on clearance: when the arm has more joints than the task has coordinates.
+
+Eq. 15 stops rewarding clearance beyond the safety distance, so among the
+continuum of paths that track the task the CGA's are only a few.  This stage,
+FK only (Jacobians by central differences, projections by the polish's damped
+least squares), works on that continuum directly:
+
+1. sample each knot's self-motion from the CGA's solutions: null-space steps of
+   many sizes and directions, re-projected onto the task, and re-projected
+   random configurations; one step (one direction, one size) is shared by all
+   knots of a sample, so samples form near-continuous strands;
+2. a max-min dynamic programme over the knots on those samples, under the step
+   limit (:func:`cgaplan.analysis.selfmotion.maxmin_path` is the same
+   programme on the oracle's grid), lifts D_minAll to the best the samples hold;
+3. a null-space ascent of the clearance at the bottleneck knots refines it;
+4. a least-travel programme among the samples whose clearance stays within the
+   slack of the best gives the smoothest path, then null-space smoothing.
+
+Joints that cannot move the tool stay at their first value.  Every result is a
+candidate only: the caller assesses it by the one definition of valid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cgaplan.model.kinematics import end_effector, jacobian_position
+from cgaplan.model.problem import Problem
+from cgaplan.objective.reference import clearance
+from cgaplan.planner.polish import damped_least_squares
+
+
+def is_redundant(problem: Problem) -> bool:
+    """Whether the task leaves the arm freedom: more joints than tracked coordinates."""
+    return problem.n_joints > len(problem.task)
+
+
+def joint_travel(joint_path_rad: np.ndarray) -> float:
+    """Total joint travel ``sum_i sum_h |q_h(i+1) - q_h(i)|`` of a path ``(N_k, M)``, radians.
+
+    >>> joint_travel(np.array([[0.0, 0.0], [0.1, -0.2], [0.3, -0.2]]))
+    0.5
+    """
+    return float(np.abs(np.diff(np.asarray(joint_path_rad, dtype=float), axis=0)).sum())
+
+
+def null_space_basis(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the task Jacobian's null space within the ``free`` joints: ``(..., M, M_free - N)``.
+
+    ``jac`` is ``(..., N, M)``; frozen joints get zero rows.  The basis is the last
+    right-singular vectors of ``J`` restricted to the free columns.
+
+    >>> b = null_space_basis(np.array([[1.0, 0.0, 0.0]]), np.array([True, True, False]))
+    >>> np.abs(b).round(12).tolist()
+    [[0.0], [1.0], [0.0]]
+    """
+    n = jac.shape[-2]
+    _, _, vt = np.linalg.svd(jac[..., free], full_matrices=True)
+    basis = np.zeros(jac.shape[:-2] + (jac.shape[-1], int(free.sum()) - n))
+    basis[..., free, :] = np.swapaxes(vt[..., n:, :], -1, -2)
+    return basis
+
+
+def align_bases(basis: np.ndarray) -> np.ndarray:
+    """Null-space bases along the knots ``(N_k, M, D)`` rotated to follow one another (orthogonal Procrustes).
+
+    SVD picks each knot's basis up to a rotation (or a sign): the same null-space
+    coordinates would point anywhere from knot to knot.  Each knot's basis is turned
+    by the rotation that brings it closest to the previous knot's.
+    """
+    out = basis.copy()
+    for k in range(1, len(out)):
+        u, _, vt = np.linalg.svd(out[k].T @ out[k - 1])
+        out[k] = out[k] @ (u @ vt)
+    return out
+
+
+def project_to_task(problem: Problem, q_rad: np.ndarray, target: np.ndarray, free: np.ndarray,
+                    iterations: int = 25) -> tuple[np.ndarray, np.ndarray]:
+    """Damped least squares (as the polish does) taking configurations ``(K, M)`` onto task points ``(K, N)``.
+
+    Frozen joints do not move; steps are clipped to the limits.  Returns the
+    configurations and their L1 deviation E(i) (eq. 13).
+    """
+    robot, task = problem.robot, list(problem.task)
+    lo, hi = problem.limits[:, 0], problem.limits[:, 1]
+    q = np.clip(np.array(q_rad, dtype=float), lo, hi)
+    err = np.abs(target - end_effector(robot, q)[:, task]).sum(axis=1)
+    lam = np.full(len(q), 1e-2)
+    for _ in range(iterations):
+        active = np.flatnonzero(err > 1e-10)
+        if not active.size:
+            break
+        qa = q[active]
+        jac = jacobian_position(robot, qa)[:, task, :] * free
+        r = target[active] - end_effector(robot, qa)[:, task]
+        trial = np.clip(qa + damped_least_squares(jac, r, lam[active]), lo, hi)
+        new_err = np.abs(target[active] - end_effector(robot, trial)[:, task]).sum(axis=1)
+        better = new_err < err[active]
+        q[active[better]] = trial[better]
+        err[active[better]] = new_err[better]
+        lam[active] = np.clip(np.where(better, lam[active] * 0.3, lam[active] * 10.0), 1e-9, 1e3)
+    return q, err
+
+
+def knot_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
+    """Least eq. 10 clearance of configurations ``(S, N_k, M)``, each at its knot: ``(S, N_k)`` (inf: no obstacle)."""
+    s, n_k, _ = q_rad.shape
+    dmin, _, _ = clearance(problem, np.swapaxes(q_rad, 1, 2))
+    return dmin.reshape(s, n_k, -1).min(axis=-1, initial=np.inf)
+
+
+def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
+    """``ok[k, i, j]``: node ``i`` at knot ``k + 1`` and node ``j`` at knot ``k`` of samples ``(S, N_k, M)``
+    differ by at most ``max_step_rad`` in every joint: ``(N_k - 1, S, S)``.
+
+    >>> q = np.array([[[0.0], [0.4]], [[0.1], [1.0]]])
+    >>> steps_within(q, 0.5)[0].tolist()
+    [[True, False], [False, False]]
+    """
+    a, b = q_rad[:, 1:], q_rad[:, :-1]
+    ok = np.ones((q_rad.shape[1] - 1, q_rad.shape[0], q_rad.shape[0]), dtype=bool)
+    for h in range(q_rad.shape[2]):  # one joint at a time: no (N_k, S, S, M) temporary
+        ok &= np.abs(np.swapaxes(a[..., h], 0, 1)[:, :, None] - np.swapaxes(b[..., h], 0, 1)[:, None, :]) \
+            <= max_step_rad
+    return ok
+
+
+def maxmin_nodes(value_m: np.ndarray, ok: np.ndarray) -> tuple[float, np.ndarray]:
+    """Max over node paths of the least ``value_m`` (S, N_k) along them, consecutive nodes ``ok``: value, nodes.
+
+    >>> ok = np.ones((1, 2, 2), dtype=bool); ok[0, 0, 1] = False
+    >>> maxmin_nodes(np.array([[0.3, 0.4], [0.5, 0.2]]), ok)
+    (0.3, array([0, 0]))
+    """
+    n_k = value_m.shape[1]
+    best = value_m[:, 0].copy()
+    back = np.zeros((n_k, value_m.shape[0]), dtype=np.int64)
+    for k in range(1, n_k):
+        reach = np.where(ok[k - 1], best[None, :], -np.inf)
+        back[k] = np.argmax(reach, axis=1)
+        best = np.minimum(value_m[:, k], reach[np.arange(len(best)), back[k]])
+    return float(best.max()), _trace(back, int(np.argmax(best)))
+
+
+def least_travel_nodes(q_rad: np.ndarray, allowed: np.ndarray, ok: np.ndarray) -> np.ndarray | None:
+    """The node path of least joint travel (L1) through ``allowed`` nodes (S, N_k), steps ``ok``; None: none.
+
+    >>> q = np.array([[[0.0], [0.0]], [[1.0], [0.2]]])
+    >>> least_travel_nodes(q, np.ones((2, 2), dtype=bool), np.ones((1, 2, 2), dtype=bool)).tolist()
+    [0, 0]
+    """
+    n_k = q_rad.shape[1]
+    cost = np.where(allowed[:, 0], 0.0, np.inf)
+    back = np.zeros((n_k, q_rad.shape[0]), dtype=np.int64)
+    for k in range(1, n_k):
+        move = np.abs(q_rad[:, k][:, None, :] - q_rad[:, k - 1][None, :, :]).sum(axis=-1)
+        total = np.where(ok[k - 1] & allowed[:, k][:, None], cost[None, :] + move, np.inf)
+        back[k] = np.argmin(total, axis=1)
+        cost = total[np.arange(len(cost)), back[k]]
+    end = int(np.argmin(cost))
+    return None if not np.isfinite(cost[end]) else _trace(back, end)
+
+
+def _trace(back: np.ndarray, end: int) -> np.ndarray:
+    nodes = np.empty(back.shape[0], dtype=np.int64)
+    nodes[-1] = end
+    for k in range(back.shape[0] - 1, 0, -1):
+        nodes[k - 1] = back[k, nodes[k]]
+    return nodes
+
+
+def free_joints(problem: Problem, q_rad: np.ndarray, threshold: float = 1e-9) -> np.ndarray:
+    """Joints whose task-Jacobian column is non-zero somewhere on ``q_rad`` (K, M): the others cannot move the tool."""
+    jac = jacobian_position(problem.robot, q_rad)[:, list(problem.task), :]
+    return np.abs(jac).max(axis=(0, 1)) > threshold
+
+
+@dataclass(frozen=True)
+class SelfMotionSamples:
+    """Configurations on the task at every knot: ``q_rad`` (S, N_k, M), their clearance (S, N_k), -inf: off the task."""
+
+    q_rad: np.ndarray
+    clearance_m: np.ndarray
+
+
+def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray, n_samples: int,
+                       rng: np.random.Generator, rounds: int = 3) -> SelfMotionSamples:
+    """Self-motion samples grown from seed paths ``(P, N_k, M)`` (see the module docstring, step 1).
+
+    Each round takes ``n_samples`` parents among the samples so far, steps each by
+    one null-space direction and one size (log-uniform, 0.02 to 1.5 rad) shared by
+    its knots, and projects back; a quarter of the last round is random
+    configurations (one per strand) projected instead.
+    """
+    n_k, m = problem.n_knots, problem.n_joints
+    target = problem.desired_task
+    lo, hi = problem.limits[:, 0], problem.limits[:, 1]
+    pool = [seeds_rad]
+    for r in range(rounds):
+        have = np.concatenate(pool)
+        parents = have[rng.integers(len(have), size=n_samples)]
+        flat = parents.reshape(-1, m)
+        jac = jacobian_position(problem.robot, flat)[:, list(problem.task), :].reshape(n_samples, n_k, -1, m)
+        basis = np.stack([align_bases(b) for b in null_space_basis(jac, free)])  # (S, N_k, M, D)
+        z = rng.normal(size=(n_samples, basis.shape[-1]))
+        z /= np.linalg.norm(z, axis=1, keepdims=True)
+        size = np.exp(rng.uniform(np.log(0.02), np.log(1.5), n_samples))
+        trial = parents + np.einsum("sknd,sd->skn", basis, z * size[:, None])
+        if r == rounds - 1:
+            fresh = rng.uniform(lo, hi, (n_samples // 4, 1, m)) * free + parents[: n_samples // 4, :1] * ~free
+            trial[: n_samples // 4] = fresh
+        q, err = project_to_task(problem, trial.reshape(-1, m), np.tile(target, (n_samples, 1)), free)
+        q = q.reshape(n_samples, n_k, m)
+        err = err.reshape(n_samples, n_k)
+        # a sample off the task at some knot is kept for the others
+        q[err > problem.tolerance * 1e-3] = np.nan
+        pool.append(q)
+    q = np.concatenate(pool)
+    c = np.where(np.isnan(q).any(axis=-1), -np.inf, knot_clearance(problem, np.nan_to_num(q)))
+    return SelfMotionSamples(q_rad=q, clearance_m=c)
+
+
+def clearance_gradient(problem: Problem, q_rad: np.ndarray, step_rad: float = 1e-6) -> np.ndarray:
+    """Central-difference gradient of each knot's clearance in its own configuration, path ``(N_k, M)``: ``(N_k, M)``."""
+    m = q_rad.shape[1]
+    cols = []
+    for h in range(m):
+        dq = np.zeros(m)
+        dq[h] = step_rad
+        up = knot_clearance(problem, (q_rad + dq)[None])[0]
+        down = knot_clearance(problem, (q_rad - dq)[None])[0]
+        cols.append((up - down) / (2 * step_rad))
+    return np.stack(cols, axis=-1)
+
+
+def null_space_move(problem: Problem, q_rad: np.ndarray, direction: np.ndarray, free: np.ndarray,
+                    floor_m: np.ndarray, max_step_rad: float) -> np.ndarray:
+    """Move each knot of a path ``(N_k, M)`` along ``direction`` projected on the null space, back onto the task.
+
+    A knot keeps its move only where it stays on the task, at or above its ``floor_m``
+    clearance, and within the step limit of both neighbours' new and old values.
+    """
+    task = list(problem.task)
+    jac = jacobian_position(problem.robot, q_rad)[:, task, :]
+    basis = null_space_basis(jac, free)
+    move = np.einsum("knd,kmd,km->kn", basis, basis, direction)
+    trial, err = project_to_task(problem, q_rad + move, problem.desired_task, free, iterations=10)
+    c = knot_clearance(problem, trial[None])[0]
+    keep = (err <= problem.tolerance * 1e-3) & (c >= floor_m)
+    out = np.where(keep[:, None], trial, q_rad)
+    for _ in range(len(out)):  # undo moves that break the step limit until none does
+        bad = np.abs(np.diff(out, axis=0)).max(axis=1) > max_step_rad
+        if not bad.any():
+            break
+        undo = np.zeros(len(out), dtype=bool)
+        undo[:-1] |= bad
+        undo[1:] |= bad
+        out[undo] = q_rad[undo]
+    return out
+
+
+def ascend_clearance(problem: Problem, q_rad: np.ndarray, free: np.ndarray, iterations: int) -> np.ndarray:
+    """Null-space gradient ascent of the clearance at the knots near the path's least (step 3)."""
+    q = q_rad.copy()
+    rate = 0.05
+    for _ in range(iterations):
+        c = knot_clearance(problem, q[None])[0]
+        least = c.min()
+        grad = clearance_gradient(problem, q)
+        norm = np.linalg.norm(grad, axis=1, keepdims=True)
+        # only the bottleneck matters for D_minAll; the others move only to make room for it
+        near = (c <= least + 0.01)[:, None]
+        direction = np.where(near & (norm > 0), rate * grad / np.maximum(norm, 1e-12), 0.0)
+        new = null_space_move(problem, q, direction, free, np.where(near[:, 0], c, least), problem.max_joint_step)
+        if knot_clearance(problem, new[None])[0].min() <= least:
+            rate *= 0.5
+        q = new
+    return q
+
+
+def smooth(problem: Problem, q_rad: np.ndarray, free: np.ndarray, floor_m: float, iterations: int) -> np.ndarray:
+    """Null-space Laplacian smoothing: each knot drawn toward its neighbours' mean, clearance kept >= ``floor_m``."""
+    q = q_rad.copy()
+    for _ in range(iterations):
+        mean = q.copy()
+        mean[1:-1] = 0.5 * (q[:-2] + q[2:])
+        q = null_space_move(problem, q, 0.5 * (mean - q), free, np.full(len(q), floor_m), problem.max_joint_step)
+    return q
+
+
+@dataclass(frozen=True)
+class FrontPoint:
+    """One path on the front of clearance against joint travel (``label``: "safest", "smoothest")."""
+
+    label: str
+    joint_path_rad: np.ndarray  # (N_k, M)
+    dmin_all_m: float  # knot-wise, as the DP saw it; the caller's assessment is the word on it
+    joint_travel_rad: float
+
+
+def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Generator, *,
+                     n_samples: int = 128, clearance_slack_m: float = 0.005,
+                     ascent_iterations: int = 20, smoothing_iterations: int = 20) -> tuple[FrontPoint, ...]:
+    """The safest path found and the least-travel one within ``clearance_slack_m`` of it, from seed paths (P, N_k, M)."""
+    seeds = np.asarray(seeds_rad, dtype=float)
+    free = free_joints(problem, seeds.reshape(-1, problem.n_joints))
+    # a joint that cannot move the tool stays still, at the first seed's first value
+    seeds = np.where(free, seeds, seeds[0, 0])
+    samples = sample_self_motion(problem, seeds, free, n_samples, rng)
+    ok = steps_within(np.nan_to_num(samples.q_rad, nan=1e9), problem.max_joint_step)
+    best_m, nodes = maxmin_nodes(samples.clearance_m, ok)
+    knots = np.arange(problem.n_knots)
+    # the least-travel path among those as safe as the best: the max-min path's other knots are arbitrary
+    safe_nodes = least_travel_nodes(samples.q_rad, samples.clearance_m >= best_m, ok)
+    safest = samples.q_rad[safe_nodes if safe_nodes is not None else nodes, knots]
+    safest = ascend_clearance(problem, safest, free, ascent_iterations)
+    safest_m = float(knot_clearance(problem, safest[None])[0].min())
+    floor_m = max(safest_m, best_m) - clearance_slack_m
+    light = least_travel_nodes(samples.q_rad, samples.clearance_m >= floor_m, ok)
+    smooth_start = samples.q_rad[light, knots] if light is not None else safest
+    smoothest = smooth(problem, smooth_start, free, floor_m, smoothing_iterations)
+    out = []
+    for label, q in (("safest", safest), ("smoothest", smoothest)):
+        out.append(FrontPoint(label, q, float(knot_clearance(problem, q[None])[0].min()), joint_travel(q)))
+    return tuple(out)
