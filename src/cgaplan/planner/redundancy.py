@@ -282,12 +282,17 @@ def ascend_clearance(problem: Problem, q_rad: np.ndarray, free: np.ndarray, iter
 
 
 def smooth(problem: Problem, q_rad: np.ndarray, free: np.ndarray, floor_m: float, iterations: int) -> np.ndarray:
-    """Null-space Laplacian smoothing: each knot drawn toward its neighbours' mean, clearance kept >= ``floor_m``."""
+    """Null-space Laplacian smoothing: each knot drawn toward its neighbours' mean, clearance kept >= ``floor_m``,
+    for as long as it shortens the joint travel."""
     q = q_rad.copy()
     for _ in range(iterations):
         mean = q.copy()
         mean[1:-1] = 0.5 * (q[:-2] + q[2:])
-        q = null_space_move(problem, q, 0.5 * (mean - q), free, np.full(len(q), floor_m), problem.max_joint_step)
+        new = null_space_move(problem, q, 0.5 * (mean - q), free, np.full(len(q), floor_m), problem.max_joint_step)
+        # the Laplacian shortens squared steps, not always the L1 travel: stop when it no longer does
+        if joint_travel(new) >= joint_travel(q):
+            break
+        q = new
     return q
 
 
@@ -320,8 +325,9 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     safest_m = float(knot_clearance(problem, safest[None])[0].min())
     floor_m = max(safest_m, best_m) - clearance_slack_m
     light = least_travel_nodes(samples.q_rad, samples.clearance_m >= floor_m, ok)
-    smooth_start = samples.q_rad[light, knots] if light is not None else safest
-    smoothest = smooth(problem, smooth_start, free, floor_m, smoothing_iterations)
+    # the refined safest path may itself travel less than the samples' lightest: smooth both, keep the lighter
+    starts = [safest] + ([samples.q_rad[light, knots]] if light is not None else [])
+    smoothest = min((smooth(problem, q, free, floor_m, smoothing_iterations) for q in starts), key=joint_travel)
     out = []
     for label, q in (("safest", safest), ("smoothest", smoothest)):
         out.append(FrontPoint(label, q, float(knot_clearance(problem, q[None])[0].min()), joint_travel(q)))

@@ -1,0 +1,110 @@
+"""The redundancy stage: its pieces against hand-worked numbers and brute force, the whole against the oracle."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from cgaplan.analysis.selfmotion import planar_3r_optimum
+from cgaplan.cga import make_config
+from cgaplan.model.kinematics import end_effector, jacobian_position
+from cgaplan.model.problem import Problem
+from cgaplan.model.robot import DHRow, Robot
+from cgaplan.planner.plan import solve
+from cgaplan.planner.redundancy import (free_joints, is_redundant, joint_travel, least_travel_nodes, maxmin_nodes,
+                                        null_space_basis, project_to_task, redundancy_front, steps_within)
+
+
+def planar(lengths, radius=0.02):
+    return Robot(name="planar", rows=tuple(DHRow(a=a) for a in lengths), link_radius=(radius,))
+
+
+def line_case(robot=None, n_knots=12):
+    t = np.linspace(0, 1, n_knots)[:, None]
+    path = np.column_stack([(1 - t) * [0.7, -0.2] + t * [0.3, 0.6], np.zeros(n_knots)])
+    return Problem(name="line", robot=robot or planar((0.4, 0.35, 0.25)), desired=path, task=(0, 1),
+                   obstacle_centres=[[0.35, 0.05, 0.0], [0.6, 0.35, 0.0]], obstacle_radii=[0.06, 0.05])
+
+
+def test_null_space_basis_is_orthonormal_and_annihilated(rng):
+    robot = planar((0.4, 0.35, 0.25))
+    q = rng.uniform(-2, 2, (5, 3))
+    jac = jacobian_position(robot, q)[:, :2, :]
+    b = null_space_basis(jac, np.ones(3, dtype=bool))
+    assert b.shape == (5, 3, 1)
+    np.testing.assert_allclose(jac @ b, 0.0, atol=1e-7)
+    np.testing.assert_allclose(np.linalg.norm(b[..., 0], axis=1), 1.0)
+
+
+def test_a_joint_that_cannot_move_the_tool_is_frozen_and_stays_still(rng):
+    prob = line_case(planar((0.4, 0.35, 0.25, 0.0)))  # joint 4 turns about the tool point
+    q = rng.uniform(-2, 2, (6, 4))
+    assert free_joints(prob, q).tolist() == [True, True, True, False]
+    seed = planar_3r_optimum(line_case(), n_phi=24).joint_path_rad
+    seeds = np.concatenate([seed, np.full((len(seed), 1), 0.3)], axis=1)[None]
+    for f in redundancy_front(prob, seeds, np.random.default_rng(0), n_samples=32, ascent_iterations=3,
+                              smoothing_iterations=3):
+        np.testing.assert_allclose(f.joint_path_rad[:, 3], 0.3)
+
+
+def test_projection_lands_on_the_task(rng):
+    prob = line_case()
+    q0 = rng.uniform(-1, 1, (prob.n_knots, 3))
+    q, err = project_to_task(prob, q0, prob.desired_task, np.ones(3, dtype=bool), iterations=60)
+    assert err.max() < 1e-9
+    np.testing.assert_allclose(end_effector(prob.robot, q)[:, :2], prob.desired_task, atol=1e-9)
+
+
+def test_dynamic_programmes_against_brute_force():
+    rng = np.random.default_rng(3)
+    for _ in range(15):
+        s, n_k, m = 3, 4, 2
+        q = rng.uniform(-1, 1, (s, n_k, m))
+        c = rng.uniform(0, 1, (s, n_k))
+        ok = steps_within(q, 1.0)
+        paths = [p for p in itertools.product(range(s), repeat=n_k)
+                 if all(ok[k, p[k + 1], p[k]] for k in range(n_k - 1))]
+        if not paths:
+            continue
+        best = max(min(c[p[k], k] for k in range(n_k)) for p in paths)
+        value, nodes = maxmin_nodes(c, ok)
+        assert value == best
+        allowed = c >= 0.3
+        fits = [p for p in paths if all(allowed[p[k], k] for k in range(n_k))]
+        travel = {p: joint_travel(q[list(p), np.arange(n_k)]) for p in fits}
+        got = least_travel_nodes(q, allowed, ok)
+        if not fits:
+            assert got is None
+        else:
+            assert joint_travel(q[got, np.arange(n_k)]) == pytest.approx(min(travel.values()), abs=1e-12)
+
+
+def test_front_reaches_the_oracle_from_a_poor_seed():
+    prob = line_case()
+    oracle = planar_3r_optimum(prob)
+    seed = planar_3r_optimum(prob, n_phi=24)  # a coarse grid: a valid but poorer path
+    front = redundancy_front(prob, seed.joint_path_rad[None], np.random.default_rng(1), n_samples=96)
+    safest, smoothest = front
+    assert (safest.label, smoothest.label) == ("safest", "smoothest")
+    assert safest.dmin_all_m >= 0.95 * oracle.dmin_all_m
+    assert safest.dmin_all_m <= oracle.dmin_all_m + oracle.resolution_m  # no better than the truth
+    assert smoothest.dmin_all_m >= safest.dmin_all_m - 0.005 - 1e-9
+    assert smoothest.joint_travel_rad <= safest.joint_travel_rad + 1e-9
+    for f in front:
+        assert np.abs(np.diff(f.joint_path_rad, axis=0)).max() <= prob.max_joint_step
+        err = np.abs(end_effector(prob.robot, f.joint_path_rad)[:, :2] - prob.desired_task).sum(axis=1)
+        assert err.max() <= 1e-6
+
+
+def test_solve_spends_spare_joints_only_on_redundant_tasks(seed_problems):
+    assert not any(is_redundant(p) for p in seed_problems.values())
+    prob = line_case()
+    assert is_redundant(prob)
+    res = solve(prob, make_config("default", max_generations=120), seed=0)
+    cga_valid = [s.criteria.dmin_all_m for s in res.solutions if s.label is None and s.criteria.valid]
+    labelled = {s.label: s for s in res.solutions if s.label}
+    assert set(labelled) == {"safest", "smoothest"}
+    assert res.success and res.selected.label is not None
+    best = max(s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid)
+    assert best >= max(cga_valid, default=-np.inf)
+    assert res.selected.criteria.dmin_all_m >= best - res.config.redundancy.clearance_slack_m
