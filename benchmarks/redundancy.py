@@ -1,7 +1,7 @@
 """Spare joints spent on clearance: planar-3R cases against the exhaustive oracle, 6-7 joint arms against chained IK.
 
     python benchmarks/redundancy.py --seeds 3                  # planar 3R (oracle: cgaplan.analysis.selfmotion)
-    python benchmarks/redundancy.py --seeds 3 --arms           # also Panda (7) and UR5 (6) position tasks
+    python benchmarks/redundancy.py --check-fk                 # Panda (7) and UR5 (6) from rtb's D-H rows
 
 Planar 3R: links 0.4, 0.35, 0.25 m (radius 0.02), tracking x-y among spheres, layouts
 built from a few shapes (arcs, lines; 2-4 spheres), not tuned to any.  Reported per
@@ -59,3 +59,68 @@ def cases() -> dict[str, Problem]:
                             obstacle_centres=np.column_stack([s[:, :2], np.zeros(len(s))]),
                             obstacle_radii=s[:, 2])
     return out
+
+
+def robot_from_rtb(model) -> Robot:
+    """A cgaplan Robot from a roboticstoolbox D-H model's rows (its ``tool`` translation as the tracked point)."""
+    rows = tuple(DHRow(alpha=lk.alpha, a=lk.a, d=lk.d, offset=lk.offset,
+                       limits=tuple(lk.qlim) if lk.qlim is not None else (-np.pi, np.pi)) for lk in model.links)
+    return Robot(name=model.name, rows=rows, convention="modified" if model.mdh else "standard",
+                 tool=tuple(float(t) for t in model.tool.t))
+
+
+def fk_agreement_rows(n_configs: int = 50) -> list[str]:
+    """Largest tool-point difference (m) between cgaplan's FK and rtb's fkine on random configurations."""
+    import roboticstoolbox as rtb
+    from cgaplan.model.kinematics import end_effector
+
+    out = []
+    for model in (rtb.models.DH.Panda(), rtb.models.DH.UR5()):
+        robot = robot_from_rtb(model)
+        q = np.random.default_rng(0).uniform(-np.pi, np.pi, (n_configs, model.n))
+        theirs = np.array([model.fkine(qq).t for qq in q])
+        out.append(f"| {model.name} | {model.n} | {np.abs(end_effector(robot, q) - theirs).max():.1e} |")
+    return out
+
+
+def planar_rows(seeds: int, max_generations: int) -> list[str]:
+    """One Markdown row per case: ratio to the oracle, travel, time, over the seeds."""
+    config = make_config("default", max_generations=max_generations)
+    rows = []
+    for name, prob in cases().items():
+        oracle = planar_3r_optimum(prob)
+        ratio, travel, wall, valid = [], [], [], 0
+        for seed in range(seeds):
+            t0 = time.perf_counter()
+            res = solve(prob, config, seed=seed)
+            wall.append(time.perf_counter() - t0)
+            sel = res.selected
+            valid += res.success
+            ratio.append(sel.criteria.dmin_all_m / oracle.dmin_all_m if res.success else float("nan"))
+            travel.append(joint_travel(sel.joint_path_rad))
+        rows.append(f"| {name} | {oracle.dmin_all_m * 1e3:.1f} ± {oracle.resolution_m * 1e3:.1f} | {valid}/{seeds} | "
+                    f"{' / '.join(f'{r:.1%}' for r in ratio)} | {' / '.join(f'{t:.2f}' for t in travel)} | "
+                    f"{joint_travel(oracle.joint_path_rad):.2f} | {statistics.median(wall):.2f} / {max(wall):.2f} |")
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--max-generations", type=int, default=300)
+    ap.add_argument("--check-fk", action="store_true", help="only compare FK with rtb on Panda and UR5")
+    args = ap.parse_args()
+    if args.check_fk:
+        print("| arm | joints | max FK difference to rtb fkine (m) |\n|---|---|---|")
+        print("\n".join(fk_agreement_rows()))
+        return
+    print(f"preset default, max_generations {args.max_generations}, seeds 0-{args.seeds - 1}; "
+          f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
+    print("| case | oracle D_minAll (mm) ± grid | valid | D_minAll / oracle per seed | joint travel per seed (rad) | "
+          "oracle path travel (rad) | solve s median / worst |\n|---|---|---|---|---|---|---|")
+    for r in planar_rows(args.seeds, args.max_generations):
+        print(r, flush=True)
+
+
+if __name__ == "__main__":
+    main()
