@@ -89,7 +89,7 @@ def planar_rows(seeds: int, max_generations: int) -> list[str]:
     rows = []
     for name, prob in cases().items():
         oracle = planar_3r_optimum(prob)
-        ratio, travel, wall, valid = [], [], [], 0
+        ratio, safest, travel, wall, valid = [], [], [], [], 0
         for seed in range(seeds):
             t0 = time.perf_counter()
             res = solve(prob, config, seed=seed)
@@ -97,9 +97,11 @@ def planar_rows(seeds: int, max_generations: int) -> list[str]:
             sel = res.selected
             valid += res.success
             ratio.append(sel.criteria.dmin_all_m / oracle.dmin_all_m if res.success else float("nan"))
+            safest.append(max((s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid),
+                              default=float("nan")) / oracle.dmin_all_m)
             travel.append(joint_travel(sel.joint_path_rad))
         rows.append(f"| {name} | {oracle.dmin_all_m * 1e3:.1f} ± {oracle.resolution_m * 1e3:.1f} | {valid}/{seeds} | "
-                    f"{' / '.join(f'{r:.1%}' for r in ratio)} | {' / '.join(f'{t:.2f}' for t in travel)} | "
+                    f"{' / '.join(f'{r:.1%}' for r in safest)} | {' / '.join(f'{r:.1%}' for r in ratio)} | {' / '.join(f'{t:.2f}' for t in travel)} | "
                     f"{joint_travel(oracle.joint_path_rad):.2f} | {statistics.median(wall):.2f} / {max(wall):.2f} |")
     return rows
 
@@ -116,8 +118,8 @@ def main() -> None:
         return
     print(f"preset default, max_generations {args.max_generations}, seeds 0-{args.seeds - 1}; "
           f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
-    print("| case | oracle D_minAll (mm) ± grid | valid | D_minAll / oracle per seed | joint travel per seed (rad) | "
-          "oracle path travel (rad) | solve s median / worst |\n|---|---|---|---|---|---|---|")
+    print("| case | oracle D_minAll (mm) ± grid | valid | safest D_minAll / oracle per seed | selected D_minAll / oracle per seed | joint travel per seed (rad) | "
+          "oracle path travel (rad) | solve s median / worst |\n|---|---|---|---|---|---|---|---|")
     for r in planar_rows(args.seeds, args.max_generations):
         print(r, flush=True)
 
