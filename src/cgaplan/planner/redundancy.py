@@ -202,6 +202,8 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
     for r in range(rounds):
         have = np.concatenate(pool)
         parents = have[rng.integers(len(have), size=n_samples)]
+        # a parent off the task at a knot grows from the first seed there instead
+        parents = np.where(np.isnan(parents), seeds_rad[0], parents)
         flat = parents.reshape(-1, m)
         jac = jacobian_position(problem.robot, flat)[:, list(problem.task), :].reshape(n_samples, n_k, -1, m)
         basis = np.stack([align_bases(b) for b in null_space_basis(jac, free)])  # (S, N_k, M, D)
