@@ -1,0 +1,128 @@
+"""Spare joints spent on clearance: planar-3R cases against the exhaustive oracle, 6-7 joint arms against chained IK.
+
+    python benchmarks/redundancy.py --seeds 3                  # planar 3R (oracle: cgaplan.analysis.selfmotion)
+    python benchmarks/redundancy.py --check-fk                 # Panda (7) and UR5 (6) from rtb's D-H rows
+
+Planar 3R: links 0.4, 0.35, 0.25 m (radius 0.02), tracking x-y among spheres, layouts
+built from a few shapes (arcs, lines; 2-4 spheres), not tuned to any.  Reported per
+seed: D_minAll / oracle optimum, joint travel (rad) of the selected path, and of the
+least-travel path the oracle's grid finds at that clearance, solve wall time.
+Prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+
+import numpy as np
+
+from cgaplan.analysis.selfmotion import planar_3r_optimum
+from cgaplan.cga import make_config
+from cgaplan.model.problem import Problem
+from cgaplan.model.robot import DHRow, Robot
+from cgaplan.planner.plan import solve
+from cgaplan.planner.redundancy import joint_travel
+
+LINKS_M = (0.4, 0.35, 0.25)
+
+
+def planar_3r(link_radius_m: float = 0.02) -> Robot:
+    return Robot(name="planar-3r", rows=tuple(DHRow(a=a) for a in LINKS_M), link_radius=(link_radius_m,))
+
+
+def arc(centre, radius_m, start_rad, end_rad, n_knots=30):
+    a = np.linspace(start_rad, end_rad, n_knots)
+    return np.column_stack([centre[0] + radius_m * np.cos(a), centre[1] + radius_m * np.sin(a), 0 * a])
+
+
+def line(p0, p1, n_knots=30):
+    t = np.linspace(0.0, 1.0, n_knots)[:, None]
+    return np.column_stack([(1 - t) * np.asarray(p0) + t * np.asarray(p1), np.zeros(n_knots)])
+
+
+def cases() -> dict[str, Problem]:
+    """The planar-3R layouts: a path and 2-4 spheres placed around it."""
+    spec = {
+        "arc-3-spheres": (arc((0.0, 0.0), 0.6, -0.3, 1.2), [(0.25, 0.2, 0.04), (0.15, 0.45, 0.04), (0.45, -0.3, 0.04)]),
+        "arc-2-spheres": (arc((0.1, 0.1), 0.45, 0.0, 1.5), [(0.3, 0.25, 0.04), (0.0, 0.45, 0.05)]),
+        "line-2-spheres": (line((0.7, -0.2), (0.3, 0.6)), [(0.35, 0.05, 0.06), (0.6, 0.35, 0.05)]),
+        "line-4-spheres": (line((0.75, 0.0), (0.0, 0.75)), [(0.2, -0.05, 0.04), (-0.05, 0.2, 0.04),
+                                                            (0.6, 0.45, 0.04), (0.45, 0.6, 0.04)]),
+    }
+    out = {}
+    for name, (path, spheres) in spec.items():
+        s = np.asarray(spheres, dtype=float)
+        out[name] = Problem(name=name, robot=planar_3r(), desired=path, task=(0, 1),
+                            obstacle_centres=np.column_stack([s[:, :2], np.zeros(len(s))]),
+                            obstacle_radii=s[:, 2])
+    return out
+
+
+def robot_from_rtb(model) -> Robot:
+    """A cgaplan Robot from a roboticstoolbox D-H model's rows (its ``tool`` translation as the tracked point)."""
+    rows = tuple(DHRow(alpha=lk.alpha, a=lk.a, d=lk.d, offset=lk.offset,
+                       limits=tuple(lk.qlim) if lk.qlim is not None else (-np.pi, np.pi)) for lk in model.links)
+    return Robot(name=model.name, rows=rows, convention="modified" if model.mdh else "standard",
+                 tool=tuple(float(t) for t in model.tool.t))
+
+
+def fk_agreement_rows(n_configs: int = 50) -> list[str]:
+    """Largest tool-point difference (m) between cgaplan's FK and rtb's fkine on random configurations."""
+    import roboticstoolbox as rtb
+    from cgaplan.model.kinematics import end_effector
+
+    out = []
+    for model in (rtb.models.DH.Panda(), rtb.models.DH.UR5()):
+        robot = robot_from_rtb(model)
+        q = np.random.default_rng(0).uniform(-np.pi, np.pi, (n_configs, model.n))
+        theirs = np.array([model.fkine(qq).t for qq in q])
+        out.append(f"| {model.name} | {model.n} | {np.abs(end_effector(robot, q) - theirs).max():.1e} |")
+    return out
+
+
+def planar_rows(seeds: int, max_generations: int) -> list[str]:
+    """One Markdown row per case: ratio to the oracle, travel, time, over the seeds."""
+    config = make_config("default", max_generations=max_generations)
+    rows = []
+    for name, prob in cases().items():
+        oracle = planar_3r_optimum(prob)
+        ratio, safest, travel, wall, valid = [], [], [], [], 0
+        for seed in range(seeds):
+            t0 = time.perf_counter()
+            res = solve(prob, config, seed=seed)
+            wall.append(time.perf_counter() - t0)
+            sel = res.selected
+            valid += res.success
+            ratio.append(sel.criteria.dmin_all_m / oracle.dmin_all_m if res.success else float("nan"))
+            safest.append(max((s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid),
+                              default=float("nan")) / oracle.dmin_all_m)
+            travel.append(joint_travel(sel.joint_path_rad))
+        rows.append(f"| {name} | {oracle.dmin_all_m * 1e3:.1f} ± {oracle.resolution_m * 1e3:.1f} | {valid}/{seeds} | "
+                    f"{' / '.join(f'{r:.1%}' for r in safest)} | {' / '.join(f'{r:.1%}' for r in ratio)} | {' / '.join(f'{t:.2f}' for t in travel)} | "
+                    f"{joint_travel(oracle.joint_path_rad):.2f} | {statistics.median(wall):.2f} / {max(wall):.2f} |")
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--max-generations", type=int, default=300)
+    ap.add_argument("--check-fk", action="store_true", help="only compare FK with rtb on Panda and UR5")
+    args = ap.parse_args()
+    if args.check_fk:
+        print("| arm | joints | max FK difference to rtb fkine (m) |\n|---|---|---|")
+        print("\n".join(fk_agreement_rows()))
+        return
+    print(f"preset default, max_generations {args.max_generations}, seeds 0-{args.seeds - 1}; "
+          f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
+    print("| case | oracle D_minAll (mm) ± grid | valid | safest D_minAll / oracle per seed | selected D_minAll / oracle per seed | joint travel per seed (rad) | "
+          "oracle path travel (rad) | solve s median / worst |\n|---|---|---|---|---|---|---|---|")
+    for r in planar_rows(args.seeds, args.max_generations):
+        print(r, flush=True)
+
+
+if __name__ == "__main__":
+    main()
