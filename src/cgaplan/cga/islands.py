@@ -50,10 +50,14 @@ def anchored(breeder: Breeder, rng: np.random.Generator, n: int, known: Sequence
     The anchor is the pair of end points, of :data:`ANCHOR_CANDIDATES` drawn, whose
     curve lies farthest (on ``knots``) from the nearest known one; the individuals
     scatter their end points around it by :data:`ANCHOR_SPREAD` of each joint's range.
+    With a start pose every one starts there: only the final end point is drawn
+    and scattered.
     """
     lo, hi = breeder.limits[:, 0], breeder.limits[:, 1]
     m, n_k = len(lo), breeder.n_knots
-    th0 = rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
+    fixed = breeder.start is not None
+    th0 = np.broadcast_to(breeder.start, (ANCHOR_CANDIDATES, m)) if fixed else \
+        rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
     th1 = rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
     pick = 0
     if known:
@@ -61,11 +65,11 @@ def anchored(breeder: Breeder, rng: np.random.Generator, n: int, known: Sequence
         d = op.curve_distance(cand, np.stack([k[:, knots] for k in known])).min(axis=1)
         pick = int(np.argmax(d))
     spread = ANCHOR_SPREAD * (hi - lo)
-    a0 = th0[pick] + rng.normal(size=(n, m)) * spread
+    a0 = th0[pick] if fixed else th0[pick] + rng.normal(size=(n, m)) * spread
     a1 = th1[pick] + rng.normal(size=(n, m)) * spread
     mu = rng.uniform(0, n_k - 1, size=(n, m))
     sigma = rng.uniform(1.0, breeder.sigma_max, size=(n, m))
-    return breeder.repair(op.tanh_curves(a0, a1, mu, sigma, n_k))
+    return breeder.hold_start(breeder.repair(op.tanh_curves(a0, a1, mu, sigma, n_k)))
 
 
 def progressed(island: Island, fitness: float, generation: int) -> Island:

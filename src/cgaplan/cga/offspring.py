@@ -21,6 +21,10 @@ from cgaplan.cga.config import OperatorsConfig, PlannerConfig
 from cgaplan.model.problem import Problem
 from cgaplan.objective.reference import Evaluation
 
+# knots over which a curve moved off the start pose is drawn back to it (:func:`.operators.restore_start`):
+# wide enough to leave no kink, narrow enough not to undo what breeding changed further on
+START_WIDTH_KNOTS = 3.0
+
 
 def sigma_max_knots(n_knots: int, fraction: float) -> float:
     """The widest crossover and mutation width sigma, in knots: ``fraction * N_k``, at least 1.
@@ -92,6 +96,7 @@ class Breeder:
     fused: bool  # the numba breeding kernel, or the numpy chain
     params: BreedParams
     params_late: BreedParams  # the same, leaving the repair to after the differential bump
+    start: np.ndarray | None = None  # (M,) radians: the robot's current joints, every curve's knot 0
 
     @property
     def widths(self) -> tuple[float, float, bool]:
@@ -101,9 +106,18 @@ class Breeder:
     def repair(self, pop: np.ndarray) -> np.ndarray:
         return op.REPAIRS[self.ops.repair](pop, self.limits)
 
+    def hold_start(self, pop: np.ndarray) -> np.ndarray:
+        """``pop`` with every curve's knot 0 back at the start pose, if the problem has one
+        (:func:`.operators.restore_start`); without one, ``pop`` itself."""
+        if self.start is None:
+            return pop
+        return op.restore_start(pop, self.start, self.limits, START_WIDTH_KNOTS)
+
     def immigrants(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """``n`` random smooth individuals (§4 step 1, and the paper's immigration)."""
-        return self.repair(op.random_curves(rng, n, self.limits, self.n_knots, self.ops.init, self.sigma_max))
+        """``n`` random smooth individuals (§4 step 1, and the paper's immigration), from the start pose
+        if there is one."""
+        return self.hold_start(self.repair(op.random_curves(rng, n, self.limits, self.n_knots, self.ops.init,
+                                                            self.sigma_max, self.start)))
 
     def mutants(self, rng: np.random.Generator, curve: np.ndarray, deviation: np.ndarray, n: int) -> np.ndarray:
         """``n`` copies of ``curve``, every one mutated, repaired (the paper's extinction)."""
@@ -113,7 +127,7 @@ class Breeder:
         mutated = op.mutate(rng, src, 1.0, ops.p_mj, self.widths, ops.mutation_amplitude,
                             ops.mutation_min_amplitude, dev if ops.mutation_centre == "deviation" else None,
                             ops.mutation_coupled, dev, self.reach_m, ops.mutation_decades)
-        return self.repair(mutated)
+        return self.hold_start(self.repair(mutated))
 
     def select(self, rng: np.random.Generator, start: int, stop: int, fitness: np.ndarray) -> Parents:
         """The block's elites, and its parents drawn from the rank-based pool (§4 step 3)."""
@@ -149,7 +163,11 @@ class Breeder:
 
     def children(self, rng: np.random.Generator, pop: np.ndarray, ev: Evaluation,
                  parents: Sequence[Parents]) -> np.ndarray:
-        """The children of every block in ``parents``, in one batch (§4 steps 4–6)."""
+        """The children of every block in ``parents``, in one batch (§4 steps 4–6).
+
+        With a start pose, knot 0 is restored once here, after every operator and
+        repair, so the numba and numpy breeding give the same children.
+        """
         ops = self.ops
         pa = np.concatenate([p.first for p in parents])
         pb = np.concatenate([p.second for p in parents])
@@ -180,7 +198,7 @@ class Breeder:
             kids[last] = np.stack([op.knotwise_elite(pop[p.pool], ev.point_deviation[p.pool],
                                                      ev.knot_clearance[p.pool], self.safety_m,
                                                      ops.knotwise_radius) for p in parents])
-        return kids
+        return self.hold_start(kids)
 
 
 def make_breeder(problem: Problem, config: PlannerConfig) -> Breeder:
@@ -190,5 +208,6 @@ def make_breeder(problem: Problem, config: PlannerConfig) -> Breeder:
     reach = problem.robot.reach_m
     return Breeder(ops=ops, limits=problem.limits, n_knots=problem.n_knots, sigma_max=sigma_max,
                    reach_m=reach, safety_m=problem.safety_distance, fused=config.kernel == "numba",
-                   params=breed_params(ops, sigma_max, reach), params_late=breed_params(ops, sigma_max, reach,
-                                                                                         repair=False))
+                   params=breed_params(ops, sigma_max, reach),
+                   params_late=breed_params(ops, sigma_max, reach, repair=False),
+                   start=None if problem.start is None else np.asarray(problem.start, dtype=float))

@@ -39,16 +39,23 @@ def gaussian_curves(theta_initial, theta_final, amplitude, mu, sigma, n_knots: i
 
 
 def random_curves(rng: np.random.Generator, n: int, limits: np.ndarray, n_knots: int,
-                  kind: str = "tanh", sigma_max: float | None = None) -> np.ndarray:
+                  kind: str = "tanh", sigma_max: float | None = None,
+                  theta_initial: np.ndarray | None = None) -> np.ndarray:
     """``n`` random smooth individuals with free end points drawn uniformly within the limits.
 
     Free end points (digest item 8) let one population sample several branches.
     ``kind`` is ``tanh`` (eq. 21), ``gaussian`` (eq. 20) or ``mixed`` (half each).
+    ``theta_initial`` ``(M,)`` gives every individual that theta_i instead of a
+    draw (the robot's start pose); the curves' knot 0 is then near it, not at it
+    (eq. 20 and 21 only reach theta_i far before mu): see :func:`restore_start`.
     """
     m = limits.shape[0]
     lo, hi = limits[:, 0], limits[:, 1]
     sigma_max = max(1.0, n_knots / 6) if sigma_max is None else sigma_max
-    th0 = rng.uniform(lo, hi, size=(n, m))
+    if theta_initial is None:
+        th0 = rng.uniform(lo, hi, size=(n, m))
+    else:
+        th0 = np.broadcast_to(np.asarray(theta_initial, dtype=float), (n, m))
     th1 = rng.uniform(lo, hi, size=(n, m))
     mu = rng.uniform(0, n_knots - 1, size=(n, m))
     sigma = rng.uniform(1.0, sigma_max, size=(n, m))
@@ -336,6 +343,39 @@ def rescale_to_limits(pop: np.ndarray, limits: np.ndarray) -> np.ndarray:
 
 
 REPAIRS = {"clip": clip_to_limits, "rescale": rescale_to_limits}
+
+
+# --- a fixed start pose ---------------------------------------------------------
+def start_decay(width_knots: float, n_knots: int) -> np.ndarray:
+    """Weights ``exp(-i^2 / 2 w^2)`` over the knots: 1 at knot 0, fading over about ``2 w`` knots.
+
+    >>> start_decay(1.0, 4).round(6).tolist()
+    [1.0, 0.606531, 0.135335, 0.011109]
+    """
+    i = np.arange(n_knots)
+    return np.exp(-(i**2) / (2.0 * width_knots**2))
+
+
+def restore_start(pop: np.ndarray, start: np.ndarray, limits: np.ndarray, width_knots: float) -> np.ndarray:
+    """Each curve moved back to ``start`` (``(M,)`` radians) at knot 0, smoothly.
+
+    The operators and repairs move knot 0 of a curve ``C`` by some ``d = C(0) - start``;
+    ``C(i) - d exp(-i^2 / 2 w^2)`` (:func:`start_decay`) takes that back at knot 0
+    and less and less after it, so the curve keeps its shape away from the start
+    and gains no kink near it.  Knot 0 is then set to ``start`` exactly (the sum
+    leaves it an ulp off), and the knots after it are clipped into the limits,
+    which the shift can push a curve near a limit past; knot 0 is not clipped,
+    so a start outside the limits stays where the robot is (and the path invalid).
+
+    >>> pop = np.array([[[0.5, 0.5, 1.0]]])
+    >>> restore_start(pop, np.array([0.0]), np.array([[-2.0, 2.0]]), 1.0).round(6).tolist()
+    [[[0.0, 0.196735, 0.932332]]]
+    """
+    start = np.asarray(start, dtype=float)
+    shift = (start[None, :] - pop[:, :, 0])[..., None] * start_decay(width_knots, pop.shape[2])
+    out = np.clip(pop + shift, limits[None, :, 0, None], limits[None, :, 1, None])
+    out[:, :, 0] = start
+    return out
 
 
 # --- distances between individuals (for niching) --------------------------------

@@ -51,6 +51,7 @@ def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e
     it = 0
     for it in range(1, max_iterations + 1):
         active = err > target
+        active[0] &= problem.start is None  # the robot stands at the start: knot 0 is not ours to move
         if not active.any():
             it -= 1
             break
