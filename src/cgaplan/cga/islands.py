@@ -55,8 +55,8 @@ def anchored(breeder: Breeder, rng: np.random.Generator, n: int, known: Sequence
     """
     lo, hi = breeder.limits[:, 0], breeder.limits[:, 1]
     m, n_k = len(lo), breeder.n_knots
-    fixed = breeder.start is not None
-    th0 = np.broadcast_to(breeder.start, (ANCHOR_CANDIDATES, m)) if fixed else \
+    start = breeder.start
+    th0 = np.broadcast_to(start, (ANCHOR_CANDIDATES, m)) if start is not None else \
         rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
     th1 = rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
     pick = 0
@@ -65,7 +65,7 @@ def anchored(breeder: Breeder, rng: np.random.Generator, n: int, known: Sequence
         d = op.curve_distance(cand, np.stack([k[:, knots] for k in known])).min(axis=1)
         pick = int(np.argmax(d))
     spread = ANCHOR_SPREAD * (hi - lo)
-    a0 = th0[pick] if fixed else th0[pick] + rng.normal(size=(n, m)) * spread
+    a0 = th0[pick] if start is not None else th0[pick] + rng.normal(size=(n, m)) * spread
     a1 = th1[pick] + rng.normal(size=(n, m)) * spread
     mu = rng.uniform(0, n_k - 1, size=(n, m))
     sigma = rng.uniform(1.0, breeder.sigma_max, size=(n, m))
