@@ -9,10 +9,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING, Iterable, Union
 
 import numpy as np
 
 from cgaplan.model.robot import Robot
+from cgaplan.model.shapes import Box, Capsule, Cylinder, Plane, Sphere
+
+if TYPE_CHECKING:  # mesh.py needs the 'cells' extra (trimesh, coal); only meshes load it
+    from cgaplan.model.mesh import Mesh, MeshCover
 
 TASK_AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -24,6 +30,93 @@ class PenaltyWeights:
     p_min: float = 0.2
     w_dmin: float = 0.3
     w_nc: float = 0.5
+
+
+Shape = Union[Box, Capsule, Cylinder, Plane]
+SHAPE_KINDS: tuple[type, ...] = (Box, Capsule, Cylinder, Plane)
+
+
+@dataclass(frozen=True, eq=False)
+class MeshObstacle:
+    """A mesh fixture: the search sees its conservative ``cover`` boxes, the final check the ``mesh``."""
+
+    mesh: "Mesh"
+    cover: "MeshCover"
+
+    @classmethod
+    def of(cls, mesh: "Mesh", max_boxes: int = 64) -> "MeshObstacle":
+        """The mesh with its :func:`~cgaplan.model.mesh.cover_mesh` of at most ``max_boxes`` boxes."""
+        from cgaplan.model.mesh import cover_mesh
+        return cls(mesh, cover_mesh(mesh, max_boxes))
+
+
+def packed_rows(records: Iterable, width: int) -> np.ndarray:
+    """The records' :meth:`packed` floats, one row each, ``(n, width)`` (``(0, width)`` for none).
+
+    >>> packed_rows([Plane([0, 0, 1], [0, 0, 2])], 6).tolist()
+    [[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]]
+    """
+    rows = [r.packed() for r in records]
+    return np.ascontiguousarray(np.array(rows, dtype=float).reshape(len(rows), width))
+
+
+def adjacent_links(link_ends: np.ndarray, point_joints: np.ndarray) -> np.ndarray:
+    """Which pairs of links touch by construction, ``(L, L)`` bool (a link is adjacent to itself).
+
+    Two links are adjacent when they share a chain point, or when their bodies are the
+    same or one joint apart.  A link's body is the larger joint index of its two end
+    points (:attr:`SerialChain.point_joints`): the last joint that moves it.  Links on one
+    body never move relative to each other (their distance is a constant, not something
+    a path can change), and links either side of one joint meet at that joint (a URDF's
+    collision capsules of neighbouring bodies overlap there).
+
+    Three links along a chain, on bodies 1, 2 and 3: only the first and the last are apart.
+
+    >>> adjacent_links(np.array([[0, 1], [2, 3], [4, 5]]), np.array([0, 1, 2, 2, 3, 3])).astype(int).tolist()
+    [[1, 1, 0], [1, 1, 1], [0, 1, 1]]
+    """
+    ends = np.asarray(link_ends, dtype=np.int64).reshape(-1, 2)
+    body = np.asarray(point_joints, dtype=np.int64)[ends].max(axis=1)
+    near = np.abs(body[:, None] - body[None, :]) <= 1
+    share = np.any(ends[:, None, :, None] == ends[None, :, None, :], axis=(2, 3))
+    return near | share
+
+
+def self_collision_pairs(link_ends: np.ndarray, point_joints: np.ndarray,
+                         allowed_pairs: Iterable[tuple[int, int]] = ()) -> np.ndarray:
+    """The link pairs ``(a, b)``, ``a < b``, checked for self-collision, ``(S, 2)``: every pair
+    that is not :func:`adjacent_links`, less the ``allowed_pairs`` (either order).
+
+    >>> self_collision_pairs(np.array([[0, 1], [2, 3], [4, 5], [6, 7]]),
+    ...                      np.array([0, 1, 2, 2, 3, 3, 4, 4]), [(3, 0)]).tolist()
+    [[0, 2], [1, 3]]
+    """
+    adjacent = adjacent_links(link_ends, point_joints)
+    allowed = {(min(a, b), max(a, b)) for a, b in allowed_pairs}
+    a, b = np.nonzero(np.triu(~adjacent, k=1))
+    pairs = [(int(i), int(j)) for i, j in zip(a, b) if (int(i), int(j)) not in allowed]
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+def world_fields(obstacles: Iterable[Union[Sphere, Shape, MeshObstacle]]) -> dict:
+    """The :class:`Problem` keyword arguments of a list of obstacle records: spheres into
+    ``obstacle_centres`` / ``obstacle_radii``, the other shapes into ``shapes``, meshes into ``meshes``.
+
+    >>> f = world_fields([Sphere([1, 2, 3], 0.5), Plane([0, 0, 0], [0, 0, 1])])
+    >>> f["obstacle_centres"].tolist(), f["obstacle_radii"].tolist(), len(f["shapes"]), f["meshes"]
+    ([[1.0, 2.0, 3.0]], [0.5], 1, ())
+    """
+    items = list(obstacles)
+    spheres = [o for o in items if isinstance(o, Sphere)]
+    for o in items:
+        if not isinstance(o, (Sphere, MeshObstacle, *SHAPE_KINDS)):
+            raise ValueError(f"obstacle: unknown kind {type(o).__name__}")
+    return {
+        "obstacle_centres": np.array([s.center_m for s in spheres], dtype=float).reshape(-1, 3),
+        "obstacle_radii": np.array([s.radius_m for s in spheres], dtype=float),
+        "shapes": tuple(o for o in items if isinstance(o, SHAPE_KINDS)),
+        "meshes": tuple(o for o in items if isinstance(o, MeshObstacle)),
+    }
 
 
 @dataclass(frozen=True)
@@ -41,6 +134,12 @@ class Problem:
     max_joint_step: float = math.pi / 6  # radians per knot; a larger step is a jump
     # the interpolated tool point's largest deviation between knots must stay below this (off: None)
     between_knots_tolerance: float | None = None
+    # the world beyond the spheres: boxes, capsules, cylinders, planes, and mesh fixtures
+    shapes: tuple[Shape, ...] = ()
+    meshes: tuple[MeshObstacle, ...] = ()
+    # link pairs checked against each other: see self_collision_pairs
+    self_collision: bool = False
+    allowed_pairs: tuple[tuple[int, int], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "desired", np.ascontiguousarray(self.desired, dtype=float))
@@ -48,6 +147,18 @@ class Problem:
         object.__setattr__(self, "obstacle_centres", np.ascontiguousarray(centres))
         radii = np.asarray(self.obstacle_radii, dtype=float).reshape(-1)
         object.__setattr__(self, "obstacle_radii", np.ascontiguousarray(radii))
+        object.__setattr__(self, "shapes", tuple(self.shapes))
+        object.__setattr__(self, "meshes", tuple(self.meshes))
+        for s in self.shapes:
+            if not isinstance(s, SHAPE_KINDS):
+                raise ValueError(f"shapes: {type(s).__name__} is not a box, capsule, cylinder or plane"
+                                 " (spheres go into obstacle_centres / obstacle_radii)")
+        pairs = tuple((int(a), int(b)) for a, b in self.allowed_pairs)
+        n_links = len(self.robot.chain.link_ends)
+        for a, b in pairs:
+            if not (0 <= a < n_links and 0 <= b < n_links):
+                raise ValueError(f"allowed_pairs: ({a}, {b}) names a link outside 0..{n_links - 1}")
+        object.__setattr__(self, "allowed_pairs", pairs)
 
     @property
     def n_knots(self) -> int:
@@ -64,6 +175,44 @@ class Problem:
     @property
     def link_radii(self) -> np.ndarray:
         return np.asarray(self.robot.link_radius, dtype=float)
+
+    def _of_kind(self, kind: type) -> list:
+        return [s for s in self.shapes if isinstance(s, kind)]
+
+    @cached_property
+    def box_params(self) -> np.ndarray:
+        """Every box the search sees, the meshes' cover boxes after the shapes' own: ``(B, 15)``,
+        laid out as :meth:`Box.packed`."""
+        covers = [b for m in self.meshes for b in m.cover.boxes]
+        return packed_rows(self._of_kind(Box) + covers, 15)
+
+    @cached_property
+    def capsule_params(self) -> np.ndarray:
+        """``(C, 7)``, as :meth:`Capsule.packed`."""
+        return packed_rows(self._of_kind(Capsule), 7)
+
+    @cached_property
+    def cylinder_params(self) -> np.ndarray:
+        """``(Y, 8)``, as :meth:`Cylinder.packed`."""
+        return packed_rows(self._of_kind(Cylinder), 8)
+
+    @cached_property
+    def plane_params(self) -> np.ndarray:
+        """``(P, 6)``, as :meth:`Plane.packed`."""
+        return packed_rows(self._of_kind(Plane), 6)
+
+    @cached_property
+    def self_pairs(self) -> np.ndarray:
+        """The link pairs checked against each other, ``(S, 2)``; none unless ``self_collision``."""
+        if not self.self_collision:
+            return np.zeros((0, 2), dtype=np.int64)
+        chain = self.robot.chain
+        return self_collision_pairs(chain.link_ends, chain.point_joints, self.allowed_pairs)
+
+    @property
+    def search_shapes(self) -> tuple[Shape, ...]:
+        """The shapes and the meshes' cover boxes: the world as the search sees it, besides the spheres."""
+        return self.shapes + tuple(b for m in self.meshes for b in m.cover.boxes)
 
     @property
     def task_index(self) -> np.ndarray:

@@ -46,6 +46,8 @@ from numba import njit, prange  # noqa: E402
 from cgaplan.objective.reference import Evaluation  # noqa: E402
 from cgaplan.model.problem import Problem  # noqa: E402
 from cgaplan.model.robot import Robot  # noqa: E402
+from cgaplan.model.shapes import (capsule_box_distance_nb, capsule_capsule_distance_nb,  # noqa: E402
+                                  capsule_cylinder_distance_nb, capsule_plane_distance_nb)
 
 TILE = 128  # knots per scratch row: keeps a tile's working set in L1
 BLOCK = 8  # individuals per parallel work item (one scratch allocation each)
@@ -209,8 +211,62 @@ def _clearance(nt, pts, p1, lk, cx, cy, cz, rad, km, kd):
         kd[i] = dm if dm < kd[i] else kd[i]
 
 
+@njit(**_JIT)
+def _shapes(nt, pts, p1, p2, r, boxes, capsules, cylinders, planes, km):
+    """The link from chain point ``p1`` to ``p2`` (radius ``r``) against every box, capsule,
+    cylinder and plane (rows of :meth:`packed` floats): fold the signed distances into ``km``."""
+    a = 3 * p1
+    b = 3 * p2
+    for o in range(boxes.shape[0]):
+        w = boxes[o]
+        for i in range(nt):
+            d = capsule_box_distance_nb(pts[a, i], pts[a + 1, i], pts[a + 2, i],
+                                        pts[b, i], pts[b + 1, i], pts[b + 2, i], r,
+                                        w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8],
+                                        w[9], w[10], w[11], w[12], w[13], w[14])
+            km[i] = d if d < km[i] else km[i]
+    for o in range(capsules.shape[0]):
+        w = capsules[o]
+        for i in range(nt):
+            d = capsule_capsule_distance_nb(pts[a, i], pts[a + 1, i], pts[a + 2, i],
+                                            pts[b, i], pts[b + 1, i], pts[b + 2, i], r,
+                                            w[0], w[1], w[2], w[3], w[4], w[5], w[6])
+            km[i] = d if d < km[i] else km[i]
+    for o in range(cylinders.shape[0]):
+        w = cylinders[o]
+        for i in range(nt):
+            d = capsule_cylinder_distance_nb(pts[a, i], pts[a + 1, i], pts[a + 2, i],
+                                             pts[b, i], pts[b + 1, i], pts[b + 2, i], r,
+                                             w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7])
+            km[i] = d if d < km[i] else km[i]
+    for o in range(planes.shape[0]):
+        w = planes[o]
+        for i in range(nt):
+            d = capsule_plane_distance_nb(pts[a, i], pts[a + 1, i], pts[a + 2, i],
+                                          pts[b, i], pts[b + 1, i], pts[b + 2, i], r,
+                                          w[0], w[1], w[2], w[3], w[4], w[5])
+            km[i] = d if d < km[i] else km[i]
+
+
+@njit(**_JIT)
+def _self_pair(nt, pts, a1, a2, b1, b2, radii, km):
+    """Two link capsules, chain points ``a1 a2`` and ``b1 b2``, radii summed in ``radii``:
+    fold their signed distance into ``km``."""
+    a = 3 * a1
+    b = 3 * a2
+    c = 3 * b1
+    e = 3 * b2
+    for i in range(nt):
+        d = capsule_capsule_distance_nb(pts[a, i], pts[a + 1, i], pts[a + 2, i],
+                                        pts[b, i], pts[b + 1, i], pts[b + 2, i], radii,
+                                        pts[c, i], pts[c + 1, i], pts[c + 2, i],
+                                        pts[e, i], pts[e + 1, i], pts[e + 2, i], 0.0)
+        km[i] = d if d < km[i] else km[i]
+
+
 @njit(parallel=True, **_JIT)
 def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, centres, obs_r, link_r,
+              boxes, capsules, cylinders, planes, pairs,
               eps, p_min, w_d, w_nc,
               fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt):
     n_p, n_j, n_k = pop.shape
@@ -271,6 +327,12 @@ def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, cent
                     for o in range(n_obs):
                         _clearance(nt, pts, p1, lk, centres[o, 0], centres[o, 1], centres[o, 2],
                                    link_r[l] + obs_r[o], km, kd)
+                    _shapes(nt, pts, p1, link_ends[l, 1], link_r[l], boxes, capsules, cylinders, planes, km)
+                for s in range(pairs.shape[0]):
+                    la = pairs[s, 0]
+                    lb = pairs[s, 1]
+                    _self_pair(nt, pts, link_ends[la, 0], link_ends[la, 1], link_ends[lb, 0],
+                               link_ends[lb, 1], link_r[la] + link_r[lb], km)
                 # eq. 14 and the D_minAll / N_col statistics of eq. 16-18
                 for i in range(nt):
                     ei = e[i]
@@ -332,6 +394,12 @@ class FastEvaluator:
         self.link_r = np.ascontiguousarray(problem.link_radii, dtype=float)
         if self.link_r.shape[0] != self.link_ends.shape[0]:
             raise ValueError("link_radius: one radius per link is needed")
+        # the world beyond the spheres, one packed row per shape (the meshes' cover boxes with the boxes)
+        self.boxes = problem.box_params
+        self.capsules = problem.capsule_params
+        self.cylinders = problem.cylinder_params
+        self.planes = problem.plane_params
+        self.pairs = np.ascontiguousarray(problem.self_pairs)
         self.w = problem.penalty
         self.n_joints = robot.n_joints
 
@@ -348,6 +416,7 @@ class FastEvaluator:
         pr, w = self.problem, self.w
         _evaluate(pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v, self.link_ends, self.des,
                   self.task_idx, self.centres, self.obs_r, self.link_r,
+                  self.boxes, self.capsules, self.cylinders, self.planes, self.pairs,
                   float(pr.safety_distance), float(w.p_min), float(w.w_dmin), float(w.w_nc),
                   f[0], f[1], f[2], f[3], f[4], ints[0], ints[1], f[5], ints[2], e_pt, c_pt)
         return Evaluation(fitness=f[0], total_deviation=f[1], max_deviation=f[2], penalty=f[3],

@@ -12,6 +12,13 @@ import numpy as np
 from cgaplan.model.geometry import centre_distance
 from cgaplan.model.kinematics import population_points
 from cgaplan.model.problem import PenaltyWeights, Problem
+from cgaplan.model.shapes import (Box, Capsule, Cylinder, Plane, capsule_box_distance,
+                                  capsule_capsule_distance, capsule_cylinder_distance,
+                                  capsule_plane_distance, segment_segment_distance)
+
+# the signed link-capsule distance to each kind of shape (cgaplan.model.shapes)
+CAPSULE_DISTANCE = {Box: capsule_box_distance, Capsule: capsule_capsule_distance,
+                    Cylinder: capsule_cylinder_distance, Plane: capsule_plane_distance}
 
 
 def point_deviation(desired_task: np.ndarray, generated_task: np.ndarray) -> np.ndarray:
@@ -65,10 +72,11 @@ class Evaluation:
     dmin_all: np.ndarray
     dmin_point: np.ndarray  # 0-based knot index of D_minAll
     n_col: np.ndarray
-    dcentre_all: np.ndarray  # least zero-radius distance to an obstacle centre
+    dcentre_all: np.ndarray  # least zero-radius distance to a sphere's centre (inf: no sphere)
     dcentre_point: np.ndarray
     point_deviation: np.ndarray  # (N_p, N_k)
-    knot_clearance: np.ndarray  # (N_p, N_k): least D_min over links and obstacles at each knot
+    # (N_p, N_k): least D_min at each knot over links and obstacles of every kind, and self pairs
+    knot_clearance: np.ndarray
     jumps: np.ndarray | None = None  # knot steps above max_joint_step, when counted
 
     def take(self, idx) -> "Evaluation":
@@ -76,9 +84,10 @@ class Evaluation:
 
 
 def clearance(problem: Problem, population: np.ndarray):
-    """D_min per individual, knot, link and obstacle (eq. 10), with the centre distances.
+    """D_min per individual, knot, link and sphere (eq. 10), with the centre distances.
 
-    Returns ``(dmin, dm)``, each ``(N_p, N_k, L, O)``.
+    Returns ``(dmin, dm, points)``: each of the first two ``(N_p, N_k, L, O)``, the chain
+    points ``(N_p, N_k, n_points, 3)``.  The other shapes: :func:`world_knot_clearance`.
     """
     pts = population_points(problem.robot, population)
     ends = problem.robot.chain.link_ends  # each link joins two chain points
@@ -88,6 +97,60 @@ def clearance(problem: Problem, population: np.ndarray):
     dm = centre_distance(p1, p2, c)
     dmin = dm - (problem.link_radii[:, None] + problem.obstacle_radii[None, :])
     return dmin, dm, pts
+
+
+def shape_clearance(problem: Problem, points: np.ndarray) -> np.ndarray:
+    """Signed distance of every link capsule to every search shape (``problem.search_shapes``: boxes,
+    capsules, cylinders, planes, mesh cover boxes), ``(..., L, n_shapes)``, from chain points ``(..., n_points, 3)``.
+
+    A link along x from the origin to (1, 0, 0), radius 0.1, 0.5 m above a floor:
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> pr = Problem("f", planar_2r(link_radius=0.1), np.zeros((1, 3)), (0,), np.zeros((0, 3)), [],
+    ...              shapes=(Plane([0, 0, -0.5], [0, 0, 1]),))
+    >>> shape_clearance(pr, np.array([[0.0, 0, 0], [1, 0, 0], [1, 0, 0]])).round(12).tolist()
+    [[0.4], [0.4]]
+    """
+    ends = problem.robot.chain.link_ends
+    p1, p2 = points[..., ends[:, 0], :], points[..., ends[:, 1], :]
+    out = np.empty(p1.shape[:-1] + (len(problem.search_shapes),))
+    for j, shape in enumerate(problem.search_shapes):
+        out[..., j] = CAPSULE_DISTANCE[type(shape)](p1, p2, problem.link_radii, shape)
+    return out
+
+
+def self_clearance(problem: Problem, points: np.ndarray) -> np.ndarray:
+    """Signed distance between the two link capsules of every checked pair (``problem.self_pairs``),
+    ``(..., S)``: segment-segment distance minus both radii, the formula of
+    :func:`~cgaplan.model.shapes.capsule_capsule_distance` with both segments moving.
+
+    Two parallel links 1 m apart, radii 0.1 and 0.2:
+
+    >>> float(self_clearance_of(np.array([[0.0, 0, 0], [2, 0, 0], [1, 1, 0], [3, 1, 0]]),
+    ...                         np.array([[0, 1], [2, 3]]), np.array([0.1, 0.2]), np.array([[0, 1]]))[0])
+    0.7
+    """
+    return self_clearance_of(points, problem.robot.chain.link_ends, problem.link_radii, problem.self_pairs)
+
+
+def self_clearance_of(points: np.ndarray, link_ends: np.ndarray, link_radii: np.ndarray,
+                      pairs: np.ndarray) -> np.ndarray:
+    """:func:`self_clearance` from plain arrays: chain points ``(..., n_points, 3)``, ``link_ends``
+    ``(L, 2)``, ``link_radii`` ``(L,)``, ``pairs`` ``(S, 2)`` link indices; ``(..., S)``."""
+    a, b = link_ends[pairs[:, 0]], link_ends[pairs[:, 1]]
+    d = segment_segment_distance(points[..., a[:, 0], :], points[..., a[:, 1], :],
+                                 points[..., b[:, 0], :], points[..., b[:, 1], :])
+    return d - (link_radii[pairs[:, 0]] + link_radii[pairs[:, 1]])
+
+
+def world_knot_clearance(problem: Problem, points: np.ndarray) -> np.ndarray:
+    """Least signed distance at each knot over the links against the search shapes and the
+    checked self pairs, ``(...)`` from chain points ``(..., n_points, 3)``; ``inf`` with neither."""
+    lead = points.shape[:-2]
+    per_link = shape_clearance(problem, points)
+    shapes = per_link.reshape(lead + (per_link.shape[-1] * per_link.shape[-2],))
+    own = self_clearance(problem, points)
+    return np.concatenate([shapes, own], axis=-1).min(axis=-1, initial=np.inf)
 
 
 def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:
@@ -104,6 +167,8 @@ def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:
     else:
         dmin_knot = dmin.reshape(n_p, n_k, -1).min(axis=-1)
         dm_knot = dm.reshape(n_p, n_k, -1).min(axis=-1)
+    # the other shapes and the self pairs count in D_minAll; the centre distance stays the spheres'
+    dmin_knot = np.minimum(dmin_knot, world_knot_clearance(problem, pts))
     dmin_point = np.argmin(dmin_knot, axis=1)
     dmin_all = dmin_knot[np.arange(n_p), dmin_point]
     dc_point = np.argmin(dm_knot, axis=1)
