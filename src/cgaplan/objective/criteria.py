@@ -16,14 +16,16 @@ import numpy as np
 
 def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_limits=True,
                require_clearance: bool = True, dmin_swept_m=np.inf,
-               max_deviation_between_knots_m=0.0, between_knots_tolerance_m: float | None = None):
+               max_deviation_between_knots_m=0.0, between_knots_tolerance_m: float | None = None,
+               dmin_mesh_exact_m=np.inf):
     """A solution: on the path within tolerance, without a jump, within the limits and
     (unless ``require_clearance`` is off, as in the paper's own stopping rule) collision-free,
     at the knots (``collisions``) and over the whole motion between them (``dmin_swept_m``,
     a certified lower bound of the least clearance, must be positive).  With a
     ``between_knots_tolerance_m``, the interpolated tool point must also stay that close
-    to the path.  The engine's stopping rule sees knots only and leaves the swept
-    figures at their defaults; the planner's assessment gives them.
+    to the path.  With mesh obstacles, coal's exact distance to the triangles at the knots
+    (``dmin_mesh_exact_m``) must be positive too.  The engine's stopping rule sees knots only
+    and leaves the swept and mesh figures at their defaults; the planner's assessment gives them.
 
     Works on scalars and on arrays (one value per individual) alike.
 
@@ -36,7 +38,8 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
     """
     ok = (np.asarray(max_deviation_m) <= tolerance_m) & (np.asarray(jumps) == 0) & np.asarray(within_limits)
     if require_clearance:
-        ok = ok & (np.asarray(collisions) == 0) & (np.asarray(dmin_swept_m) > 0)
+        ok = (ok & (np.asarray(collisions) == 0) & (np.asarray(dmin_swept_m) > 0)
+              & (np.asarray(dmin_mesh_exact_m) > 0))
     if between_knots_tolerance_m is not None:
         ok = ok & (np.asarray(max_deviation_between_knots_m) <= between_knots_tolerance_m)
     return ok
@@ -68,6 +71,9 @@ class Criteria:
     dmin_swept_interval: int = 0  # 0-based knot i of the interval [i, i + 1]
     max_deviation_between_knots_m: float = math.nan
     between_knots_tolerance_m: float | None = None
+    # least exact (coal) distance of the links to the mesh obstacles' triangles over the knots;
+    # inf: no mesh
+    dmin_mesh_exact_m: float = math.inf
 
     @property
     def within_tolerance(self) -> bool:
@@ -86,7 +92,8 @@ class Criteria:
         return bool(acceptable(self.max_deviation_m, self.collisions, self.jumps, self.tolerance_m,
                                self.within_limits, dmin_swept_m=self.dmin_swept_m,
                                max_deviation_between_knots_m=self.max_deviation_between_knots_m,
-                               between_knots_tolerance_m=self.between_knots_tolerance_m))
+                               between_knots_tolerance_m=self.between_knots_tolerance_m,
+                               dmin_mesh_exact_m=self.dmin_mesh_exact_m))
 
     def to_json(self) -> dict[str, Any]:
         """The criteria as written out: point numbers 1-based, verdicts spelled out."""
@@ -111,6 +118,7 @@ class Criteria:
             "dmin_swept_interval": self.dmin_swept_interval + 1,
             "max_deviation_between_knots_m": self.max_deviation_between_knots_m,
             "between_knots_tolerance_m": self.between_knots_tolerance_m,
+            "dmin_mesh_exact_m": self.dmin_mesh_exact_m,
             "valid": self.valid,
         }
 

@@ -12,7 +12,8 @@ from typing import Callable, Literal
 import numpy as np
 
 from cgaplan.model.problem import Problem
-from cgaplan.objective.sweep import max_deviation_between_knots, sphere_link_clearance, swept_clearance
+from cgaplan.model.kinematics import chain_points
+from cgaplan.objective.sweep import max_deviation_between_knots, swept_clearance, world_link_clearance
 from cgaplan.objective.continuity import joint_steps, jump_counts, jump_counts_fused
 from cgaplan.objective.criteria import Criteria
 from cgaplan.objective.reference import Evaluation, evaluate, fitness
@@ -61,10 +62,10 @@ class Objective:
         q = np.asarray(joint_path, dtype=float)
         ev = self(q[None])
         pr = self.problem
-        swept = swept_clearance(pr.robot, q, sphere_link_clearance(pr.robot.chain.link_ends, pr.link_radii,
-                                                                   pr.obstacle_centres,
-                                                                   pr.obstacle_radii),
-                                resolution_m=SWEPT_RESOLUTION_M)
+        # the meshes enter the swept check as their cover boxes, which contain them: a positive
+        # certified swept clearance to the cover certifies the mesh clear between the knots too
+        swept = swept_clearance(pr.robot, q, world_link_clearance(pr), resolution_m=SWEPT_RESOLUTION_M,
+                                pairs=pr.self_pairs)
         between = max_deviation_between_knots(pr.robot, q, pr.desired_task, pr.task_index,
                                               resolution_m=min(1e-5, pr.tolerance / 10))
         lim = self.problem.limits
@@ -88,4 +89,21 @@ class Objective:
             dmin_swept_interval=swept.interval,
             max_deviation_between_knots_m=between.max_deviation_m,
             between_knots_tolerance_m=pr.between_knots_tolerance,
+            dmin_mesh_exact_m=exact_mesh_clearance(pr, q),
         )
+
+
+def exact_mesh_clearance(problem: Problem, joint_path: np.ndarray) -> float:
+    """Least exact signed distance (coal, :func:`~cgaplan.model.mesh.capsule_mesh_distance`) of any
+    link capsule to any mesh obstacle's triangles over the knots of ``joint_path`` ``(M, N_k)``;
+    ``inf`` without meshes.  The search only saw the meshes' cover boxes, which contain them, so this
+    is never below the cover's figure: it is the check that the mesh itself agrees."""
+    if not problem.meshes:
+        return float("inf")
+    from cgaplan.model.mesh import capsule_mesh_distance
+    pts = chain_points(problem.robot, np.asarray(joint_path, dtype=float).T)  # (N_k, n_points, 3)
+    ends = problem.robot.chain.link_ends
+    p1, p2 = pts[:, ends[:, 0]], pts[:, ends[:, 1]]
+    radii = np.broadcast_to(problem.link_radii, p1.shape[:-1])
+    return min(float(capsule_mesh_distance(p1, p2, radii, m.mesh).min(initial=np.inf))
+               for m in problem.meshes)

@@ -28,11 +28,13 @@ import numpy.typing as npt
 
 from cgaplan.model.geometry import cylisphere_sphere_distance
 from cgaplan.model.kinematics import chain_points
+from cgaplan.model.problem import Problem
 from cgaplan.model.robot import Robot
-from cgaplan.objective.reference import point_deviation
+from cgaplan.objective.reference import point_deviation, self_clearance_of, shape_clearance
 
 LinkClearance = Callable[[np.ndarray], np.ndarray]
-"""Points ``(..., n_points, 3)`` -> clearance of each link to the static world ``(..., n_links)``."""
+"""Points ``(..., n_points, 3)`` -> clearance of each link to the static world ``(..., n_links)``,
+then (for :func:`swept_clearance`'s ``pairs``) of each pair of links to each other ``(..., S)``."""
 
 IntervalBound = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 """``(interval (K,), width (K,), f_a (K, C), f_b (K, C)) -> (K, C)``: for sub-intervals of the
@@ -199,6 +201,21 @@ def link_displacement_bound(point_bound: np.ndarray, link_ends: np.ndarray) -> n
     return np.maximum(point_bound[..., ends[:, 0]], point_bound[..., ends[:, 1]])
 
 
+def pair_displacement_bound(link_bound: np.ndarray, pairs: npt.ArrayLike) -> np.ndarray:
+    """Bound of the change of the distance between the two links of each pair: the SUM of their bounds.
+
+    Moving every point of one link by at most ``d_a`` and of the other by at most ``d_b``
+    moves the closest points apart or together by at most ``d_a + d_b``, so the distance
+    between the two capsules is ``(d_a + d_b)``-Lipschitz in the motion.  ``link_bound``
+    ``(..., n_links)``, ``pairs`` ``(S, 2)`` link indices; the result is ``(..., S)``.
+
+    >>> pair_displacement_bound(np.array([0.1, 0.25, 0.5]), [[0, 2], [1, 2]]).tolist()
+    [0.6, 0.75]
+    """
+    p = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    return link_bound[..., p[:, 0]] + link_bound[..., p[:, 1]]
+
+
 def cone_lower_bound(f_a: np.ndarray, f_b: np.ndarray, drop: np.ndarray) -> np.ndarray:
     """Least value on [a, b] of a function with end values ``f_a``, ``f_b`` changing by at most ``drop``.
 
@@ -347,6 +364,34 @@ def sphere_link_clearance(
     return clearance
 
 
+def world_link_clearance(problem: Problem) -> LinkClearance:
+    """Callback for :func:`swept_clearance` over the problem's whole world, with
+    ``pairs=problem.self_pairs``: for each link its least signed distance to the spheres
+    (eq. 10) and the search shapes (boxes, capsules, cylinders, planes, mesh cover boxes),
+    then the distance of each checked self pair.  Every link channel is a distance to a
+    static set (1-Lipschitz in the link's motion); each pair channel is the distance between
+    two moving capsules, whose slope :func:`pair_displacement_bound` gives.
+
+    A link above a floor and under a ball:
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> from cgaplan.model.shapes import Plane
+    >>> pr = Problem("f", planar_2r(link_radius=0.1), np.zeros((1, 3)), (0,), [[0.5, 0, 1.0]], [0.2],
+    ...              shapes=(Plane([0, 0, -0.5], [0, 0, 1]),))
+    >>> world_link_clearance(pr)(np.array([[0.0, 0, 0], [1, 0, 0], [1, 0, 0]])).round(12).tolist()
+    [0.4, 0.4]
+    """
+    chain = problem.robot.chain
+    ends, link_r, pairs = chain.link_ends, problem.link_radii, problem.self_pairs
+    spheres = sphere_link_clearance(ends, link_r, problem.obstacle_centres, problem.obstacle_radii)
+
+    def clearance(points: np.ndarray) -> np.ndarray:
+        links = np.minimum(spheres(points), shape_clearance(problem, points).min(axis=-1, initial=np.inf))
+        return np.concatenate([links, self_clearance_of(points, ends, link_r, pairs)], axis=-1)
+
+    return clearance
+
+
 def _interpolated(joint_path: np.ndarray, interval: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Joint vectors ``q_i + s (q_{i+1} - q_i)`` for intervals ``i`` and parameters ``s``: ``(K, M)``."""
     q0 = joint_path[:, interval].T
@@ -379,6 +424,7 @@ def swept_clearance(
     resolution_m: float = 1e-4,
     max_depth: int = 40,
     max_evaluations: int = 1_000_000,
+    pairs: npt.ArrayLike = (),
 ) -> SweptClearance:
     """Certified least clearance of the links along the joint-interpolated motion of ``joint_path`` (M, N_k).
 
@@ -389,11 +435,16 @@ def swept_clearance(
     ``|s - s'|`` times the link's :func:`displacement_bound` for the whole
     step, which is the slope :func:`certified_minimum` needs.  The result is
     at most ``resolution_m`` below the clearance actually attained.
+
+    With ``pairs`` ``(S, 2)`` (link indices), ``link_clearance`` returns ``n_links + S``
+    channels, the last ``S`` the distances between the two links of each pair, whose
+    slope is the sum of the two links' (:func:`pair_displacement_bound`).
     """
     joint_path = np.asarray(joint_path, dtype=float)
     radii = point_reach_radii(robot)
-    slopes = link_displacement_bound(displacement_bound(radii, np.diff(joint_path, axis=1).T),
-                                     robot.chain.link_ends)
+    per_link = link_displacement_bound(displacement_bound(radii, np.diff(joint_path, axis=1).T),
+                                       robot.chain.link_ends)
+    slopes = np.concatenate([per_link, pair_displacement_bound(per_link, pairs)], axis=-1)
 
     def bound(interval: np.ndarray, width: np.ndarray, f_a: np.ndarray, f_b: np.ndarray) -> np.ndarray:
         return cone_lower_bound(f_a, f_b, slopes[interval] * width[:, None])

@@ -37,6 +37,7 @@ from matplotlib.patches import Circle
 
 from cgaplan.model.kinematics import chain_points
 from cgaplan.model.problem import Problem
+from cgaplan.model.shapes import Box, Capsule, Cylinder, Plane
 from cgaplan.objective.criteria import Criteria
 from cgaplan.objective.reference import evaluate
 from cgaplan.outputs.io import atomic_write_bytes
@@ -87,6 +88,107 @@ def _pose_knots(n_k: int, n_poses: int = N_POSES) -> np.ndarray:
     return np.unique(np.linspace(0, n_k - 1, min(n_poses, n_k)).round().astype(int))
 
 
+# --- outlines of the other shapes: polylines (k, 3), drawn the same way in 2D, 3D and the viewer ----
+def perpendicular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors that make a right-handed orthonormal frame with the unit ``axis``.
+
+    >>> [v.tolist() for v in perpendicular_basis(np.array([0.0, 0.0, 1.0]))]
+    [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]
+    """
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u)
+    return u, np.cross(axis, u)
+
+
+def box_outline(box: Box) -> list[np.ndarray]:
+    """The 12 edges of a box, each a 2-point polyline in world coordinates.
+
+    >>> edges = box_outline(Box([0, 0, 0], [1, 2, 3], np.eye(3)))
+    >>> len(edges), sorted({float(np.linalg.norm(e[1] - e[0])) for e in edges})
+    (12, [2.0, 4.0, 6.0])
+    """
+    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
+    corners = box.center_m + (signs * box.half_size_m) @ box.rotation.T
+    # corners whose sign patterns differ in exactly one axis share an edge
+    return [corners[[a, b]] for a in range(8) for b in range(a + 1, 8)
+            if np.count_nonzero(signs[a] != signs[b]) == 1]
+
+
+def _tube_outline(a: np.ndarray, b: np.ndarray, radius_m: float, n: int = 24) -> list[np.ndarray]:
+    """Circles of ``radius_m`` about the segment ``a b`` at both ends, and four lines joining them."""
+    length = float(np.linalg.norm(b - a))
+    axis = (b - a) / length if length > 0 else np.array([0.0, 0.0, 1.0])
+    u, v = perpendicular_basis(axis)
+    t = np.linspace(0.0, 2 * np.pi, n + 1)[:, None]
+    ring = radius_m * (np.cos(t) * u + np.sin(t) * v)
+    sides = [np.array([a + radius_m * w, b + radius_m * w]) for w in (u, v, -u, -v)]
+    return [a + ring, b + ring, *sides]
+
+
+def cylinder_outline(cylinder: Cylinder) -> list[np.ndarray]:
+    """A cylinder's two rims and four lines along its wall.
+
+    >>> rims = cylinder_outline(Cylinder([0, 0, 1], [0, 0, 1], 0.5, 0.2))
+    >>> len(rims), rims[0][:, 2].round(12).tolist()[:2], float(np.linalg.norm(rims[0][0] - [0, 0, 0.5]))
+    (6, [0.5, 0.5], 0.2)
+    """
+    half = cylinder.half_length_m * cylinder.axis
+    return _tube_outline(cylinder.center_m - half, cylinder.center_m + half, cylinder.radius_m)
+
+
+def capsule_outline(capsule: Capsule) -> list[np.ndarray]:
+    """A capsule as its axis with the rims and wall of the cylinder between its caps."""
+    return [np.array([capsule.a_m, capsule.b_m]), *_tube_outline(capsule.a_m, capsule.b_m, capsule.radius_m)]
+
+
+def plane_outline(plane: Plane, centre_m: np.ndarray, half_m: float) -> list[np.ndarray]:
+    """A square of half side ``half_m`` in the plane, centred on the foot of ``centre_m``: a closed polyline.
+
+    >>> sq = plane_outline(Plane([0, 0, -1], [0, 0, 1]), np.array([2.0, 0, 5]), 1.0)[0]
+    >>> sq.shape, sq[:, 2].tolist(), sq[:, 0].min(), sq[:, 0].max()
+    ((5, 3), [-1.0, -1.0, -1.0, -1.0, -1.0], 1.0, 3.0)
+    """
+    foot = centre_m - float(np.dot(centre_m - plane.point_m, plane.normal)) * plane.normal
+    u, v = perpendicular_basis(plane.normal)
+    corners = [foot + half_m * (su * u + sv * v) for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1))]
+    return [np.array(corners)]
+
+
+def shape_outlines(problem: Problem, centre_m: np.ndarray, half_m: float) -> list[tuple[str, np.ndarray]]:
+    """``(kind, polyline)`` for every shape and mesh cover box of the problem (spheres are drawn as such);
+    planes as squares of half side ``half_m`` about ``centre_m``."""
+    out: list[tuple[str, np.ndarray]] = []
+    for shape in problem.shapes:
+        if isinstance(shape, Box):
+            out += [("box", e) for e in box_outline(shape)]
+        elif isinstance(shape, Cylinder):
+            out += [("cylinder", e) for e in cylinder_outline(shape)]
+        elif isinstance(shape, Capsule):
+            out += [("capsule", e) for e in capsule_outline(shape)]
+        else:
+            out += [("plane", e) for e in plane_outline(shape, centre_m, half_m)]
+    for mesh in problem.meshes:
+        out += [("mesh", e) for box in mesh.cover.boxes for e in box_outline(box)]
+    return out
+
+
+SHAPE_COLORS = {"box": "tab:brown", "cylinder": "tab:purple", "capsule": "tab:pink", "plane": "tab:gray",
+                "mesh": "tab:olive"}
+
+
+def scene_bounds(problem: Problem, points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre and half side of a cube holding the arm's points, the path, the spheres and every
+    shape but the planes (unbounded: drawn to the scene's size)."""
+    bounded = [line for kind, line in shape_outlines(problem, np.zeros(3), 0.0) if kind != "plane"]
+    every = np.concatenate([points.reshape(-1, 3), problem.desired,
+                            (problem.obstacle_centres + problem.obstacle_radii[:, None]).reshape(-1, 3),
+                            (problem.obstacle_centres - problem.obstacle_radii[:, None]).reshape(-1, 3),
+                            *bounded])
+    lo, hi = every.min(axis=0), every.max(axis=0)
+    return (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-3)
+
+
 def _sphere(ax, centre, radius, color="tab:red"):
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
     ax.plot_surface(centre[0] + radius * np.cos(u) * np.sin(v), centre[1] + radius * np.sin(u) * np.sin(v),
@@ -109,6 +211,9 @@ def arm_figure(problem: Problem, joint_path_rad: np.ndarray, title: str, name: s
         for c, r in zip(problem.obstacle_centres, problem.obstacle_radii):
             ax.add_patch(Circle(c[:2], r, color="tab:red", alpha=0.45, lw=0))
             ax.add_patch(Circle(c[:2], r + problem.safety_distance, fill=False, ls=":", color="tab:red"))
+        centre, half = scene_bounds(problem, pts)
+        for kind, line in shape_outlines(problem, centre, 1.2 * half):  # seen from above: x, y
+            ax.plot(line[:, 0], line[:, 1], "-", color=SHAPE_COLORS[kind], lw=1.0, alpha=0.8)
         for k, col in zip(knots, colors):
             ax.plot(pts[k, :, 0], pts[k, :, 1], "-o", color=col, lw=2.5, ms=4, label=f"point {k + 1}")
         ax.plot(problem.desired[:, 0], problem.desired[:, 1], "k--", lw=1.2, label="desired path")
@@ -122,16 +227,14 @@ def arm_figure(problem: Problem, joint_path_rad: np.ndarray, title: str, name: s
         fig, ax = _canvas(projection="3d")
         for c, r in zip(problem.obstacle_centres, problem.obstacle_radii):
             _sphere(ax, c, r)
+        mid, half = scene_bounds(problem, pts)
+        for kind, line in shape_outlines(problem, mid, half):
+            ax.plot(*line.T, "-", color=SHAPE_COLORS[kind], lw=1.0, alpha=0.8)
         for k, col in zip(knots, colors):
             ax.plot(pts[k, :, 0], pts[k, :, 1], pts[k, :, 2], "-o", color=col, lw=2.5, ms=3,
                     label=f"point {k + 1}")
         ax.plot(*problem.desired.T, "k--", lw=1.2, label="desired path")
         ax.plot(*traced.T, "-", color="tab:orange", lw=1.0, label="traced path")
-        every = np.concatenate([pts.reshape(-1, 3), problem.desired,
-                                (problem.obstacle_centres + problem.obstacle_radii[:, None]).reshape(-1, 3),
-                                (problem.obstacle_centres - problem.obstacle_radii[:, None]).reshape(-1, 3)])
-        lo, hi = every.min(axis=0), every.max(axis=0)
-        mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-3)
         # one scale on every axis, so the spheres look round and lengths compare
         ax.set_xlim(mid[0] - half, mid[0] + half)
         ax.set_ylim(mid[1] - half, mid[1] + half)

@@ -27,7 +27,7 @@ from cgaplan.analysis.branches import branch_table
 from cgaplan.analysis.labels import label_plan
 from cgaplan.model.kinematics import chain_points
 from cgaplan.model.problem import Problem
-from cgaplan.outputs.figures import FIGURE_SIZE_PX, Figure, run_figures
+from cgaplan.outputs.figures import FIGURE_SIZE_PX, Figure, run_figures, scene_bounds, shape_outlines
 from cgaplan.outputs.io import _default, atomic_write_text, finite_or_none
 from cgaplan.records import PlanResult, Solution
 
@@ -73,7 +73,8 @@ def json_for_script(data) -> str:
 
 def view_data(problem: Problem, joint_path_rad: np.ndarray, title: str) -> dict:
     """What the 3D view animates along a joint path ``(N_k, M)``: the chain points at every knot,
-    the path, the spheres."""
+    the path, the spheres, and the other shapes as polylines (planes as squares the scene's size,
+    meshes as their cover boxes)."""
     pts = chain_points(problem.robot, np.asarray(joint_path_rad, dtype=float))  # (N_k, n_points, 3)
     planar = 2 not in problem.task and bool(np.all(np.abs(pts[..., 2]) < 1e-9)) and \
         bool(np.all(np.abs(problem.obstacle_centres[:, 2]) < 1e-9))
@@ -85,6 +86,8 @@ def view_data(problem: Problem, joint_path_rad: np.ndarray, title: str) -> dict:
         "obstacles": [{"c": c.tolist(), "r": float(r)} for c, r in
                       zip(problem.obstacle_centres, problem.obstacle_radii)],
         "link_radius": [float(r) for r in problem.link_radii],
+        "shapes": [{"kind": kind, "line": np.round(line, 6).tolist()}
+                   for kind, line in shape_outlines(problem, *scene_bounds(problem, pts))],
     }
 
 

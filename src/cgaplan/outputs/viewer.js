@@ -2,7 +2,7 @@
 // (the page must work offline).  A small canvas renderer of the JSON in the page's script
 // element with id "cgaplan-data": one viewer per element of class "view" whose data-view
 // attribute names a view there.  It animates the arm along the motion with the obstacles
-// (spheres), the desired path (dashed) and the traced tool path; drag to rotate, wheel to
+// (spheres; other shapes as outlines), the desired path (dashed) and the traced tool path; drag to rotate, wheel to
 // zoom, double-click to reset.  Each view counts its drawn frames in data-frames, which
 // tests/test_report_browser.py reads.
 (function () {
@@ -30,6 +30,10 @@
     v.chain.forEach(function (pts) { pts.forEach(function (p) { grow(p, 0); }); });
     v.desired.forEach(function (p) { grow(p, 0); });
     v.obstacles.forEach(function (o) { grow(o.c, o.r); });
+    var shapes = v.shapes || [];
+    // planes are squares sized to the rest of the scene: they do not grow it
+    shapes.forEach(function (s) { if (s.kind !== "plane") { s.line.forEach(function (p) { grow(p, 0); }); } });
+    var SHAPE_COLOR = { box: "#8c564b", cylinder: "#9467bd", capsule: "#e377c2", plane: "#7f7f7f", mesh: "#bcbd22" };
     var centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
     var radius = Math.max(1e-3, 0.5 * Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]));
     var floorZ = v.planar ? 0 : lo[2];
@@ -87,6 +91,7 @@
       ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
       ctx.fillStyle = BG; ctx.fillRect(0, 0, W, H);
       grid();
+      shapes.forEach(function (s) { polyline(s.line, s.line.length, SHAPE_COLOR[s.kind] || "#555", 1.5); });
       polyline(v.desired, v.desired.length, "#333", 1.5, [6, 4]);
       var traced = v.chain.map(function (pts) { return pts[pts.length - 1]; });
       polyline(traced, knot + 1, "#ff7f0e", 2.5);
