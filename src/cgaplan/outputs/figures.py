@@ -90,10 +90,10 @@ def _pose_knots(n_k: int, n_poses: int = N_POSES) -> np.ndarray:
 
 # --- outlines of the other shapes: polylines (k, 3), drawn the same way in 2D, 3D and the viewer ----
 def perpendicular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors that make a right-handed orthonormal frame with the unit ``axis``.
+    """Unit ``u``, ``v`` with ``(u, v, axis)`` a right-handed orthonormal frame (``axis`` a unit vector).
 
     >>> [v.tolist() for v in perpendicular_basis(np.array([0.0, 0.0, 1.0]))]
-    [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]
+    [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]
     """
     helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     u = np.cross(axis, helper)
@@ -146,7 +146,7 @@ def plane_outline(plane: Plane, centre_m: np.ndarray, half_m: float) -> list[np.
     """A square of half side ``half_m`` in the plane, centred on the foot of ``centre_m``: a closed polyline.
 
     >>> sq = plane_outline(Plane([0, 0, -1], [0, 0, 1]), np.array([2.0, 0, 5]), 1.0)[0]
-    >>> sq.shape, sq[:, 2].tolist(), sq[:, 0].min(), sq[:, 0].max()
+    >>> sq.shape, sq[:, 2].tolist(), float(sq[:, 0].min()), float(sq[:, 0].max())
     ((5, 3), [-1.0, -1.0, -1.0, -1.0, -1.0], 1.0, 3.0)
     """
     foot = centre_m - float(np.dot(centre_m - plane.point_m, plane.normal)) * plane.normal
