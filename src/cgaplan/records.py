@@ -94,7 +94,8 @@ def criteria_from_json(data: JsonDict) -> Criteria:
         dmin_all_m=distance_from_json(data["dmin_all_m"]),
         dmin_all_center_m=distance_from_json(data["dmin_all_center_m"]),
         dmin_swept_m=(math.inf if no_obstacle else math.nan) if swept is None else float(swept),
-        max_deviation_between_knots_m=math.nan if between is None else float(between))
+        max_deviation_between_knots_m=math.nan if between is None else float(between),
+        dmin_mesh_exact_m=distance_from_json(data.get("dmin_mesh_exact_m")))
 
 
 @dataclass(frozen=True)
