@@ -6,6 +6,7 @@ All functions take whole populations of joint paths, shape ``(N_p, M, N_k)``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -17,7 +18,7 @@ from cgaplan.model.shapes import (Box, Capsule, Cylinder, Plane, capsule_box_dis
                                   capsule_plane_distance, segment_segment_distance)
 
 # the signed link-capsule distance to each kind of shape (cgaplan.model.shapes)
-CAPSULE_DISTANCE = {Box: capsule_box_distance, Capsule: capsule_capsule_distance,
+CAPSULE_DISTANCE: dict[type, Callable[..., np.ndarray]] = {Box: capsule_box_distance, Capsule: capsule_capsule_distance,
                     Cylinder: capsule_cylinder_distance, Plane: capsule_plane_distance}
 
 
