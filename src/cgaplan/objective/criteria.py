@@ -17,7 +17,8 @@ import numpy as np
 def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_limits=True,
                require_clearance: bool = True, dmin_swept_m=np.inf,
                max_deviation_between_knots_m=0.0, between_knots_tolerance_m: float | None = None,
-               max_orientation_error_rad=0.0, orientation_tolerance_rad: float | None = None):
+               max_orientation_error_rad=0.0, orientation_tolerance_rad: float | None = None,
+               dmin_mesh_exact_m=np.inf):
     """A solution: on the path within tolerance, without a jump, within the limits and
     (unless ``require_clearance`` is off, as in the paper's own stopping rule) collision-free,
     at the knots (``collisions``) and over the whole motion between them (``dmin_swept_m``,
@@ -25,9 +26,10 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
     ``between_knots_tolerance_m``, the interpolated tool point must also stay that close
     to the path.  With an ``orientation_tolerance_rad`` (a task that tracks the tool's
     orientation), the largest angle error at a knot must be within it too: position and
-    angle are judged apart, although the fitness adds them.  The engine's stopping rule
-    sees knots only and leaves the swept figures at their defaults; the planner's
-    assessment gives them.
+    angle are judged apart, although the fitness adds them.  With mesh obstacles, coal's
+    exact distance to the triangles at the knots (``dmin_mesh_exact_m``) must be positive
+    too.  The engine's stopping rule sees knots only and leaves the swept and mesh figures
+    at their defaults; the planner's assessment gives them.
 
     Works on scalars and on arrays (one value per individual) alike.
 
@@ -43,7 +45,8 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
     """
     ok = (np.asarray(max_deviation_m) <= tolerance_m) & (np.asarray(jumps) == 0) & np.asarray(within_limits)
     if require_clearance:
-        ok = ok & (np.asarray(collisions) == 0) & (np.asarray(dmin_swept_m) > 0)
+        ok = (ok & (np.asarray(collisions) == 0) & (np.asarray(dmin_swept_m) > 0)
+              & (np.asarray(dmin_mesh_exact_m) > 0))
     if between_knots_tolerance_m is not None:
         ok = ok & (np.asarray(max_deviation_between_knots_m) <= between_knots_tolerance_m)
     if orientation_tolerance_rad is not None:
@@ -80,6 +83,9 @@ class Criteria:
     # the tool's largest angle error at a knot and its tolerance; None: the orientation is free
     max_orientation_error_deg: float = 0.0
     orientation_tolerance_deg: float | None = None
+    # least exact (coal) distance of the links to the mesh obstacles' triangles over the knots;
+    # inf: no mesh
+    dmin_mesh_exact_m: float = math.inf
 
     @property
     def within_tolerance(self) -> bool:
@@ -107,7 +113,8 @@ class Criteria:
                                between_knots_tolerance_m=self.between_knots_tolerance_m,
                                max_orientation_error_rad=math.radians(self.max_orientation_error_deg),
                                orientation_tolerance_rad=(None if self.orientation_tolerance_deg is None
-                                                          else math.radians(self.orientation_tolerance_deg))))
+                                                          else math.radians(self.orientation_tolerance_deg)),
+                               dmin_mesh_exact_m=self.dmin_mesh_exact_m))
 
     def to_json(self) -> dict[str, Any]:
         """The criteria as written out: point numbers 1-based, verdicts spelled out."""
@@ -134,6 +141,7 @@ class Criteria:
             "between_knots_tolerance_m": self.between_knots_tolerance_m,
             "max_orientation_error_deg": self.max_orientation_error_deg,
             "orientation_tolerance_deg": self.orientation_tolerance_deg,
+            "dmin_mesh_exact_m": self.dmin_mesh_exact_m,
             "valid": self.valid,
         }
 
