@@ -18,8 +18,10 @@ a fault deep in the engine:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Callable, Literal, Union
@@ -32,8 +34,12 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Discriminator, Fiel
 
 from cgaplan.cga.config import HOME, PRESETS, SECTIONS, PlannerConfig, make_config, merge_params
 from cgaplan.model.paths import SEED_PATHS, knots_from_rate, read_csv_points, resample, short_echo
-from cgaplan.model.problem import TASK_AXES, PenaltyWeights, Problem
-from cgaplan.model.robot import BUILTIN_ROBOTS, DHRow, Robot
+from cgaplan.model.kinematics import tool_frame
+from cgaplan.model.problem import TASK_AXES, MeshObstacle, OrientationTask, PenaltyWeights, Problem, world_fields
+from cgaplan.model.robot import BUILTIN_ROBOTS, DHRow, Pose, Robot, pose_matrix
+from cgaplan.model.shapes import Box, Capsule, Cylinder, Plane, Sphere
+from cgaplan.model.task import (angle_between_axes, arc_length_parameter, interpolate_axes, interpolate_rotations,
+                                quaternion_to_matrix, rotation_angle, rpy_to_matrix)
 
 
 class ScenarioError(ValueError):
@@ -44,6 +50,7 @@ MAX_LENGTH_M = 1e3  # metres: no length or coordinate of a manipulator's scene i
 MAX_ANGLE = 3600.0  # ten turns in degrees (and more in radians): no joint limit or offset is beyond
 MAX_WEIGHT = 1e6  # penalty weights: keeps 1 / (1 + E + P) (eq. 15) well above zero
 MAX_ROWS = 100  # D-H rows of one robot
+URDF_JOINTS_ASSUMED = 12  # a URDF robot's joints, for size checks made before its file is read
 MAX_RUN_BYTES = 8 * 2**30  # the largest run accepted: 8 GiB by the estimate of run_bytes
 MAX_DEPTH = 64  # nesting levels of a scenario document (a valid one needs 6)
 MAX_NODES = 1_000_000  # values in a scenario document, aliases expanded
@@ -109,6 +116,51 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+Vec3 = tuple[Length, Length, Length]
+
+
+class PoseSpec(_Strict):
+    """A rigid transform: translation (metres) and URDF roll-pitch-yaw (degrees, R = Rz Ry Rx)."""
+
+    xyz: Vec3 = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)
+
+    def rpy_rad(self) -> tuple[float, float, float]:
+        r, p, y = (math.radians(a) for a in self.rpy_deg)
+        return (r, p, y)
+
+
+Transform = Union[Vec3, PoseSpec]  # [x, y, z] (a translation), or {xyz, rpy_deg}
+
+
+def _pose(value: Transform | None) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(xyz metres, rpy radians) of a transform key."""
+    if value is None:
+        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    if isinstance(value, PoseSpec):
+        return tuple(float(v) for v in value.xyz), value.rpy_rad()  # type: ignore[return-value]
+    return tuple(float(v) for v in value), (0.0, 0.0, 0.0)  # type: ignore[return-value]
+
+
+AngularLimits = list[Annotated[float, Field(gt=0), _bounded(1e6, "(the angle unit) per second")]]
+
+
+class _MotionLimits(_Strict):
+    """Joint velocity and acceleration limits, per joint, for the time parametrisation."""
+
+    velocity_limits: AngularLimits | None = None
+    acceleration_limits: AngularLimits | None = None
+
+    def motion_limits(self, n_joints: int, unit: float, where: str):
+        out = []
+        for key in ("velocity_limits", "acceleration_limits"):
+            v = getattr(self, key)
+            if v is not None and len(v) != n_joints:
+                raise ScenarioError(f"{where}.{key}: {len(v)} values for {n_joints} joints")
+            out.append(None if v is None else tuple(x * unit for x in v))
+        return tuple(out)
+
+
 class LinkSpec(_Strict):
     alpha: Angle = 0.0
     a: Length = 0.0
@@ -131,14 +183,18 @@ class LinkSpec(_Strict):
         return self
 
 
-class RobotSpec(_Strict):
+class RobotSpec(_MotionLimits):
     name: str = "custom"
     dh: Literal["standard", "modified"] = "standard"
     angle_unit: Literal["deg", "rad"] = "deg"
     link_radius: float | list[float] = 0.0
-    tool: tuple[Length, Length, Length] = (0.0, 0.0, 0.0)
-    base: tuple[Length, Length, Length] = (0.0, 0.0, 0.0)
+    tool: Transform = (0.0, 0.0, 0.0)
+    base: Transform = (0.0, 0.0, 0.0)
     links: list[LinkSpec] = Field(min_length=1, max_length=MAX_ROWS)
+
+    @property
+    def unit(self) -> float:
+        return math.pi / 180 if self.angle_unit == "deg" else 1.0
 
     @field_validator("link_radius")
     @classmethod
@@ -169,16 +225,116 @@ class RobotSpec(_Strict):
                 fixed=None if link.fixed is None else link.fixed * k,
             ))
         radius = self.link_radius if isinstance(self.link_radius, list) else [self.link_radius]
+        (tool, tool_rpy), (base, base_rpy) = _pose(self.tool), _pose(self.base)
         try:
             return Robot(name=self.name, rows=tuple(rows), convention=self.dh,
-                         link_radius=tuple(radius), tool=self.tool, base=self.base)
+                         link_radius=tuple(radius), tool=tool, tool_rpy_rad=tool_rpy,
+                         base=base, base_rpy_rad=base_rpy)
         except ValueError as exc:
             raise ScenarioError(f"robot.{exc}") from None
 
 
-class BuiltinRobotSpec(_Strict):
-    builtin: Literal["planar-2r", "puma560"]
+BuiltinName = Literal["planar-2r", "puma560", "puma560-full"]
+
+
+class BuiltinRobotSpec(_MotionLimits):
+    builtin: BuiltinName
     link_radius: Distance = 0.0
+    angle_unit: Literal["deg", "rad"] = "deg"  # of the motion limits
+    tool: Transform | None = None
+    base: Transform | None = None
+
+    @property
+    def unit(self) -> float:
+        return math.pi / 180 if self.angle_unit == "deg" else 1.0
+
+    def build(self) -> Robot:
+        robot = BUILTIN_ROBOTS[self.builtin](link_radius=self.link_radius)
+        if self.tool is None and self.base is None:
+            return robot
+        (tool, tool_rpy), (base, base_rpy) = _pose(self.tool), _pose(self.base)
+        # a closed-form IK knows the factory's base and tool only: moved, it no longer applies
+        return dataclasses.replace(robot, tool=tool, tool_rpy_rad=tool_rpy, base=base, base_rpy_rad=base_rpy,
+                                   link_radius=robot.link_radius[:1] if len(set(robot.link_radius)) == 1
+                                   else robot.link_radius, analytic_ik=None)
+
+
+class UrdfRobotSpec(_Strict):
+    """A robot from a URDF file: the chain from ``base_link`` to ``tip_link`` (radians throughout)."""
+
+    urdf: str
+    base_link: str | None = None
+    tip_link: str | None = None
+    tool: Transform | None = None
+    base: Transform | None = None
+    link_radius: Distance | None = None
+    name: str | None = None
+    # rad/s and rad/s^2; velocities default to the file's <limit velocity>
+    velocity_limits: AngularLimits | None = None
+    acceleration_limits: AngularLimits | None = None
+    unit: float = 1.0
+
+    def file(self, base_dir: Path | None) -> Path:
+        f = Path(self.urdf)
+        return base_dir / f if not f.is_absolute() and base_dir is not None else f
+
+    def build(self, base_dir: Path | None = None) -> Robot:
+        try:
+            from cgaplan.model.urdf import robot_from_urdf
+        except ImportError:
+            raise ScenarioError("robot.urdf: URDF robots need the 'urdf' extra: pip install 'cgaplan[urdf]'") from None
+        tool = None
+        if self.tool is not None:
+            xyz, rpy = _pose(self.tool)
+            tool = Pose(xyz, rpy)
+        try:
+            robot = robot_from_urdf(self.file(base_dir), self.base_link, self.tip_link, tool=tool,
+                                    link_radius=self.link_radius, name=self.name)
+        except ValueError as exc:
+            raise ScenarioError(f"robot.urdf: {' '.join(str(exc).split())}") from None
+        if self.base is not None:
+            xyz, rpy = _pose(self.base)
+            robot = Robot(robot.name, given_chain=robot.chain.placed(pose_matrix(xyz, rpy)))
+        return robot
+
+    def motion_limits(self, n_joints: int, unit: float, where: str, robot: Robot | None = None,
+                      base_dir: Path | None = None):
+        vel, acc = _MotionLimits.motion_limits(self, n_joints, unit, where)  # type: ignore[arg-type]
+        if vel is None and robot is not None:
+            from cgaplan.model.urdf import velocity_limits_of
+            vel = velocity_limits_of(self.file(base_dir), robot.joint_names)
+        return vel, acc
+
+
+class OrientationSpec(_Strict):
+    """A tool orientation: URDF roll-pitch-yaw in degrees, or a unit quaternion (x, y, z, w)."""
+
+    rpy_deg: tuple[Angle, Angle, Angle] | None = None
+    quaternion_xyzw: tuple[float, float, float, float] | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.rpy_deg is None) == (self.quaternion_xyzw is None):
+            raise ValueError("give exactly one of rpy_deg or quaternion_xyzw")
+        if self.quaternion_xyzw is not None and not 0.5 < math.hypot(*self.quaternion_xyzw) < 2.0:
+            raise ValueError("quaternion_xyzw: must be a unit quaternion")
+        return self
+
+    def matrix(self) -> np.ndarray:
+        if self.rpy_deg is not None:
+            return rpy_to_matrix(np.radians(self.rpy_deg))
+        assert self.quaternion_xyzw is not None
+        q = np.asarray(self.quaternion_xyzw, dtype=float)
+        return quaternion_to_matrix(q / np.linalg.norm(q))
+
+
+def _direction(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    if math.hypot(*v) < 1e-9:
+        raise ValueError("a direction must not be zero")
+    return v
+
+
+Direction = Annotated[Vec3, AfterValidator(_direction)]
 
 
 class PathSpec(_Strict):
@@ -189,6 +345,11 @@ class PathSpec(_Strict):
     samples: int | None = Field(None, ge=2)
     duration_s: float | None = Field(None, gt=0)
     update_rate_hz: float | None = Field(None, gt=0)
+    # task pose: one orientation for every point, or one per point; task axis: likewise the tool's z axis
+    orientation: OrientationSpec | None = None
+    orientations: list[OrientationSpec] | None = None
+    axis: Direction | None = None
+    axes: list[Direction] | None = None
 
     @model_validator(mode="after")
     def _source(self):
@@ -204,6 +365,10 @@ class PathSpec(_Strict):
                 raise ValueError("at least 2 path points are needed")
             if len({len(p) for p in self.points}) != 1:
                 raise ValueError("every point must have the same number of coordinates")
+        if self.orientation is not None and self.orientations is not None:
+            raise ValueError("give orientation (one for every point) or orientations (one per point), not both")
+        if self.axis is not None and self.axes is not None:
+            raise ValueError("give axis (one for every point) or axes (one per point), not both")
         return self
 
     def n_knots(self, default: int) -> int | None:
@@ -232,8 +397,107 @@ class PathSpec(_Strict):
 
 
 class ObstacleSpec(_Strict):
-    center: tuple[Length, Length, Length]
+    """A sphere (eq. 10): ``{center: [x, y, z], radius: r}``."""
+
+    center: Vec3
     radius: Distance
+
+    def record(self, base_dir: Path | None = None) -> Sphere:
+        return Sphere(self.center, self.radius)
+
+
+class BoxBody(_Strict):
+    center: Vec3
+    size: tuple[Distance, Distance, Distance]
+    rpy_deg: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)
+
+
+class BoxSpec(_Strict):
+    box: BoxBody
+
+    def record(self, base_dir: Path | None = None) -> Box:
+        return Box.from_size(self.box.center, self.box.size, self.box.rpy_deg)
+
+
+class CapsuleBody(_Strict):
+    a: Vec3
+    b: Vec3
+    radius: Distance
+
+
+class CapsuleSpec(_Strict):
+    capsule: CapsuleBody
+
+    def record(self, base_dir: Path | None = None) -> Capsule:
+        return Capsule(self.capsule.a, self.capsule.b, self.capsule.radius)
+
+
+class CylinderBody(_Strict):
+    center: Vec3
+    axis: Direction
+    length: Distance
+    radius: Distance
+
+
+class CylinderSpec(_Strict):
+    cylinder: CylinderBody
+
+    def record(self, base_dir: Path | None = None) -> Cylinder:
+        c = self.cylinder
+        return Cylinder.from_length(c.center, c.axis, c.length, c.radius)
+
+
+class PlaneBody(_Strict):
+    point: Vec3
+    normal: Direction  # the normal side is free space
+
+
+class PlaneSpec(_Strict):
+    plane: PlaneBody
+
+    def record(self, base_dir: Path | None = None) -> Plane:
+        return Plane(self.plane.point, self.plane.normal)
+
+
+class MeshBody(_Strict):
+    file: str
+    xyz: Vec3 = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)
+    scale: Annotated[Positive, _bounded(1e6, "")] = 1.0
+
+
+class MeshSpec(_Strict):
+    mesh: MeshBody
+
+    def record(self, base_dir: Path | None = None) -> MeshObstacle:
+        try:
+            from cgaplan.model.mesh import load_mesh
+        except ImportError:
+            raise ScenarioError("mesh obstacles need the 'cells' extra: pip install 'cgaplan[cells]'") from None
+        m = self.mesh
+        f = Path(m.file)
+        if not f.is_absolute() and base_dir is not None:
+            f = base_dir / f
+        return MeshObstacle.of(load_mesh(f, m.xyz, m.rpy_deg, m.scale))
+
+
+_SHAPE_KEYS = ("box", "capsule", "cylinder", "plane", "mesh")
+
+
+def _obstacle_kind(v) -> str:
+    """Which obstacle form a value is (the tag is capitalised, so error paths leave it out)."""
+    if isinstance(v, dict):
+        return next((k for k in _SHAPE_KEYS if k in v), "sphere").capitalize()
+    return {BoxSpec: "Box", CapsuleSpec: "Capsule", CylinderSpec: "Cylinder", PlaneSpec: "Plane",
+            MeshSpec: "Mesh"}.get(type(v), "Sphere")
+
+
+ObstacleField = Annotated[
+    Union[Annotated[ObstacleSpec, Tag("Sphere")], Annotated[BoxSpec, Tag("Box")],
+          Annotated[CapsuleSpec, Tag("Capsule")], Annotated[CylinderSpec, Tag("Cylinder")],
+          Annotated[PlaneSpec, Tag("Plane")], Annotated[MeshSpec, Tag("Mesh")]],
+    Discriminator(_obstacle_kind),
+]
 
 
 
@@ -248,40 +512,85 @@ def _robot_kind(v) -> str:
     """Which robot form a value is, so errors come from that form only."""
     if isinstance(v, str):
         return "Name"
-    if isinstance(v, dict) and "builtin" in v:
+    if isinstance(v, dict):
+        return "Builtin" if "builtin" in v else ("Urdf" if "urdf" in v else "Custom")
+    if isinstance(v, BuiltinRobotSpec):
         return "Builtin"
-    if isinstance(v, (BuiltinRobotSpec, RobotSpec)):
-        return "Builtin" if isinstance(v, BuiltinRobotSpec) else "Custom"
-    return "Custom"
+    return "Urdf" if isinstance(v, UrdfRobotSpec) else "Custom"
 
 
 RobotField = Annotated[
-    Union[Annotated[Literal["planar-2r", "puma560"], Tag("Name")],
+    Union[Annotated[BuiltinName, Tag("Name")],
           Annotated[BuiltinRobotSpec, Tag("Builtin")],
+          Annotated[UrdfRobotSpec, Tag("Urdf")],
           Annotated[RobotSpec, Tag("Custom")]],
     Discriminator(_robot_kind),
+]
+
+
+TaskField = Annotated[
+    Union[Annotated[Literal["pose", "axis"], Tag("Kind")],
+          Annotated[list[Literal["x", "y", "z"]], Tag("Coordinates")]],
+    Discriminator(lambda v: "Kind" if isinstance(v, str) else "Coordinates"),
 ]
 
 
 class Scenario(_Strict):
     name: str = "scenario"
     robot: RobotField
-    task: list[Literal["x", "y", "z"]] = ["x", "y", "z"]
+    # positions of some of x, y, z; or 'pose' (position and orientation, 6 coordinates); or
+    # 'axis' (position and the tool's z axis, 5: the spin about it is free)
+    task: TaskField = ["x", "y", "z"]
     path: PathSpec
-    obstacles: list[ObstacleSpec] = []
+    obstacles: list[ObstacleField] = []
+    self_collision: bool = False  # non-adjacent links against each other
+    allowed_pairs: list[tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]]] = []  # 1-based links
     safety_distance: Annotated[Positive, _bounded(MAX_LENGTH_M, "m")] = 0.01
     tolerance: Annotated[Positive, _bounded(MAX_LENGTH_M, "m")] = 0.001
+    orientation_tolerance_deg: Annotated[Positive, Field(le=180)] = 0.5
+    between_knots_tolerance: Annotated[Positive, _bounded(MAX_LENGTH_M, "m")] | None = None
     max_joint_step: Annotated[Positive, _bounded(MAX_ANGLE, "rad"),
                               Field(description="radians per knot")] = math.pi / 6
+    max_joint_speed: Annotated[Positive, _bounded(1e6, "rad/s")] | None = None  # with knot times
+    tool_speed: Annotated[Positive, _bounded(1e3, "m/s")] | None = None
+    start: list[Angle] | None = None  # the robot's current joints, in its angle unit
     penalty: PenaltySpec = PenaltySpec()
     cga: dict[str, Any] = {}
 
     @field_validator("task")
     @classmethod
     def _task(cls, v):
-        if not v or len(set(v)) != len(v):
+        if isinstance(v, list) and (not v or len(set(v)) != len(v)):
             raise ValueError("list each of x, y, z at most once, at least one")
         return v
+
+    @model_validator(mode="after")
+    def _orientation_keys(self):
+        p = self.path
+        given = {k for k in ("orientation", "orientations", "axis", "axes") if getattr(p, k) is not None}
+        wanted = {"pose": {"orientation", "orientations"}, "axis": {"axis", "axes"}}.get(
+            self.task if isinstance(self.task, str) else "", set())
+        extra = sorted(given - wanted)
+        if extra:
+            raise ValueError(f"path.{extra[0]}: only a task "
+                             f"{'pose' if extra[0].startswith('orient') else 'axis'} takes it")
+        if wanted and not given & wanted:
+            raise ValueError(f"path: task {self.task} needs path.{' or path.'.join(sorted(wanted))}")
+        if self.max_joint_speed is not None and "max_joint_step" in self.model_fields_set:
+            raise ValueError("max_joint_speed: give max_joint_step (per knot) or max_joint_speed, not both")
+        return self
+
+    @property
+    def angle_unit(self) -> float:
+        """Radians per unit of the robot's angles (``start``, motion limits): degrees unless
+        the robot says otherwise; a URDF's are radians."""
+        if isinstance(self.robot, (RobotSpec, BuiltinRobotSpec)):
+            return self.robot.unit
+        return 1.0 if isinstance(self.robot, UrdfRobotSpec) else math.pi / 180
+
+    @property
+    def task_axes(self) -> tuple[int, ...]:
+        return (0, 1, 2) if isinstance(self.task, str) else tuple(TASK_AXES[a] for a in self.task)
 
     @field_validator("cga")
     @classmethod
@@ -295,6 +604,8 @@ class Scenario(_Strict):
         """M, from the robot as written (a custom one is not built: its checks come later)."""
         if isinstance(self.robot, RobotSpec):
             return sum(link.fixed is None for link in self.robot.links)
+        if isinstance(self.robot, UrdfRobotSpec):
+            return URDF_JOINTS_ASSUMED  # not loaded for a size check
         return self.build_robot().n_joints
 
     def population_hint(self) -> int:
@@ -313,19 +624,24 @@ class Scenario(_Strict):
         if err is not None:
             raise err
 
-    def build_robot(self) -> Robot:
+    def build_robot(self, base_dir: Path | None = None) -> Robot:
         if isinstance(self.robot, str):
             return BUILTIN_ROBOTS[self.robot]()
-        if isinstance(self.robot, BuiltinRobotSpec):
-            return BUILTIN_ROBOTS[self.robot.builtin](link_radius=self.robot.link_radius)
+        if isinstance(self.robot, UrdfRobotSpec):
+            return self.robot.build(base_dir)
         return self.robot.build()
 
     def desired_path(self, base_dir: Path | None = None) -> np.ndarray:
+        raw, n = self._path_points(base_dir)
+        return resample(raw, n) if n is not None else raw
+
+    def _path_points(self, base_dir: Path | None = None) -> tuple[np.ndarray, int | None]:
+        """The path's points as given (x, y, z each) and the knot count to resample them to."""
         p = self.path
         n = p.n_knots(default=100)  # its size was checked by parse_scenario
-        task = [TASK_AXES[a] for a in self.task]
+        task = list(self.task_axes)
         if p.builtin is not None:
-            return SEED_PATHS[p.builtin](n, z=p.z)
+            return SEED_PATHS[p.builtin](n, z=p.z), None
         if p.points is not None:
             raw = np.asarray(p.points, dtype=float)
             where = "path.points"
@@ -356,25 +672,120 @@ class Scenario(_Strict):
         else:
             raise ScenarioError(
                 f"{where}: each point needs 3 coordinates (x, y, z) or exactly the task's "
-                f"{len(task)} ({', '.join(self.task)}), not {raw.shape[1]}")
-        return resample(full, n) if n is not None else full
+                f"{len(task)} ({', '.join('xyz'[a] for a in task)}), not {raw.shape[1]}")
+        return full, n
+
+    def orientation_task(self, raw: np.ndarray, n: int | None) -> OrientationTask:
+        """The desired tool orientation at every knot, interpolated along the path like the points."""
+        p, tol = self.path, math.radians(self.orientation_tolerance_deg)
+        if not isinstance(self.task, str):
+            return OrientationTask(tolerance_rad=tol)
+        per_point = p.orientations if self.task == "pose" else p.axes
+        n_knots = n if n is not None else len(raw)
+        if per_point is None:  # one for every point
+            one = (p.orientation.matrix() if self.task == "pose" else  # type: ignore[union-attr]
+                   np.asarray(p.axis, dtype=float) / np.linalg.norm(p.axis))  # type: ignore[arg-type]
+            values = np.repeat(one[None], n_knots, axis=0)
+        else:
+            key = "orientations" if self.task == "pose" else "axes"
+            if len(per_point) != len(raw):
+                raise ScenarioError(f"path.{key}: {len(per_point)} given for {len(raw)} path points")
+            given = (np.stack([o.matrix() for o in per_point]) if self.task == "pose"  # type: ignore[union-attr]
+                     else np.asarray(per_point, dtype=float))
+            if self.task == "axis":
+                given = given / np.linalg.norm(given, axis=1, keepdims=True)
+            if n is None:
+                values = given
+            else:
+                s, target = arc_length_parameter(raw, n)
+                values = (interpolate_rotations(s, given, target) if self.task == "pose"
+                          else interpolate_axes(s, given, target))
+        if self.task == "pose":
+            return OrientationTask("pose", rotations=values, tolerance_rad=tol)
+        return OrientationTask("axis", axes=values, tolerance_rad=tol)
+
+    def motion_limits(self, robot: Robot, base_dir: Path | None):
+        if isinstance(self.robot, UrdfRobotSpec):
+            return self.robot.motion_limits(robot.n_joints, 1.0, "robot", robot, base_dir)
+        if isinstance(self.robot, (RobotSpec, BuiltinRobotSpec)):
+            return self.robot.motion_limits(robot.n_joints, self.robot.unit, "robot")
+        return None, None
+
+    def start_joints(self, problem: Problem) -> tuple[float, ...] | None:
+        """``start`` in radians, checked: one angle per joint, within the limits, on the path."""
+        if self.start is None:
+            return None
+        m = problem.n_joints
+        if len(self.start) != m:
+            raise ScenarioError(f"start: {len(self.start)} angles for {m} joints")
+        q = np.asarray(self.start, dtype=float) * self.angle_unit
+        lim = problem.limits
+        outside = np.flatnonzero((q < lim[:, 0] - 1e-9) | (q > lim[:, 1] + 1e-9))
+        if len(outside):
+            raise ScenarioError(f"start: joint {outside[0] + 1} is outside its limits")
+        frame = tool_frame(problem.robot, q)
+        dev = float(np.abs(frame[:3, 3][list(problem.task)] - problem.desired[0, list(problem.task)]).sum())
+        if dev > problem.tolerance:
+            raise ScenarioError(f"start: the tool is {dev * 1e3:.3f} mm from the path's first point "
+                                f"(tolerance {problem.tolerance * 1e3:g} mm): the path cannot start there")
+        o = problem.orientation
+        if o.kind != "position":
+            err = float(rotation_angle(frame[:3, :3], o.rotations[0]) if o.kind == "pose"  # type: ignore[index]
+                        else angle_between_axes(frame[:3, 2], o.axes[0]))  # type: ignore[index]
+            if err > o.tolerance_rad:
+                raise ScenarioError(f"start: the tool's orientation is {math.degrees(err):.3f} deg from the "
+                                    f"path's first (tolerance {self.orientation_tolerance_deg:g} deg)")
+        return tuple(float(v) for v in q)
+
+    def world(self, base_dir: Path | None = None) -> dict[str, Any]:
+        """The obstacles as the Problem's fields (spheres, shapes, meshes)."""
+        records = []
+        for i, o in enumerate(self.obstacles):
+            try:
+                records.append(o.record(base_dir))
+            except ScenarioError:
+                raise
+            except ValueError as exc:
+                raise ScenarioError(f"obstacles.{i}: {' '.join(str(exc).split())}") from None
+        return world_fields(records)
 
     def compile(self, base_dir: Path | None = None) -> Problem:
-        robot = self.build_robot()
-        desired = self.desired_path(base_dir)
-        return Problem(
+        robot = self.build_robot(base_dir)
+        raw, n = self._path_points(base_dir)
+        desired = resample(raw, n) if n is not None else raw
+        velocity, acceleration = self.motion_limits(robot, base_dir)
+        rate = self.path.update_rate_hz
+        step = self.max_joint_step
+        if self.max_joint_speed is not None:
+            if rate is None:
+                raise ScenarioError("max_joint_speed: needs knot times: give path.duration_s and "
+                                    "path.update_rate_hz (or max_joint_step, per knot)")
+            step = self.max_joint_speed / rate
+        n_links = len(robot.chain.links)
+        for i, pair in enumerate(self.allowed_pairs):
+            if max(pair) > n_links:
+                raise ScenarioError(f"allowed_pairs.{i}: the robot has {n_links} links (numbered from 1)")
+        problem = Problem(
             name=self.name,
             robot=robot,
             desired=desired,
-            task=tuple(TASK_AXES[a] for a in self.task),
-            obstacle_centres=np.array([o.center for o in self.obstacles], dtype=float).reshape(-1, 3),
-            obstacle_radii=np.array([o.radius for o in self.obstacles], dtype=float),
+            task=self.task_axes,
             safety_distance=self.safety_distance,
             tolerance=self.tolerance,
             penalty=PenaltyWeights(**self.penalty.model_dump()),
-            update_rate_hz=self.path.update_rate_hz,
-            max_joint_step=self.max_joint_step,
+            update_rate_hz=rate,
+            max_joint_step=step,
+            between_knots_tolerance=self.between_knots_tolerance,
+            velocity_limits=velocity,
+            acceleration_limits=acceleration,
+            tool_speed=self.tool_speed,
+            orientation=self.orientation_task(raw, n),
+            self_collision=self.self_collision,
+            allowed_pairs=tuple((a - 1, b - 1) for a, b in self.allowed_pairs),
+            **self.world(base_dir),
         )
+        start = self.start_joints(problem)
+        return dataclasses.replace(problem, start=start) if start is not None else problem
 
     def config(self, preset: str = "default", **overrides) -> PlannerConfig:
         """The run's parameters: the preset, then the file's ``cga:`` mapping, then ``overrides``."""
@@ -436,10 +847,11 @@ def robot_spec(robot: Robot) -> dict:
     radius = [float(r) for r in robot.link_radius]
     spec = {"name": robot.name, "dh": robot.convention, "angle_unit": "deg",
             "link_radius": radius[0] if len(set(radius)) == 1 else radius, "links": links}
-    if robot.has_tool:
-        spec["tool"] = list(robot.tool)
-    if any(robot.base):
-        spec["base"] = list(robot.base)
+    for key, xyz, rpy in (("tool", robot.tool, robot.tool_rpy_rad), ("base", robot.base, robot.base_rpy_rad)):
+        if any(rpy):
+            spec[key] = {"xyz": list(xyz), "rpy_deg": [_deg(a) for a in rpy]}
+        elif any(xyz):
+            spec[key] = list(xyz)
     return spec
 
 
@@ -458,6 +870,8 @@ def _one_line(exc: ValidationError, prefix: str = "") -> str:
     loc = [x for x in loc if not (x[:1].isupper() or x.startswith("literal[") or x in ("str", "float", "int"))]
     field = ".".join(([prefix] if prefix else []) + loc) or "scenario"
     msg = err["msg"].removeprefix("Value error, ")
+    if not loc and re.match(r"^[a-z_][\w.]*: ", msg):  # a check across keys names its own field
+        return " ".join(msg.split())
     if err["type"] == "extra_forbidden":
         msg = "unknown key"
     elif err["type"] == "finite_number":

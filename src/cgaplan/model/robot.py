@@ -237,6 +237,21 @@ class SerialChain:
     def n_joints(self) -> int:
         return len(self.constants) - 1
 
+    def placed(self, base) -> "SerialChain":
+        """The same chain standing on ``base`` (4x4, the chain's root frame in the world):
+        ``C_0`` and the points fixed to the root move with it.
+
+        >>> c = SerialChain((IDENTITY4, IDENTITY4), ((-1.0, 1.0),), (ChainPoint(0, (1.0, 0.0, 0.0)),))
+        >>> c.placed(pose_matrix((0.0, 0.0, 2.0), (0.0, 0.0, 0.0))).points[0].vector_m
+        (1.0, 0.0, 2.0)
+        """
+        b = np.asarray(base, dtype=float)
+        points = tuple(ChainPoint(p.joint, vector3(b[:3, :3] @ np.asarray(p.vector_m) + b[:3, 3]))
+                       if p.joint == 0 else p for p in self.points)
+        return SerialChain(constants=(matrix4(b @ np.asarray(self.constants[0])), *self.constants[1:]),
+                           limits_rad=self.limits_rad, points=points, links=self.links,
+                           offsets_rad=self.offsets_rad, joint_names=self.joint_names, tool=self.tool)
+
     def constants_array(self) -> np.ndarray:
         """``C_0 .. C_M`` as an array (M + 1, 4, 4)."""
         return np.array(self.constants, dtype=float)
@@ -364,7 +379,7 @@ def dh_link_frames(rows: tuple[DHRow, ...]) -> tuple[int, ...]:
 
 
 def chain_from_dh(rows: tuple[DHRow, ...], convention: str, base, tool, tool_rpy_rad,
-                  link_radius: tuple[float, ...]) -> SerialChain:
+                  link_radius: tuple[float, ...], base_rpy_rad=(0.0, 0.0, 0.0)) -> SerialChain:
     """The general chain of D-H rows: base folded into ``C_0``, fixed rows into the constants.
 
     Points: the distinct frame origins (:func:`dh_link_frames`), then the tool point
@@ -375,6 +390,8 @@ def chain_from_dh(rows: tuple[DHRow, ...], convention: str, base, tool, tool_rpy
     frames = set(dh_link_frames(rows))
     acc = np.eye(4)
     acc[:3, 3] = base
+    if any(a != 0.0 for a in base_rpy_rad):  # a zero rotation stays the exact identity
+        acc[:3, :3] = rpy_matrix(base_rpy_rad)
     k = 0
     consts = []
     offsets = []
@@ -428,6 +445,7 @@ class Robot:
     tool: tuple[float, float, float] = (0.0, 0.0, 0.0)
     base: tuple[float, float, float] = (0.0, 0.0, 0.0)
     tool_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    base_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
     given_chain: SerialChain | None = None
     # a capability the factory attaches, not part of what the robot is
     analytic_ik: AnalyticIK | None = field(default=None, compare=False, repr=False)
@@ -452,12 +470,13 @@ class Robot:
         object.__setattr__(self, "link_frames", frames)
         object.__setattr__(self, "link_radius", radius)
         object.__setattr__(self, "chain", chain_from_dh(self.rows, self.convention, self.base,
-                                                        self.tool, self.tool_rpy_rad, radius))
+                                                        self.tool, self.tool_rpy_rad, radius,
+                                                        self.base_rpy_rad))
 
     def _adopt_chain(self, chain: SerialChain) -> None:
         if self.rows:
             raise ValueError("robot: give D-H rows or a chain, not both")
-        if any(self.tool) or any(self.base) or any(self.tool_rpy_rad):
+        if any(self.tool) or any(self.base) or any(self.tool_rpy_rad) or any(self.base_rpy_rad):
             raise ValueError("robot: a robot given as a chain carries its base and tool in the chain")
         if self.link_radius and tuple(self.link_radius) != chain.link_radii_m:
             raise ValueError("link_radius: a robot given as a chain takes its radii from chain.links")

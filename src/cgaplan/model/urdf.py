@@ -359,3 +359,20 @@ def robot_from_urdf(path: str | Path, base_link: str | None = None, tip_link: st
                         joint_names=tuple(names), tool=matrix4(tool_t))
     return Robot(name=name or model.robot.name, given_chain=chain)
 
+
+
+def velocity_limits_of(path: str | Path, joint_names: tuple[str, ...]) -> tuple[float, ...] | None:
+    """The file's ``<limit velocity>`` of each named joint, rad/s; None unless every joint has one > 0.
+
+    (URDF has no acceleration limit: those come from the scenario.)
+    """
+    model = _load(Path(path))
+    joints = {j.name: j for j in model.robot.joints}
+    out = []
+    for name in joint_names:
+        limit = getattr(joints.get(name), "limit", None)
+        v = getattr(limit, "velocity", None)
+        if v is None or not math.isfinite(float(v)) or float(v) <= 0.0:
+            return None
+        out.append(float(v))
+    return tuple(out)

@@ -57,7 +57,9 @@ def try_polish(problem: Problem, sol: Solution, config: PlannerConfig) -> Soluti
         reason = f"would lose more than {config.polish.max_clearance_loss_m * 1e3:g} mm of clearance"
     elif not after.within_limits:
         reason = "would leave the joint limits"
-    elif after.max_deviation_m >= before.max_deviation_m:
+    elif after.max_deviation_m > before.max_deviation_m or (
+            after.max_deviation_m == before.max_deviation_m and after.total_deviation_m >= before.total_deviation_m):
+        # equal worst knots count as no loss: with a start pose, knot 0 is held and may be the worst
         reason = "no improvement"
     verdict = PolishVerdict(
         accepted=reason is None, reason=reason, iterations=out.iterations, max_change_rad=out.max_change_rad,
