@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import yaml
 
@@ -184,7 +185,9 @@ def test_good_scenario_solves_and_writes_json_and_csv(tmp_path, capsys):
     assert sum(s["selected"] for s in data["solutions"]) == 1
     assert 1 <= data["dmin_all_point"] <= 20
     lines = c.read_text().splitlines()
-    assert lines[0] == "knot,t_index,joint1_rad,joint2_rad" and len(lines) == 21
+    # untimed (no duration, tool speed or limits): path points, not fake times
+    assert lines[0] == "knot,q1_rad,q2_rad" and len(lines) == 21
+    assert [float(v) for v in lines[1].split(",")[1:]] == data["joint_path_rad"][0]
 
 
 def test_failed_run_exits_1_and_still_writes_json(tmp_path, capsys):
@@ -278,10 +281,16 @@ def test_batch_out_is_checked_before_any_run(tmp_path, capsys, no_planning, make
 
 
 def test_export_and_branches_check_their_files(tmp_path, capsys):
-    rc, _, err = run(capsys, "export", "2r-path1", str(tmp_path / "x.yaml" / "y.yaml"))
-    assert rc == 0  # a missing folder is made
-    rc, _, err = run(capsys, "export", "2r-path1", str(tmp_path / "x.yaml" / "y.yaml" / "z.yaml"))
+    rc, _, err = run(capsys, "export", "2r-path1", str(tmp_path / "x" / "y.yaml"))
+    assert rc == 2 and err == f"error: FILE: the folder {str(tmp_path / 'x')!r} does not exist\n"
+    assert not (tmp_path / "x").exists()  # a mistyped folder is reported, not made
+    (tmp_path / "x.yaml").write_text("mine")
+    rc, _, err = run(capsys, "export", "2r-path1", str(tmp_path / "x.yaml" / "z.yaml"))
     assert rc == 2 and err.startswith("error: FILE: cannot write below ")
+    rc, _, err = run(capsys, "export", "2r-path1", str(tmp_path / "x.yaml"))
+    assert rc == 2 and err.endswith("exists (--force overwrites it)\n") and (tmp_path / "x.yaml").read_text() == "mine"
+    rc, _, err = run(capsys, "export", "2r-path1", str(tmp_path / "x.yaml"), "--force")
+    assert rc == 0 and "robot" in (tmp_path / "x.yaml").read_text()
     rc, _, err = run(capsys, "branches", "2r-path1", "--json", str(tmp_path))
     assert rc == 2 and err.strip() == f"error: --json: {str(tmp_path)!r} is a folder, not a file"
 
@@ -301,7 +310,33 @@ def test_times_from_update_rate(tmp_path, capsys):
     d = json.loads(j.read_text())
     assert d["n_knots"] == 18  # eq. 11: 0.5 s * 36 Hz
     assert d["knot_times_s"][1] == pytest.approx(1 / 36)
-    assert c.read_text().splitlines()[0].startswith("knot,t_s,")
+    lines = c.read_text().splitlines()
+    assert lines[0] == "t_s,q1_rad,q2_rad,q1_rad_s,q2_rad_s,q1_rad_s2,q2_rad_s2" and len(lines) == 19
+    rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    np.testing.assert_allclose(rows[:, 0], np.arange(18) / 36, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(rows[:, 1:3], d["joint_path_rad"], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(rows[[0, -1], 3:5], 0.0)  # the duration timing starts and ends at rest
+    # the summary: 17 intervals of 1/36 s, given times, no limits to break
+    t = d["trajectory"]
+    assert t["method"] == "duration" and t["duration_s"] == pytest.approx(17 / 36)
+    assert t["limits_hold"] and t["worst"] is None
+
+
+def test_trajectory_file_is_a_joint_trajectory_message(tmp_path, capsys):
+    data = with_change(["path"], {"points": [[0.3, 0.2], [0.4, 0.3]], "duration_s": 0.5, "update_rate_hz": 36})
+    f = tmp_path / "t.json"
+    rc, _, _ = run(capsys, "solve", write(tmp_path, data), "--trajectory", str(f), "--max-generations", "5",
+                   "--no-polish")
+    msg = json.loads(f.read_text())
+    assert msg["joint_names"] == ["q1", "q2"] and len(msg["points"]) == 18
+    assert msg["points"][1]["time_from_start"] == {"sec": 0, "nanosec": 27777778}  # 1/36 s to the ns
+
+
+def test_trajectory_without_timing_is_refused_before_planning(tmp_path, capsys, no_planning):
+    rc, _, err = run(capsys, "solve", "2r-path1", "--trajectory", str(tmp_path / "t.json"))
+    assert rc == 2 and err.count("\n") == 1
+    assert err.startswith("error: --trajectory: the scenario has no timing: add path.duration_s")
+    assert not (tmp_path / "t.json").exists()
 
 
 @pytest.mark.parametrize("suffix", [".yaml", ".json", ".toml"])

@@ -195,8 +195,12 @@ def _solve_cmd(name: str, seed: int, threads: int | None = None) -> list[str]:
     return cmd + (["--threads", str(threads)] if threads else [])
 
 
-def bench_success(plan: Plan, threads: int | None = None) -> list[dict]:
-    """Per scenario and seed: in-process ``solve`` wall time, then a whole fresh process."""
+def bench_success(plan: Plan, threads: int | None = None,
+                  log: Callable[[str], None] = lambda s: None) -> list[dict]:
+    """Per scenario and seed: in-process ``solve`` wall time, then a whole fresh process.
+
+    ``log`` hears one line per run: this section takes minutes.
+    """
     from cgaplan.planner.plan import solve
 
     rows = []
@@ -208,6 +212,7 @@ def bench_success(plan: Plan, threads: int | None = None) -> list[dict]:
             t0 = time.perf_counter()
             res = solve(problem, config, seed=seed)
             wall = time.perf_counter() - t0
+            log(f"    {name} seed {seed}: {wall:.1f} s in process")
             runs.append({"seed": seed, "success": bool(res.success), "wall_s": wall,
                          "generations": res.run.generations, "termination": res.run.termination,
                          "max_deviation_m": res.selected.criteria.max_deviation_m,
@@ -222,6 +227,7 @@ def bench_success(plan: Plan, threads: int | None = None) -> list[dict]:
             proc = subprocess.run(_solve_cmd(row["scenario"], r["seed"], threads), stdout=subprocess.DEVNULL,
                                   stderr=subprocess.PIPE, check=False)
             r["process_s"] = time.perf_counter() - t0
+            log(f"    {row['scenario']} seed {r['seed']}: {r['process_s']:.1f} s as a whole process")
             r["process_rc"] = proc.returncode
             if proc.returncode not in (0, 1):
                 r["process_error"] = proc.stderr.decode(errors="replace").strip()[-500:]
@@ -326,7 +332,8 @@ def _with_obstacles(problem, n_obs: int, seed: int = 0):
     return dataclasses.replace(problem, obstacle_centres=centres, obstacle_radii=radii)
 
 
-def bench_scaling(plan: Plan) -> dict:
+def bench_scaling(plan: Plan, log: Callable[[str], None] = lambda s: None) -> dict:
+    """Generation and evaluation times against N_p, N_k, M and the obstacle count; ``log`` hears each point."""
     from cgaplan.model.paths import seed_path_1
 
     _, puma = _load("puma-path1")
@@ -338,6 +345,7 @@ def bench_scaling(plan: Plan) -> dict:
         for v in values:
             prob = make(v)
             r = time_generations(prob, n_p_of(v), g)
+            log(f"    {key} = {v}: {r['ms_per_generation']:.2f} ms per generation")
             pts.append({"value": v, **r})
         sweeps[key] = {"points": pts,
                        "exponent_generation": _slope(values, [p["ms_per_generation"] for p in pts]),
@@ -413,11 +421,11 @@ def run(quick: bool = False, threads: int | None = None,
     log("(b) whole generation")
     out["generation"] = bench_generation(plan)
     log(f"(c) time to success, {plan.seeds} seeds per case, in-process and whole process")
-    out["success"] = bench_success(plan, threads)
+    out["success"] = bench_success(plan, threads, log)
     log("(d) roboticstoolbox ikine_LM baseline")
     out["rtb"] = bench_rtb()
     log("(e) scaling")
-    out["scaling"] = bench_scaling(plan)
+    out["scaling"] = bench_scaling(plan, log)
     log("(f) peak memory")
     out["memory"] = bench_memory(threads=threads)
     out["machine"]["load_average_end"] = list(os.getloadavg())
@@ -497,12 +505,36 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
+DEFAULT_OUT = "cgaplan-bench"
+
+
 def default_out_dir() -> Path:
-    """``benchmarks/results`` of the source checkout, else under the working directory."""
-    root = Path(__file__).resolve().parents[3]
-    if (root / "pyproject.toml").exists() and (root / "benchmarks").is_dir():
-        return root / "benchmarks" / "results"
-    return Path.cwd() / "benchmarks" / "results"
+    """``cgaplan-bench/`` under the working directory: a new folder of its own, never the
+    checkout's tracked ``benchmarks/results`` (which ``benchmarks/run.py --out`` updates on purpose)."""
+    return Path.cwd() / DEFAULT_OUT
+
+
+def checkout_results_dir() -> Path:
+    """``benchmarks/results`` of the source checkout: where ``benchmarks/run.py`` records the
+    published numbers (a deliberate update of tracked files, unlike ``cgaplan bench``)."""
+    return Path(__file__).resolve().parents[3] / "benchmarks" / "results"
+
+
+def out_dir_problem(out_dir: Path) -> str | None:
+    """Why ``out_dir`` cannot take the results (None: it can): not a folder, or inside the
+    installed package, whose files a result must never replace.
+
+    >>> import cgaplan
+    >>> out_dir_problem(Path(cgaplan.__file__).parent / "apps") is not None
+    True
+    """
+    package = Path(__file__).resolve().parents[1]
+    target = out_dir.resolve()
+    if target == package or package in target.parents:
+        return f"{str(out_dir)!r} is inside the cgaplan package ({package})"
+    if target.exists() and not target.is_dir():
+        return f"{str(out_dir)!r} is not a folder"
+    return None
 
 
 def write_results(res: dict, out_dir: Path, json_file: str | None = None) -> dict[str, Path]:
@@ -538,7 +570,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.threads is not None and a.threads < 1:
         ap.error("--threads: must be >= 1")
     res = run(quick=a.quick, threads=a.threads, log=lambda s: print(s, file=sys.stderr, flush=True))
-    write_results(res, a.out or default_out_dir(), a.json_file)
+    write_results(res, a.out or checkout_results_dir(), a.json_file)
     print(markdown(res), file=sys.stderr if a.json_file == "-" else sys.stdout)
     return 0
 

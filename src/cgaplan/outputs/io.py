@@ -150,12 +150,19 @@ def write_json(target: str, data) -> None:
         atomic_write_text(target, text)
 
 
-def trajectory_csv(joint_path_rad: np.ndarray, times: np.ndarray | None, names: list[str]) -> str:
-    """Joint trajectory ``(N_k, M)`` as CSV: one row per knot, ``knot, t_s, <joint>_rad...``."""
-    n_k = joint_path_rad.shape[0]
-    t = times if times is not None else np.arange(n_k, dtype=float)
-    head = ["knot", "t_s" if times is not None else "t_index"] + [f"{n}_rad" for n in names]
-    lines = [",".join(head)]
-    for i in range(n_k):
-        lines.append(",".join([str(i + 1), repr(float(t[i]))] + [repr(float(v)) for v in joint_path_rad[i]]))
+def positions_csv(joint_path_rad: np.ndarray, names: list[str]) -> str:
+    """An untimed joint path ``(N_k, M)`` as CSV: one row per path point, ``knot, <joint>_rad...``.
+
+    ``knot`` is the 1-based path point, not a time: a path without a duration,
+    tool speed or joint limits has none (a timed one is written by
+    :func:`cgaplan.outputs.trajectory.trajectory_csv`).
+
+    >>> print(positions_csv(np.array([[0.0, 0.5], [0.25, 1.0]]), ["q1", "q2"]), end="")
+    knot,q1_rad,q2_rad
+    1,0.0,0.5
+    2,0.25,1.0
+    """
+    lines = [",".join(["knot"] + [f"{n}_rad" for n in names])]
+    for i, q in enumerate(np.asarray(joint_path_rad, dtype=float), start=1):
+        lines.append(",".join([str(i)] + [repr(float(v)) for v in q]))
     return "\n".join(lines) + "\n"

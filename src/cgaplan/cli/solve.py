@@ -1,0 +1,237 @@
+"""``cgaplan solve``: plan one scenario, pick the safest solution, time it, write what was asked for."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from cgaplan.cli.options import (MaxGenerations, Preset, Seed, Threads, check_outputs, err_console, error_line,
+                                 fail, flag, out_console, print_closed_ok, write_output)
+from cgaplan.outputs.io import atomic_write_text, positions_csv, write_json
+from cgaplan.outputs.progress import BestSoFar, TerminalBar
+from cgaplan.scenario import check_run_size, load_scenario
+
+if TYPE_CHECKING:
+    from cgaplan.model.problem import Problem
+    from cgaplan.model.reach import ReachViolation
+    from cgaplan.planner.timing import Trajectory
+    from cgaplan.records import PlanResult
+
+
+def reach_message(problem: Problem, violations: list[ReachViolation]) -> str:
+    """One line naming the first path point out of reach (1-based) and the distances."""
+    v = violations[0]
+    axes = ", ".join("xyz"[a] for a in problem.task)
+    where = "" if len(set(problem.task)) == 3 else f" in {axes}"
+    bound = (f"beyond the arm's reach of {v.reach_m:.4f} m" if v.kind == "outer"
+             else f"inside its inner reach of {v.reach_m:.4f} m")
+    more = f"; {len(violations) - 1} more points are out of reach" if len(violations) > 1 else ""
+    return (f"path: point {v.knot + 1} of {problem.n_knots} is {v.distance_m:.4f} m from the first joint"
+            f"{where}, {bound}: no joint path can follow it{more}")
+
+
+def timing_method(problem: Problem) -> str | None:
+    """Which timing of :func:`cgaplan.planner.timing.time_parametrise` the problem asks for (None: none).
+
+    Knot times (a duration with an update rate) are used as given; a tool speed
+    drives the tool along its path; joint velocity and acceleration limits alone
+    ask for the time-optimal timing.  Raises :class:`~cgaplan.cli.options.UsageError`
+    for a combination that cannot be timed, before any planning.
+    """
+    times, speed = problem.times(), problem.tool_speed
+    vmax, amax = problem.velocity_limits, problem.acceleration_limits
+    if times is not None and speed is not None:
+        fail("tool_speed: give a tool speed or a path duration with an update rate, not both")
+    if times is not None:
+        return "duration"
+    if speed is not None:
+        return "tool-speed"
+    if vmax is None and amax is None:
+        return None
+    if vmax is None or amax is None:
+        missing, given = ("velocity_limits", "acceleration") if vmax is None else ("acceleration_limits", "velocity")
+        fail(f"{missing}: the time-optimal timing needs joint velocity and acceleration limits, "
+             f"only {given} limits are given")
+    return "time-optimal"
+
+
+def check_timing_extra(method: str | None) -> None:
+    """Refuse, before planning, a timing whose optional packages are missing (the ``trajectory`` extra)."""
+    needed = {"time-optimal": ("toppra", "scipy")}.get(method or "", ("scipy",) if method else ())
+    missing = [m for m in needed if importlib.util.find_spec(m) is None]
+    if missing:
+        fail(f"{'/'.join(missing)}: the {method} timing needs the 'trajectory' extra "
+             "(pip install 'cgaplan[trajectory]')")
+
+
+def time_path(problem: Problem, joint_path_rad: Any) -> Trajectory:
+    """The selected joint path ``(N_k, M)`` timed as the problem asks (:func:`timing_method` is not None)."""
+    import numpy as np
+
+    from cgaplan.model.kinematics import end_effector
+    from cgaplan.planner.timing import time_parametrise
+
+    method = timing_method(problem)
+    q = np.asarray(joint_path_rad, dtype=float)
+    kwargs: dict[str, Any] = {"velocity_limits": problem.velocity_limits,
+                              "acceleration_limits": problem.acceleration_limits}
+    if method == "duration":
+        kwargs["knot_times_s"] = problem.times()
+    elif method == "tool-speed":
+        # the speed that matters is the tool's own, along the path it really traces
+        kwargs.update(tool_path=end_effector(problem.robot, q), tool_speed_m_s=problem.tool_speed)
+    try:
+        return time_parametrise(q, **kwargs)
+    except (ValueError, RuntimeError) as exc:
+        # e.g. a tool speed that the acceleration limits cannot reach on this path
+        fail(f"trajectory: {exc}")
+
+
+def trajectory_summary(traj: Trajectory, joint_names: list[str]) -> dict[str, Any]:
+    """The trajectory as the JSON reports it: duration, method, whether the limits hold, the worst use.
+
+    ``worst`` names the joint and the 1-based path point nearest in time where the
+    largest share of a limit is used (None without limits).
+    """
+    w = traj.worst
+    worst = None if w is None else {"joint": joint_names[w.joint], "point": w.knot + 1, "time_s": w.time_s,
+                                    "quantity": w.quantity, "ratio": w.ratio}
+    return {"method": traj.method, "duration_s": traj.duration_s, "limits_hold": traj.limits_hold, "worst": worst,
+            "max_chord_deviation_rad": traj.max_chord_deviation_rad.tolist()}
+
+
+class _Progress(TerminalBar):
+    """Generations done, with the best fitness and deviation found so far (never going backwards)."""
+
+    def __init__(self, total: int, label: str, console: Console):
+        from rich.progress import TextColumn
+        super().__init__(label, total, TextColumn("gen {task.completed}/{task.total}"), console=console)
+        self.best = BestSoFar()
+
+    def __call__(self, gen: int, live_best: dict) -> None:
+        best = self.best.update(live_best)
+        self.update(completed=gen,
+                    status=f"best F {best['fitness']:.4f}  max dev {best['max_deviation'] * 1e3:.3f} mm")
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def solutions_table(result: PlanResult) -> Table:
+    """The distinct solutions with every criterion that decides validity, and the branch where known."""
+    has_branch = any(s.branch for s in result.solutions)
+    t = Table("", *(["branch"] if has_branch else []), "fitness", "max dev mm", "D_minAll m", "point",
+              "centre m", "swept m", "collisions", "in limits", "no jump", "valid", title="distinct solutions")
+    for k, s in enumerate(result.solutions, start=1):
+        c = s.criteria
+        branch = [s.branch.label if s.branch else "-"] if has_branch else []
+        t.add_row(("* " if s.selected else "  ") + str(k), *branch, f"{c.fitness:.5f}",
+                  f"{c.max_deviation_m * 1e3:.4f}", f"{c.dmin_all_m:.4f}", str(c.dmin_all_knot + 1),
+                  f"{c.dmin_all_center_m:.4f}", f"{c.dmin_swept_m:.4f}", str(c.collisions), _yes(c.within_limits),
+                  _yes(c.continuous), _yes(c.valid))
+    return t
+
+
+def summary(result: PlanResult, traj: Trajectory | None, console: Console) -> None:
+    j = result.selected.criteria
+    verdict = "success" if result.success else "FAILED: no solution within tolerance, collision-free and within limits"
+    branch = f" ({result.selected_branch})" if result.selected_branch else ""
+    console.print(f"[bold]{result.scenario}[/bold] seed {result.seed} preset {result.preset}: {verdict}{branch}")
+    console.print(f"  termination {result.run.termination} after {result.run.generations} generations, "
+                  f"{result.run.wall_time_s:.2f} s")
+    console.print(f"  fitness {j.fitness:.6f}  max deviation {j.max_deviation_m * 1e3:.6f} mm  "
+                  f"D_minAll {j.dmin_all_m:.4f} m at point {j.dmin_all_knot + 1} "
+                  f"(to centres {j.dmin_all_center_m:.4f} m)  collisions {j.collisions}")
+    if result.selected.polish:
+        p = result.selected.polish
+        state = "accepted" if p.accepted else f"rejected ({p.reason})"
+        console.print(f"  polish {state}: max deviation {p.max_deviation_before_m * 1e3:.6f} -> "
+                      f"{p.max_deviation_after_m * 1e3:.6f} mm")
+    if traj is not None:
+        w = traj.worst
+        use = "" if w is None else f", worst {w.quantity} use {w.ratio:.0%} (joint {w.joint + 1}, point {w.knot + 1})"
+        console.print(f"  trajectory {traj.method}: {traj.duration_s:.3f} s, limits "
+                      f"{'hold' if traj.limits_hold else 'BROKEN'}{use}")
+    console.print(solutions_table(result))
+
+
+def solve(
+    scenario: str = typer.Argument(..., help="scenario file (.yaml/.yml/.json/.toml) or built-in name"),
+    seed: Seed = 0,
+    json_out: Annotated[Optional[str], typer.Option("--json", help="write the result as JSON to FILE, or - for stdout")] = None,
+    preset: Preset = "default",
+    max_generations: MaxGenerations = None,
+    early_stop: Annotated[bool, flag("--early-stop/--no-early-stop",
+                                     help="stop on success or stall (off: run exactly max-generations)")] = True,
+    polish: Annotated[Optional[bool], flag("--polish/--no-polish",
+                                           help="DLS refinement after the CGA (default: on, off for paper)")] = None,
+    threads: Threads = None,
+    csv_out: Annotated[Optional[str], typer.Option("--csv", help=(
+        "write the selected joint path to FILE: t_s and each joint's position, velocity, acceleration when "
+        "the scenario can be timed, else one row per path point (knot, positions)"))] = None,
+    trajectory_out: Annotated[Optional[str], typer.Option("--trajectory", help=(
+        "write the timed path as a ROS 2 trajectory_msgs/JointTrajectory JSON to FILE"))] = None,
+    report: Annotated[Optional[str], typer.Option(help="write a self-contained HTML report to FILE")] = None,
+    plots: Annotated[Optional[str], typer.Option(help="write the figures as PNG into DIR")] = None,
+) -> None:
+    """Plan a collision-free path for SCENARIO and pick the safest distinct solution."""
+    from cgaplan.model.reach import unreachable_points
+    from cgaplan.objective.kernel import set_threads
+    from cgaplan.planner.plan import solve as plan
+    from cgaplan.outputs.report import labelled
+
+    check_outputs({"--json": None if json_out == "-" else json_out, "--csv": csv_out,
+                   "--trajectory": trajectory_out, "--report": report}, {"--plots": plots})
+    sc, base = load_scenario(scenario)
+    problem = sc.compile(base)
+    method = timing_method(problem)
+    if trajectory_out is not None and method is None:
+        fail("--trajectory: the scenario has no timing: add path.duration_s with path.update_rate_hz, "
+             "a tool_speed, or joint velocity and acceleration limits")
+    check_timing_extra(method)
+    overrides: dict[str, Any] = {}
+    if max_generations is not None:
+        overrides["max_generations"] = max_generations
+    if not early_stop:
+        overrides["early_stop"] = False
+    if polish is not None:
+        overrides["polish"] = {"enabled": polish}
+    config = sc.config(preset, **overrides)
+    check_run_size(problem, config)
+    far = unreachable_points(problem)
+    if far:
+        error_line(reach_message(problem, far))
+        raise typer.Exit(1)
+    set_threads(threads)
+    err = err_console()
+    with _Progress(config.termination.max_generations, problem.name, err) as progress:
+        result = labelled(problem, plan(problem, config, seed=seed, progress=progress))
+    names = list(problem.robot.joint_names)
+    traj = time_path(problem, result.selected.joint_path_rad) if method else None
+    data = result.to_json()
+    if traj is not None:
+        data["trajectory"] = trajectory_summary(traj, names)
+    if json_out is not None:
+        write_output("--json", json_out, lambda: write_json(json_out, data))
+    if csv_out is not None:
+        from cgaplan.outputs.trajectory import trajectory_csv
+        text = trajectory_csv(traj, names) if traj is not None else positions_csv(result.selected.joint_path_rad, names)
+        write_output("--csv", csv_out, lambda: atomic_write_text(csv_out, text))
+    if trajectory_out is not None and traj is not None:
+        from cgaplan.outputs.trajectory import joint_trajectory_msg
+        msg = joint_trajectory_msg(traj, names)
+        write_output("--trajectory", trajectory_out, lambda: write_json(trajectory_out, msg))
+    if plots is not None:
+        from cgaplan.outputs.figures import write_run_figures
+        write_output("--plots", plots, lambda: write_run_figures(problem, result, Path(plots)))
+    if report is not None:
+        from cgaplan.outputs.report import write_run_report
+        write_output("--report", report, lambda: write_run_report(problem, result, Path(report)))
+    print_closed_ok(lambda: summary(result, traj, err if json_out == "-" else out_console()))
+    raise typer.Exit(0 if result.success else 1)
