@@ -44,18 +44,21 @@ def test_local_cluster_batch(tmp_path, capsys):
     assert rc == 1  # some runs failed or found no solution
     assert not (tmp_path / "runs.jsonl.partial").exists()
     lines = read_jsonl(out)
-    assert sorted((r["scenario"], r["seed"]) for r in lines) == sorted(
+    assert sorted((r["source"], r["seed"]) for r in lines) == sorted(
         (s, k) for s in ("2r-path2", str(bad), str(far)) for k in (0, 1))
-    by = {(r["scenario"], r["seed"]): r for r in lines}
+    by = {(r["source"], r["seed"]): r for r in lines}
     for k in (0, 1):
         good = by[("2r-path2", k)]
         assert good["ok"] and good["success"] and "history" not in good
+        assert good["scenario"] == "2r-path2"  # the name, as in solve --json
         assert good["fitness"] > 0.99 and good["solutions"]
         invalid = by[(str(bad), k)]
-        assert invalid == {"scenario": str(bad), "seed": k, "ok": False, "error": invalid["error"]}
+        assert invalid == {"scenario": str(bad), "source": str(bad), "seed": k, "ok": False,
+                           "error": invalid["error"]}
         assert "obstacles.0.radius" in invalid["error"] and "\n" not in invalid["error"]
         unreachable = by[(str(far), k)]
         assert unreachable["ok"] and not unreachable["success"]
+        assert unreachable["source"] == str(far) and unreachable["scenario"] != str(far)  # named in the file
     err = capsys.readouterr().err
     assert "6 runs, 2 found a valid solution, 2 did not, 2 failed" in err
 

@@ -9,9 +9,14 @@ no shared filesystem.  Without a scheduler address a local cluster is started:
 one process per core, one thread each (the kernel is told to use one thread
 too, so runs do not fight over cores), no dashboard.
 
-A run that fails (an exception on the worker, a lost worker, a scenario that
-would not load) becomes one line ``{"scenario", "seed", "ok": false, "error"}``
-and never stops the others.
+Every line has ``scenario`` (the scenario's name, the field ``cgaplan solve
+--json`` writes; for a file that did not load, the file as named), ``source``
+(the scenario as named on the command line: a built-in name or a file path),
+``seed`` and ``ok``.  ``ok: true``: the run ran, and the line holds the run
+summary of ``cgaplan solve --json`` (whose ``success`` says whether it found a
+valid solution).  A run that fails (an exception on the worker, a lost worker, a
+scenario that would not load) becomes ``ok: false`` with ``error``, one line
+saying why, and never stops the others.
 """
 
 from __future__ import annotations
@@ -67,7 +72,9 @@ def one_line(exc: BaseException) -> str:
 
 
 def failure(spec: RunSpec, message: str) -> dict:
-    return {"scenario": spec.scenario, "seed": spec.seed, "ok": False, "error": " ".join(message.split())}
+    name = getattr(spec.problem, "name", None)
+    return {"scenario": name if isinstance(name, str) else spec.scenario, "source": spec.scenario,
+            "seed": spec.seed, "ok": False, "error": " ".join(message.split())}
 
 
 def plan_specs(refs: Iterable[str], seeds: Iterable[int], preset: str = "default", overrides: dict | None = None,
@@ -123,7 +130,7 @@ def run_one(spec: RunSpec) -> dict:
         return failure(spec, one_line(exc))
     finally:
         set_threads(before)  # called in-process (tests, a notebook), leave the process as it was
-    return {**data, "scenario": spec.scenario, "scenario_name": data["scenario"], "ok": True}
+    return {**data, "source": spec.scenario, "ok": True}
 
 
 def record_ok(record: dict) -> bool:
