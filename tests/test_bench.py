@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -82,3 +84,21 @@ def _fake_result() -> dict:
         "scaling": {"base": {"generations": 3}, "sweeps": {k: sweep for k in ("N_p", "N_k", "M", "obstacles")}},
         "memory": {"scenario": "puma-path1", "peak_rss_mb": 180.0},
     }
+
+
+def test_cli_refuses_an_out_folder_inside_the_package(capsys, monkeypatch):
+    import cgaplan
+
+    monkeypatch.setattr(bench, "run", lambda **kw: pytest.fail("the benchmark started"))
+    inside = Path(cgaplan.__file__).parent / "outputs"
+    assert main(["bench", "--out", str(inside)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --out: ") and "inside the cgaplan package" in err and err.count("\n") == 1
+
+
+def test_default_out_is_a_new_folder_under_the_working_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert bench.default_out_dir() == tmp_path / "cgaplan-bench"
+    assert bench.out_dir_problem(bench.default_out_dir()) is None
+    (tmp_path / "f").write_text("x")
+    assert "not a folder" in bench.out_dir_problem(tmp_path / "f")
