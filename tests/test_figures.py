@@ -94,3 +94,36 @@ def test_cli_plots(tmp_path, capsys):
     assert RUN_FIGURES <= set(files)
     for name in files:
         assert png_size((tmp_path / "p" / name).read_bytes()) == FIGURE_SIZE_PX
+
+
+def test_timed_run_adds_the_velocity_figure_and_time_axes(small_run):
+    import dataclasses
+
+    from cgaplan.cli.solve import time_path
+
+    problem, plan = small_run
+    timed = dataclasses.replace(problem, update_rate_hz=50.0)
+    traj = time_path(timed, plan.selected.joint_path_rad)
+    figs = {f.name: f for f in run_figures(timed, plan, solutions=False, trajectory=traj)}
+    assert RUN_FIGURES | {"velocity.png"} == set(figs)
+    assert png_size(figs["velocity.png"].png) == FIGURE_SIZE_PX
+    assert "velocity.png" not in {f.name for f in run_figures(problem, plan, solutions=False)}
+
+
+def test_joints_figure_axis_follows_the_times(small_run, monkeypatch):
+    from cgaplan.outputs import figures as F
+
+    problem, plan = small_run
+    made = []
+    real = F._canvas
+
+    def keep(*args, **kwargs):
+        made.append(real(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(F, "_canvas", keep)
+    F.joints_figure(problem, plan.selected.joint_path_rad)
+    F.joints_figure(problem, plan.selected.joint_path_rad, np.arange(problem.n_knots) / 50.0)
+    (_, by_point), (_, by_time) = made
+    assert by_point[-1].get_xlabel() == "path point i" and by_time[-1].get_xlabel() == "time t (s)"
+    assert by_time[0].lines[0].get_xdata()[-1] == pytest.approx((problem.n_knots - 1) / 50.0)

@@ -87,11 +87,16 @@ def config_overrides(max_generations: int | None, population: int | None = None)
     return {k: v for k, v in given.items() if v is not None}
 
 
+def _silence_stdout() -> None:
+    # a reader that went away: later writes go nowhere instead of raising again
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+
+
 class _Console(Console):
     def on_broken_pipe(self) -> None:
         # rich exits with status 1 here; the run's own status (0/1) must stand
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        _silence_stdout()
 
 
 def err_console() -> Console:
@@ -108,7 +113,7 @@ def print_closed_ok(show: Callable[[], object]) -> None:
         show()
         sys.stdout.flush()
     except BrokenPipeError:
-        _Console.on_broken_pipe(out_console())
+        _silence_stdout()
 
 
 def check_outputs(files: dict[str, str | None], folders: dict[str, str | None] | None = None) -> None:

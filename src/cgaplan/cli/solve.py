@@ -229,9 +229,9 @@ def solve(
         write_output("--trajectory", trajectory_out, lambda: write_json(trajectory_out, msg))
     if plots is not None:
         from cgaplan.outputs.figures import write_run_figures
-        write_output("--plots", plots, lambda: write_run_figures(problem, result, Path(plots)))
+        write_output("--plots", plots, lambda: write_run_figures(problem, result, Path(plots), traj))
     if report is not None:
         from cgaplan.outputs.report import write_run_report
-        write_output("--report", report, lambda: write_run_report(problem, result, Path(report)))
+        write_output("--report", report, lambda: write_run_report(problem, result, Path(report), traj))
     print_closed_ok(lambda: summary(result, traj, err if json_out == "-" else out_console()))
     raise typer.Exit(0 if result.success else 1)

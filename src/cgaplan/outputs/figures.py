@@ -17,9 +17,11 @@ solution-K.png     solution K drawn as the arm at a few path       Figures 8, 9,
 fitness.png        best fitness vs generation                       10, 17, 27, 36
 deviation.png      deviation E(i) (eq. 13) at each path point       11, 18, 28, 37
 cartesian.png      desired vs generated x, y (and z)                12, 19, 29, 38
-joints.png         each joint's path with its limits                13, 20, 30, 39
+joints.png         each joint's path with its limits (vs time       13, 20, 30, 39
+                   where the knots have times)
 knots.png          path points 1, 50, 100 of each joint vs gen.     14, 21, 31, 40
 dmin.png           D_minAll of the best so far vs generation        22, 41
+velocity.png       each joint's velocity vs time, with its limit    (timed runs only)
 =================  ==============================================  ==================
 """
 
@@ -29,6 +31,7 @@ import io
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -41,6 +44,9 @@ from cgaplan.objective.criteria import Criteria
 from cgaplan.objective.reference import evaluate
 from cgaplan.outputs.io import atomic_write_bytes
 from cgaplan.records import BranchRow, History, PlanResult
+
+if TYPE_CHECKING:  # scipy, which timing needs, is the optional 'trajectory' extra
+    from cgaplan.planner.timing import Trajectory
 
 FIGURE_DPI = 100
 FIGURE_SIZE_IN = (8.0, 6.0)
@@ -257,23 +263,51 @@ def cartesian_figure(problem: Problem, joint_path_rad: np.ndarray) -> Figure:
                   "(as Figures 12, 19, 29, 38).", _png(fig))
 
 
-def joints_figure(problem: Problem, joint_path_rad: np.ndarray) -> Figure:
+def joints_figure(problem: Problem, joint_path_rad: np.ndarray, knot_times_s: np.ndarray | None = None) -> Figure:
+    """Each joint's path with its limits, against time when the knots have times, else the path point."""
     q = np.rad2deg(np.asarray(joint_path_rad, dtype=float)).T  # one row per joint
     lim = np.rad2deg(problem.limits)
-    i = np.arange(1, problem.n_knots + 1)
+    x = np.arange(1, problem.n_knots + 1) if knot_times_s is None else np.asarray(knot_times_s, dtype=float)
     fig, axes = _canvas(q.shape[0], 1, sharex=True)
     for h, ax in enumerate(axes):
-        ax.plot(i, q[h], color="tab:blue", lw=1.5)
+        ax.plot(x, q[h], color="tab:blue", lw=1.5)
         for v in lim[h]:
             ax.axhline(v, color="tab:red", ls="--", lw=1)
         ax.set_ylabel(f"θ{h + 1} (deg)")
         ax.set_title(f"joint {h + 1}: range [{q[h].min():.0f}°, {q[h].max():.0f}°], "
                      f"limits [{lim[h, 0]:.0f}°, {lim[h, 1]:.0f}°]", fontsize=9)
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("path point i")
+    axes[-1].set_xlabel("path point i" if knot_times_s is None else "time t (s)")
     fig.tight_layout()
     return Figure("joints.png", "joints", "Each joint's path with its limits (dashed) "
                   "(as Figures 13, 20, 30, 39).", _png(fig))
+
+
+VELOCITY_SAMPLES = 400  # dense enough that a peak between knots shows
+
+
+def velocity_figure(problem: Problem, traj: Trajectory) -> Figure:
+    """Each joint's velocity along the timed trajectory (sampled densely, not only at the knots),
+    with its limit where one is given."""
+    t = np.linspace(traj.time_s[0], traj.time_s[-1], VELOCITY_SAMPLES)
+    _, qd, _ = traj.sample(t)
+    fig, axes = _canvas(qd.shape[1], 1, sharex=True)
+    names = problem.robot.joint_names
+    for h, ax in enumerate(axes):
+        ax.plot(t, qd[:, h], color="tab:blue", lw=1.5)
+        ax.plot(traj.time_s, traj.velocities_rad_s[:, h], ".", color="tab:blue", ms=3)
+        if traj.velocity_limits_rad_s is not None:
+            for v in (-traj.velocity_limits_rad_s[h], traj.velocity_limits_rad_s[h]):
+                ax.axhline(v, color="tab:red", ls="--", lw=1)
+        ax.set_ylabel(f"{names[h]} (rad/s)")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time t (s)")
+    state = "within" if traj.limits_hold else "BEYOND"
+    axes[0].set_title(f"{problem.name}: joint velocities, {traj.method} timing, {traj.duration_s:.3f} s, "
+                      f"{state} the limits", fontsize=10)
+    fig.tight_layout()
+    return Figure("velocity.png", "velocity", "Each joint's velocity along the timed trajectory (dots: the "
+                  "path points), with its limit (dashed).", _png(fig))
 
 
 def knots_figure(problem: Problem, plan: PlanResult) -> Figure:
@@ -313,8 +347,9 @@ def dmin_figure(problem: Problem, plan: PlanResult) -> Figure:
                   "(as Figures 22, 41).", _png(fig))
 
 
-def run_figures(problem: Problem, plan: PlanResult, solutions: bool = True) -> list[Figure]:
-    """Every figure of one run (the plan with its history)."""
+def run_figures(problem: Problem, plan: PlanResult, solutions: bool = True,
+                trajectory: Trajectory | None = None) -> list[Figure]:
+    """Every figure of one run (the plan with its history); the velocities too where it was timed."""
     figs = []
     if solutions:
         for k, s in enumerate(plan.solutions, start=1):
@@ -326,7 +361,10 @@ def run_figures(problem: Problem, plan: PlanResult, solutions: bool = True) -> l
                                    "path points (as Figures 8, 9, 15, 16, 23–26, 32–35)."))
     q = plan.selected.joint_path_rad
     figs += [fitness_figure(problem, plan), deviation_figure(problem, q), cartesian_figure(problem, q),
-             joints_figure(problem, q), knots_figure(problem, plan), dmin_figure(problem, plan)]
+             joints_figure(problem, q, plan.knot_times_s if trajectory is None else trajectory.time_s),
+             knots_figure(problem, plan), dmin_figure(problem, plan)]
+    if trajectory is not None:
+        figs.append(velocity_figure(problem, trajectory))
     return figs
 
 
@@ -364,9 +402,10 @@ def save_figures(figs: list[Figure], directory: Path) -> list[Path]:
     return paths
 
 
-def write_run_figures(problem: Problem, plan: PlanResult, directory: Path) -> list[Path]:
+def write_run_figures(problem: Problem, plan: PlanResult, directory: Path,
+                      trajectory: Trajectory | None = None) -> list[Path]:
     """``cgaplan solve --plots DIR``: every figure of one run as an 800 × 600 PNG in ``directory``."""
-    return save_figures(run_figures(problem, plan), Path(directory))
+    return save_figures(run_figures(problem, plan, trajectory=trajectory), Path(directory))
 
 
 def with_caption(fig: Figure, caption: str) -> Figure:

@@ -19,6 +19,7 @@ import json
 from collections.abc import Sequence
 from importlib.resources import files
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,9 @@ from cgaplan.model.problem import Problem
 from cgaplan.outputs.figures import FIGURE_SIZE_PX, Figure, run_figures
 from cgaplan.outputs.io import _default, atomic_write_text, finite_or_none
 from cgaplan.records import PlanResult, Solution
+
+if TYPE_CHECKING:  # scipy, which timing needs, is the optional 'trajectory' extra
+    from cgaplan.planner.timing import Trajectory
 
 CANVAS_PX = (760, 540)
 
@@ -137,19 +141,21 @@ def _fmt(v, f="{:.4f}") -> str:
 
 
 def solutions_table(solutions: Sequence[Solution]) -> str:
-    """The distinct solutions of one run with the criteria of Tables 1–5."""
+    """The distinct solutions of one run with the criteria of Tables 1–5, and every other one that
+    decides validity (jumps, the clearance swept between knots), so a reader sees why one is not valid."""
     has_branch = any(s.branch for s in solutions)
     header = ["solution"] + (["branch"] if has_branch else []) + [
-        "selected", "F", "max deviation (mm)", "collision-free", "joint-limit feasible", "D_minAll (m, eq. 10)",
-        "sample point", "to centres (m)", "valid"]
+        "selected", "F", "max deviation (mm)", "collision-free", "joint-limit feasible", "no jump",
+        "D_minAll (m, eq. 10)", "sample point", "to centres (m)", "swept (m)", "valid"]
     rows, cls = [], []
     for k, s in enumerate(solutions, start=1):
         c = s.criteria
         rows.append([k] + ([s.branch.label if s.branch else "–"] if has_branch else []) + [
             "selected" if s.selected else "not selected", f"{c.fitness:.7f}",
             f"{c.max_deviation_m * 1e3:.4g}", "yes" if c.collision_free else f"no ({c.collisions} points)",
-            "feasible" if c.within_limits else "not feasible", _fmt(c.dmin_all_m), c.dmin_all_knot + 1,
-            _fmt(c.dmin_all_center_m), "yes" if c.valid else "no"])
+            "feasible" if c.within_limits else "not feasible",
+            "yes" if c.continuous else f"no ({c.jumps} jumps)", _fmt(c.dmin_all_m), c.dmin_all_knot + 1,
+            _fmt(c.dmin_all_center_m), _fmt(c.dmin_swept_m), "yes" if c.valid else "no"])
         cls.append("selected" if s.selected else "")
     return table_html(header, rows, cls)
 
@@ -164,10 +170,10 @@ def labelled(problem: Problem, plan: PlanResult) -> PlanResult:
         return plan
 
 
-def run_report_html(problem: Problem, plan: PlanResult) -> str:
+def run_report_html(problem: Problem, plan: PlanResult, trajectory: Trajectory | None = None) -> str:
     """The page for one run: summary, distinct solutions, 3D view of the selected motion, figures."""
     plan = labelled(problem, plan)
-    figs = run_figures(problem, plan)
+    figs = run_figures(problem, plan, trajectory=trajectory)
     sel = plan.selected
     c = sel.criteria
     verdict = "success" if plan.success else "no solution within tolerance, collision-free and within limits"
@@ -197,6 +203,6 @@ def run_report_html(problem: Problem, plan: PlanResult) -> str:
     return page(f"cgaplan report: {problem.name}, seed {plan.seed}", body, views)
 
 
-def write_run_report(problem: Problem, plan: PlanResult, path: Path) -> None:
+def write_run_report(problem: Problem, plan: PlanResult, path: Path, trajectory: Trajectory | None = None) -> None:
     """``cgaplan solve --report FILE``: one self-contained HTML page for one run."""
-    atomic_write_text(Path(path), run_report_html(problem, plan))
+    atomic_write_text(Path(path), run_report_html(problem, plan, trajectory))
