@@ -368,7 +368,7 @@ def test_branches_json(tmp_path, capsys):
 
 def test_branches_refuses_custom_robots(tmp_path, capsys):
     rc, _, err = run(capsys, "branches", write(tmp_path, GOOD))
-    assert rc == 2 and "robot: closed-form branches are built in only" in err
+    assert rc == 2 and "has no closed-form IK" in err
 
 
 def test_exported_builtin_is_editable_data():

@@ -160,3 +160,20 @@ def test_a_urdf_robot_placed_in_the_cell():
     base[:3, 3] = [1.0, 0.0, 0.0]
     np.testing.assert_allclose(tool_frame(b, q), base @ tool_frame(a, q), atol=1e-12)
     assert a.joint_names == b.joint_names
+
+
+def test_capabilities_come_from_the_factory_not_the_name(tmp_path, capsys):
+    # a custom 2-link robot that borrows the PUMA's name has no closed-form IK: one line, exit 2
+    import yaml
+    from cgaplan.cli.app import main
+    data = {"robot": {"name": "puma560", "links": [{"a": 0.5}, {"a": 0.5}]}, "task": ["x", "y"],
+            "path": {"points": [[0.5, 0.2], [0.6, 0.3]]}}
+    f = tmp_path / "impostor.yaml"
+    f.write_text(yaml.safe_dump(data))
+    assert parse_scenario(data).compile().robot.closed_form is None
+    assert main(["branches", str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: robot: 'puma560' has no closed-form IK")
+    moved = parse_scenario({"robot": {"builtin": "puma560", "base": [0.1, 0, 0]},
+                            "path": {"points": [[0.5, 0.2, 0.1], [0.6, 0.3, 0.1]]}}).compile()
+    assert moved.robot.closed_form is None  # the formula knows the factory's base only

@@ -256,7 +256,7 @@ class BuiltinRobotSpec(_MotionLimits):
         # a closed-form IK knows the factory's base and tool only: moved, it no longer applies
         return dataclasses.replace(robot, tool=tool, tool_rpy_rad=tool_rpy, base=base, base_rpy_rad=base_rpy,
                                    link_radius=robot.link_radius[:1] if len(set(robot.link_radius)) == 1
-                                   else robot.link_radius, analytic_ik=None)
+                                   else robot.link_radius, analytic_ik=None, closed_form=None)
 
 
 class UrdfRobotSpec(_Strict):

@@ -12,6 +12,8 @@ from dataclasses import replace
 
 import numpy as np
 
+from cgaplan.analysis.branches import branch_table
+from cgaplan.model.problem import Problem
 from cgaplan.records import BranchMatch, BranchRow, PlanResult, Solution
 
 
@@ -66,3 +68,11 @@ def label_solution(solution: Solution, rows: Sequence[BranchRow]) -> Solution:
 def label_plan(plan: PlanResult, rows: Sequence[BranchRow]) -> PlanResult:
     """The plan with every solution labelled (and so :attr:`PlanResult.selected_branch` set)."""
     return replace(plan, solutions=tuple(label_solution(s, rows) for s in plan.solutions))
+
+
+def labelled(problem: Problem, plan: PlanResult) -> PlanResult:
+    """The plan with the closed-form branch label of each solution, for the robots that have
+    a closed-form IK (``Robot.closed_form``, a capability of the built-ins); others unchanged."""
+    if problem.robot.closed_form is None:
+        return plan
+    return label_plan(plan, branch_table(problem))

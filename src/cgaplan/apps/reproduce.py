@@ -76,6 +76,12 @@ class PaperCase:
     figures: dict[str, int | None]  # figure kind -> the paper's figure number (None: the paper shows none)
 
     @property
+    def link_geometry_given(self) -> bool:
+        """The paper gives the 2R's links (segments of L1, L2) but not the PUMA's (digest item 6):
+        where it does not, our clearances may differ from its tables for that reason alone."""
+        return self.table in (1, 2)
+
+    @property
     def selected(self) -> PaperSolution:
         return next(s for s in self.solutions if s.selected)
 
@@ -259,7 +265,7 @@ def case_table(case: PaperCase, problem: Problem, rows: Sequence[BranchRow], run
     stats = branch_stats(runs, rows)
     ran = [r for r in runs if isinstance(r, PlanResult)]
     n_ok = sum(r.success for r in ran)
-    is_puma = problem.robot.name == "puma560"
+    own_geometry = not case.link_geometry_given
     header = ["Criterion"]
     for s in case.solutions:
         header += [f"Sol. {s.number} paper", f"Sol. {s.number} ours"]
@@ -308,7 +314,7 @@ def case_table(case: PaperCase, problem: Problem, rows: Sequence[BranchRow], run
                 diffs.append(f"{name}, F_max: paper {s.f_max!r}, ours {f_stat[0]:.7f}: {reason}")
         if s.collision_free is not None and cf_free is not None and s.collision_free != cf_free:
             diffs.append(f"{name}, collision-free: paper {_yes(s.collision_free)}, ours {_yes(cf_free)}: "
-                         + (REASON_GEOMETRY if is_puma else "our closed-form branch differs from the paper's"))
+                         + (REASON_GEOMETRY if own_geometry else "our closed-form branch differs from the paper's"))
         if s.feasible is not None and s.feasible != feasible:
             if not s.feasible and feasible:
                 reason = REASON_WRAP
@@ -323,9 +329,9 @@ def case_table(case: PaperCase, problem: Problem, rows: Sequence[BranchRow], run
             ours_c = c_stat[0] if c_stat else cf_centre
             src = "" if d_stat else " (closed form; " + REASON_NOT_FOUND.format(found=found) + ")"
             if ours_d is not None and abs(ours_d - s.dmin_all) > D_TOL:
-                if not is_puma and ours_c is not None and abs(ours_c - s.dmin_all) <= CENTRE_MATCH_M:
+                if not own_geometry and ours_c is not None and abs(ours_c - s.dmin_all) <= CENTRE_MATCH_M:
                     reason = REASON_CENTRE.format(centre=f"{ours_c:.4f}")
-                elif is_puma:
+                elif own_geometry:
                     reason = REASON_GEOMETRY
                 else:
                     reason = "our clearance differs from the paper's for this branch"
@@ -333,7 +339,7 @@ def case_table(case: PaperCase, problem: Problem, rows: Sequence[BranchRow], run
         if s.dmin_point is not None:
             ours_p = point_mode[0][0] if point_mode else cf_point
             if ours_p != s.dmin_point:
-                reason = REASON_GEOMETRY if is_puma else "our nearest path point differs from the paper's"
+                reason = REASON_GEOMETRY if own_geometry else "our nearest path point differs from the paper's"
                 diffs.append(f"{name}, D_minAll sample point: paper {s.dmin_point}, ours {ours_p}: {reason}")
     diffs[:0] = _selection_differences(case, problem, stats, n, n_ok, len(ran))
     names = {"branch": "Branch (closed-form IK)", "selected": "Selected by CGA (seeds)",

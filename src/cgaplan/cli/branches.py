@@ -11,9 +11,6 @@ from cgaplan.cli.options import check_outputs, err_console, fail, out_console, w
 from cgaplan.outputs.io import write_json
 from cgaplan.scenario import load_scenario
 
-CLOSED_FORM_ROBOTS = ("planar-2r", "puma560")
-
-
 def _cell(value: object, fmt: str = "{:.4f}") -> str:
     return "-" if value is None else fmt.format(value)
 
@@ -28,9 +25,9 @@ def branches(
     check_outputs({"--json": None if json_out == "-" else json_out})
     sc, base = load_scenario(scenario)
     problem = sc.compile(base)
-    if problem.robot.name not in CLOSED_FORM_ROBOTS:
-        fail(f"robot: closed-form branches are built in only for {', '.join(CLOSED_FORM_ROBOTS)}, "
-             f"not {problem.robot.name!r}")
+    if problem.robot.closed_form is None:
+        fail(f"robot: {problem.robot.name!r} has no closed-form IK (the built-in robots planar-2r and "
+             "puma560 have one; a robot a file describes has none, whatever its name)")
     rows = [r.to_json() for r in branch_table(problem)]
     if json_out is not None:
         table = {"scenario": problem.name, "robot": problem.robot.name, "solutions": rows}

@@ -184,7 +184,7 @@ def solve(
     from cgaplan.model.reach import unreachable_points
     from cgaplan.objective.kernel import set_threads
     from cgaplan.planner.plan import solve as plan
-    from cgaplan.outputs.report import labelled
+    from cgaplan.analysis.labels import labelled
 
     check_outputs({"--json": None if json_out == "-" else json_out, "--csv": csv_out,
                    "--trajectory": trajectory_out, "--report": report}, {"--plots": plots})

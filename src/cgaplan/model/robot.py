@@ -35,6 +35,8 @@ from typing import Literal
 
 import numpy as np
 
+from cgaplan.model.closed_form import planar_2r_branches, puma_wrist_branches
+
 Convention = Literal["standard", "modified"]
 Matrix4 = tuple[tuple[float, ...], ...]
 """A rigid transform as four rows of four floats: exact, immutable, comparable."""
@@ -449,6 +451,9 @@ class Robot:
     given_chain: SerialChain | None = None
     # a capability the factory attaches, not part of what the robot is
     analytic_ik: AnalyticIK | None = field(default=None, compare=False, repr=False)
+    # the closed-form branches along a path, (robot, desired (N_k, 3)) -> [(label, (M, N_k))]
+    closed_form: Callable[["Robot", np.ndarray], list[tuple[str, np.ndarray]]] | None = field(
+        default=None, compare=False, repr=False)
     chain: SerialChain = field(init=False, repr=False)
     link_frames: tuple[int, ...] = field(init=False)
 
@@ -559,6 +564,7 @@ def planar_2r(l1: float = 0.5, l2: float = 0.5, link_radius: float = 0.0) -> Rob
         rows=(DHRow(a=l1, limits=lim), DHRow(a=l2, limits=lim)),
         convention="standard",
         link_radius=(link_radius,),
+        closed_form=planar_2r_branches,
     )
 
 
@@ -579,6 +585,7 @@ def puma560(link_radius: float = 0.0) -> Robot:
         ),
         convention="modified",
         link_radius=(link_radius,),
+        closed_form=puma_wrist_branches,
     )
 
 

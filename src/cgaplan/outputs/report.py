@@ -24,8 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cgaplan import __version__
-from cgaplan.analysis.branches import branch_table
-from cgaplan.analysis.labels import label_plan
+from cgaplan.analysis.labels import labelled
 from cgaplan.model.kinematics import chain_points
 from cgaplan.model.problem import Problem
 from cgaplan.outputs.figures import FIGURE_SIZE_PX, Figure, run_figures, scene_bounds, shape_outlines
@@ -161,16 +160,6 @@ def solutions_table(solutions: Sequence[Solution]) -> str:
             _fmt(c.dmin_all_center_m), _fmt(c.dmin_swept_m), "yes" if c.valid else "no"])
         cls.append("selected" if s.selected else "")
     return table_html(header, rows, cls)
-
-
-def labelled(problem: Problem, plan: PlanResult) -> PlanResult:
-    """The plan with the closed-form branch label of each solution, for the robots that have one."""
-    if problem.robot.name not in ("planar-2r", "puma560"):
-        return plan
-    try:
-        return label_plan(plan, branch_table(problem))
-    except ValueError:  # a custom robot that only borrows a built-in's name
-        return plan
 
 
 def run_report_html(problem: Problem, plan: PlanResult, trajectory: Trajectory | None = None) -> str:
