@@ -7,7 +7,7 @@ from typing import Annotated, List, Optional
 
 import typer
 
-from cgaplan.cli.options import MaxGenerations, Population, Preset, Scheduler, Seeds, config_overrides, fail
+from cgaplan.cli.options import require_extra, MaxGenerations, Population, Preset, Scheduler, Seeds, config_overrides, fail
 
 
 def batch(
@@ -24,6 +24,7 @@ def batch(
 
     Exit status 0 if every run found a valid solution, 1 if any did not or failed.
     """
+    require_extra("batch", "dask", "dask", "distributed")
     from cgaplan.apps.batch import SchedulerError, plan_specs, record_ok, run_batch
     from cgaplan.outputs.io import check_output_file
 

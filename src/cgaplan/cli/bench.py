@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from cgaplan.cli.options import Threads, check_outputs, fail, flag
+from cgaplan.cli.options import require_extra, Threads, check_outputs, fail, flag
 
 
 def bench(
@@ -24,6 +24,7 @@ def bench(
 
     Progress goes to stderr, section by section and run by run; the table to stdout.
     """
+    require_extra("bench", "figures", "matplotlib")
     from cgaplan.apps import bench as b
 
     out_dir = Path(out) if out else b.default_out_dir()

@@ -146,3 +146,12 @@ def error_line(message: str) -> None:
         return
     sys.stderr.write("error: " + text + "\n")
     sys.stderr.flush()
+
+
+def require_extra(option: str, extra: str, *modules: str) -> None:
+    """Refuse, before any work, an option whose optional packages (the extra ``extra``) are missing."""
+    import importlib.util
+
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        fail(f"{option}: needs the '{extra}' extra (pip install 'cgaplan[{extra}]'); missing: {', '.join(missing)}")

@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from cgaplan.cli.options import MaxGenerations, Population, Preset, Scheduler, Seeds, config_overrides, fail
+from cgaplan.cli.options import require_extra, MaxGenerations, Population, Preset, Scheduler, Seeds, config_overrides, fail
 
 
 def reproduce(
@@ -26,6 +26,7 @@ def reproduce(
     Prints the tables (Markdown) on standard output.  Exit status 0 if every run
     found a valid solution, 1 otherwise (the files are written either way).
     """
+    require_extra("reproduce", "dask,figures", "dask", "distributed", "matplotlib")
     from cgaplan.apps.batch import SchedulerError
     from cgaplan.apps.reproduce import reproduce as run_reproduce
     from cgaplan.outputs.io import check_output_dir

@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from cgaplan.cli.options import (MaxGenerations, Preset, Seed, Threads, check_outputs, err_console, error_line,
+from cgaplan.cli.options import (require_extra, MaxGenerations, Preset, Seed, Threads, check_outputs, err_console, error_line,
                                  fail, flag, out_console, print_closed_ok, write_output)
 from cgaplan.outputs.io import atomic_write_text, positions_csv, write_json
 from cgaplan.outputs.progress import BestSoFar, TerminalBar
@@ -195,6 +195,9 @@ def solve(
         fail("--trajectory: the scenario has no timing: add path.duration_s with path.update_rate_hz, "
              "a tool_speed, or joint velocity and acceleration limits")
     check_timing_extra(method)
+    for option, value in (("--plots", plots), ("--report", report)):
+        if value is not None:
+            require_extra(option, "figures", "matplotlib")
     overrides: dict[str, Any] = {}
     if max_generations is not None:
         overrides["max_generations"] = max_generations
