@@ -10,7 +10,10 @@ against a baseline measured in the same run:
 (d) the baseline a user would reach for: roboticstoolbox ``ikine_LM``, waypoint by
     waypoint, on the two PUMA paths;
 (e) scaling of the generation time with N_p, N_k, M and the number of obstacles;
-(f) peak resident memory of a PUMA solve.
+(f) peak resident memory of a PUMA solve;
+(g) the strongest peer, Drake's per-waypoint IK with a minimum-distance constraint
+    (:mod:`cgaplan.apps.peers.drake_ik`), against cgaplan on the four seed cases, in-process
+    and as whole processes (skipped without the ``peers`` extra).
 
 No number here is asserted anywhere; the results are written as Markdown, JSON and
 a log-log plot.
@@ -20,11 +23,14 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import importlib.util
+import json
 import os
 import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Callable
@@ -35,6 +41,9 @@ SCENARIOS = ("2r-path1", "2r-path2", "puma-path1", "puma-path2")
 EVAL_CASES = (("2R", "2r-path1"), ("PUMA", "puma-path1"))
 N_P, N_K = 500, 100
 RTB_Q0 = (0.0, -np.pi / 4, np.pi / 2)  # fixed start of the ikine_LM baseline, radians
+PEER_SEEDS = 3  # cgaplan seeds 0..2 per case in (g)
+PEER_REPS = 3  # Drake runs per case in (g), after one warm-up
+PEERS_MISSING = "skipped: pydrake is not installed (pip install 'cgaplan[peers]')"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -406,6 +415,85 @@ def bench_memory(name: str = "puma-path1", threads: int | None = None) -> dict:
     return {"scenario": name, "peak_rss_mb": int(kb) / 1024, "rc": int(rc)}
 
 
+# --- (g) the Drake peer ---------------------------------------------------------------------
+def has_pydrake() -> bool:
+    return importlib.util.find_spec("pydrake") is not None
+
+
+def _drake_cmd(name: str) -> list[str]:
+    return [sys.executable, "-m", "cgaplan.apps.peers.drake_process", name]
+
+
+def _timed_process(cmd: list[str], json_file: Path) -> dict:
+    """Wall time of a whole process that writes its result to ``json_file``, with that result."""
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd + ["--json", str(json_file)], stdout=subprocess.DEVNULL,
+                          stderr=subprocess.PIPE, check=False)
+    wall = time.perf_counter() - t0
+    out: dict[str, object] = {"process_s": wall, "rc": proc.returncode}
+    if json_file.exists():
+        data = json.loads(json_file.read_text(encoding="utf-8"))
+        out.update(success=bool(data["success"]), plan_s=float(data["wall_time_s"]))
+    else:
+        out["error"] = proc.stderr.decode(errors="replace").strip()[-500:]
+    return out
+
+
+def bench_peers(threads: int | None = None) -> dict:
+    """Drake's per-waypoint IK vs cgaplan on the four seed cases, everything in this one run.
+
+    In-process: cgaplan's plan wall time, median of seeds 0..2; Drake's
+    :func:`~cgaplan.apps.peers.drake_ik.plan_drake` (building the plant, every IK solve and
+    the assessment), median of 3 after a warm-up.  Whole process: ``python -m cgaplan
+    solve CASE --json FILE`` (seed 0) and ``python -m cgaplan.apps.peers.drake_process CASE
+    --json FILE``, each after one untimed process of its own (numba cache, file cache).
+    Same branch: cgaplan's selected path within the niche radius (mean |dq|, the measure
+    the planner itself separates solutions by) of Drake's.
+    """
+    if not has_pydrake():
+        return {"skipped": PEERS_MISSING}
+    from cgaplan.apps.peers.drake_ik import plan_drake
+    from cgaplan.cga.operators import curve_distance
+    from cgaplan.planner.plan import solve
+
+    rows = []
+    for name in SCENARIOS:
+        sc, problem = _load(name)
+        config = sc.config("default")
+        ours = [solve(problem, config, seed=seed) for seed in range(PEER_SEEDS)]
+        plan_drake(problem)
+        peer = [plan_drake(problem) for _ in range(PEER_REPS)]
+        drake = peer[-1]
+        row = {"scenario": name, "seeds": PEER_SEEDS, "reps": PEER_REPS,
+               "cgaplan_s": statistics.median(r.wall_time_s for r in ours),
+               "cgaplan_successes": sum(r.success for r in ours),
+               "cgaplan_dmin_all_m": [r.selected.dmin_all_m for r in ours],
+               "drake_s": statistics.median(r.wall_time_s for r in peer),
+               "drake_runs_s": [r.wall_time_s for r in peer], "drake_success": drake.success,
+               "drake_branches": drake.branches, "drake_completed": drake.completed,
+               "niche_radius_rad": config.islands.niche_radius}
+        if drake.joint_path is not None and drake.criteria is not None:
+            gaps = [float(curve_distance(r.selected.joint_path[None], drake.joint_path[None])[0, 0])
+                    for r in ours]
+            row.update(drake_dmin_all_m=drake.criteria.dmin_all_m,
+                       drake_max_deviation_m=drake.criteria.max_deviation_m,
+                       branch_gap_rad=gaps,
+                       same_branch=sum(g < config.islands.niche_radius for g in gaps))
+        rows.append(row)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        ours_cmd = lambda n: _solve_cmd(n, 0, threads)  # noqa: E731
+        for label, cmd in (("cgaplan", ours_cmd), ("drake", _drake_cmd)):
+            _timed_process(cmd(SCENARIOS[0]), out / f"warm-{label}.json")
+            for row in rows:
+                row[f"{label}_process"] = _timed_process(cmd(row["scenario"]),
+                                                         out / f"{label}-{row['scenario']}.json")
+    for row in rows:
+        row["in_process_ratio"] = row["cgaplan_s"] / row["drake_s"]
+        row["process_ratio"] = row["cgaplan_process"]["process_s"] / row["drake_process"]["process_s"]
+    return {"rows": rows}
+
+
 # --- the whole run ---------------------------------------------------------------------------
 def run(quick: bool = False, threads: int | None = None,
         log: Callable[[str], None] = lambda s: None) -> dict:
@@ -428,6 +516,8 @@ def run(quick: bool = False, threads: int | None = None,
     out["scaling"] = bench_scaling(plan, log)
     log("(f) peak memory")
     out["memory"] = bench_memory(threads=threads)
+    log("(g) peers: Drake per-waypoint IK")
+    out["peers"] = bench_peers(threads)
     out["machine"]["load_average_end"] = list(os.getloadavg())
     out["bench_wall_s"] = time.perf_counter() - t0
     return out
@@ -500,9 +590,39 @@ def markdown(res: dict) -> str:
     mem = res["memory"]
     lines += ["", "## (f) Peak memory", "",
               f"Peak resident set of `cgaplan solve {mem['scenario']}` (whole process): "
-              f"{mem['peak_rss_mb']:.0f} MB.", "",
-              f"Benchmark wall time {res['bench_wall_s']:.0f} s.", ""]
+              f"{mem['peak_rss_mb']:.0f} MB."]
+    if "peers" in res:
+        lines += ["", *markdown_peers(res["peers"])]
+    lines += ["", f"Benchmark wall time {res['bench_wall_s']:.0f} s.", ""]
     return "\n".join(lines)
+
+
+def markdown_peers(peers: dict) -> list[str]:
+    """Section (g) as Markdown lines: one line when it was skipped."""
+    head = "## (g) Peer: Drake per-waypoint IK (minimum-distance constraint, SNOPT) vs cgaplan"
+    if "skipped" in peers:
+        return [head, "", peers["skipped"]]
+    rows = peers["rows"]
+    lines = [head, "",
+             f"In-process: cgaplan median of seeds 0–{rows[0]['seeds'] - 1 if rows else 0}, Drake "
+             f"median of {rows[0]['reps'] if rows else 0} after a warm-up. Whole process: seed 0, "
+             "one run each. Ratio: cgaplan ÷ Drake.", "",
+             "| scenario | cgaplan in-process s | Drake in-process s | ratio | cgaplan process s "
+             "| Drake process s | ratio | Drake branches | same branch | D_minAll cgaplan mm "
+             "| D_minAll Drake mm |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        ours = r["cgaplan_dmin_all_m"][0] * 1e3
+        peer = r.get("drake_dmin_all_m")
+        valid = f"{r['cgaplan_successes']}/{r['seeds']} valid"
+        lines.append(
+            f"| {r['scenario']} | {r['cgaplan_s']:.3f} ({valid}) | {r['drake_s']:.3f}"
+            f"{'' if r['drake_success'] else ' (no valid path)'} | {r['in_process_ratio']:.1f}x | "
+            f"{r['cgaplan_process']['process_s']:.2f} | {r['drake_process']['process_s']:.2f} | "
+            f"{r['process_ratio']:.1f}x | {r['drake_branches']} ({r['drake_completed']} followed to "
+            f"the end) | {r.get('same_branch', 0)}/{r['seeds']} | {ours:.2f} | "
+            f"{_f(None if peer is None else peer * 1e3)} |")
+    return lines
 
 
 DEFAULT_OUT = "cgaplan-bench"
