@@ -201,29 +201,34 @@ def test_drake_plant_has_cgaplan_fk_and_distances(name):
             assert got[key] == pytest.approx(d, abs=TOL), key
 
 
-def closed_form_safest(problem: Problem) -> tuple[np.ndarray, int, int]:
-    """The closed-form safest branch's path, how many branches are within the limits, and how
-    many of those are also collision-free at the knots."""
-    rows = branch_table(problem)
-    (safest,) = [r for r in rows if r["safest"]]
-    feasible = [r for r in rows if r["joint_limit_feasible"]]
-    return np.array(safest["joint_path_rad"]).T, len(feasible), sum(r["collision_free"] for r in feasible)
+def closed_form_branches(problem: Problem) -> tuple[list[dict], int, int]:
+    """The closed-form branches within the limits and collision-free, how many are within the
+    limits, and how many of those are also collision-free at the knots."""
+    rows = [r for r in branch_table(problem) if r["joint_limit_feasible"]]
+    clear = [r for r in rows if r["collision_free"]]
+    return clear, len(rows), len(clear)
 
 
 @pytest.mark.parametrize("case", ["2r-path1", "puma-path2"])
 def test_drake_finds_every_branch_and_keeps_the_safest(seed_problems, case):
     # 2r-path1: two branches at the first knot, one of them runs into an obstacle; puma-path2:
-    # four branches, all clear. The kept one is the closed-form safest, to the box's width
+    # four branches, all clear, two of them tied for the largest D_minAll (both set by the tool
+    # point at the last knot, which every branch shares). The kept one is a safest one, to the
+    # box's width: the box lets the tool point sit 1e-4 m off each tracked axis
     pytest.importorskip("pydrake")
     problem = seed_problems[case]
     res = drake_ik.plan_drake(problem)
-    safest, feasible, clear = closed_form_safest(problem)
-    assert res.success and res.branches == feasible and res.completed == clear
+    clear, feasible, n_clear = closed_form_branches(problem)
+    assert res.success and res.branches == feasible and res.completed == n_clear
     assert res.joint_path is not None and res.criteria is not None
     assert assess(problem, res.joint_path).criteria == res.criteria
-    # the box lets the tool point sit 1e-4 m off each tracked axis: about 1e-4 / 0.2 m rad
-    assert np.abs(res.joint_path - safest).max() < 2e-3
-    assert res.criteria.max_deviation_m <= len(problem.task) * drake_ik.POSITION_BOX_M * (1 + 1e-6)
+    box_m = len(problem.task) * drake_ik.POSITION_BOX_M
+    assert res.criteria.max_deviation_m <= box_m * (1 + 1e-6)
+    best_m = max(r["dmin_all_m"] for r in clear)
+    assert res.criteria.dmin_all_m == pytest.approx(best_m, abs=box_m)
+    safest = [np.array(r["joint_path_rad"]).T for r in clear if r["dmin_all_m"] > best_m - box_m]
+    # about box / 0.2 m of joint motion
+    assert min(np.abs(res.joint_path - path).max() for path in safest) < 2e-3
 
 
 def test_drake_process_writes_its_result(tmp_path):
