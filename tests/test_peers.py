@@ -5,6 +5,7 @@ branches (skipped without pydrake), and the benchmark's peers section.
 
 from __future__ import annotations
 
+import dataclasses
 import doctest
 import io
 import json
@@ -26,6 +27,7 @@ from cgaplan.model.kinematics import chain_points, tool_frame
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import ChainPoint, DHRow, Link, Robot, SerialChain, planar_2r, puma560, rpy_matrix
 from cgaplan.planner.plan import assess
+from cgaplan.records import BranchRow
 
 TOL = 1e-9  # metres and radians
 XACRO_URDFS = {  # rtbdata file, tip link, link radius of frame-origin segments
@@ -201,11 +203,11 @@ def test_drake_plant_has_cgaplan_fk_and_distances(name):
             assert got[key] == pytest.approx(d, abs=TOL), key
 
 
-def closed_form_branches(problem: Problem) -> tuple[list[dict], int, int]:
+def closed_form_branches(problem: Problem) -> tuple[list[BranchRow], int, int]:
     """The closed-form branches within the limits and collision-free, how many are within the
     limits, and how many of those are also collision-free at the knots."""
-    rows = [r for r in branch_table(problem) if r["joint_limit_feasible"]]
-    clear = [r for r in rows if r["collision_free"]]
+    rows = [r for r in branch_table(problem) if r.joint_limit_feasible and r.criteria is not None]
+    clear = [r for r in rows if r.criteria.collision_free]
     return clear, len(rows), len(clear)
 
 
@@ -220,15 +222,22 @@ def test_drake_finds_every_branch_and_keeps_the_safest(seed_problems, case):
     res = drake_ik.plan_drake(problem)
     clear, feasible, n_clear = closed_form_branches(problem)
     assert res.success and res.branches == feasible and res.completed == n_clear
-    assert res.joint_path is not None and res.criteria is not None
-    assert assess(problem, res.joint_path).criteria == res.criteria
+    assert res.joint_path_rad is not None and res.criteria is not None
+    assert assess(problem, res.joint_path_rad).criteria == res.criteria
     box_m = len(problem.task) * drake_ik.POSITION_BOX_M
     assert res.criteria.max_deviation_m <= box_m * (1 + 1e-6)
-    best_m = max(r["dmin_all_m"] for r in clear)
+    best_m = max(r.criteria.dmin_all_m for r in clear)
     assert res.criteria.dmin_all_m == pytest.approx(best_m, abs=box_m)
-    safest = [np.array(r["joint_path_rad"]).T for r in clear if r["dmin_all_m"] > best_m - box_m]
+    safest = [r.joint_path_rad for r in clear if r.criteria.dmin_all_m > best_m - box_m]
     # about box / 0.2 m of joint motion
-    assert min(np.abs(res.joint_path - path).max() for path in safest) < 2e-3
+    assert min(np.abs(res.joint_path_rad - path).max() for path in safest) < 2e-3
+
+
+def test_drake_peer_refuses_what_it_does_not_model(seed_problems):
+    # checked before anything of Drake is imported
+    problem = dataclasses.replace(seed_problems["puma-path1"], self_collision=True, start=(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"puma-path1: the Drake peer does not model self-collision, a start pose"):
+        drake_ik.plan_drake(problem)
 
 
 def test_drake_process_writes_its_result(tmp_path):

@@ -465,15 +465,15 @@ def bench_peers(threads: int | None = None) -> dict:
         peer = [plan_drake(problem) for _ in range(PEER_REPS)]
         drake = peer[-1]
         row = {"scenario": name, "seeds": PEER_SEEDS, "reps": PEER_REPS,
-               "cgaplan_s": statistics.median(r.wall_time_s for r in ours),
+               "cgaplan_s": statistics.median(r.run.wall_time_s for r in ours),
                "cgaplan_successes": sum(r.success for r in ours),
-               "cgaplan_dmin_all_m": [r.selected.dmin_all_m for r in ours],
+               "cgaplan_dmin_all_m": [r.selected.criteria.dmin_all_m for r in ours],
                "drake_s": statistics.median(r.wall_time_s for r in peer),
                "drake_runs_s": [r.wall_time_s for r in peer], "drake_success": drake.success,
                "drake_branches": drake.branches, "drake_completed": drake.completed,
                "niche_radius_rad": config.islands.niche_radius}
-        if drake.joint_path is not None and drake.criteria is not None:
-            gaps = [float(curve_distance(r.selected.joint_path[None], drake.joint_path[None])[0, 0])
+        if drake.joint_path_rad is not None and drake.criteria is not None:
+            gaps = [float(curve_distance(r.joint_path[None], drake.joint_path_rad[None])[0, 0])
                     for r in ours]
             row.update(drake_dmin_all_m=drake.criteria.dmin_all_m,
                        drake_max_deviation_m=drake.criteria.max_deviation_m,

@@ -185,7 +185,7 @@ class WaypointIK:
         return np.asarray(result.GetSolution(self.ik.q()))[idx]
 
     def follow(self, desired: np.ndarray, q1: np.ndarray) -> np.ndarray | None:
-        """The joint path ``(M, N_k)`` from first-knot joints ``q1`` along ``desired``, or None
+        """The joint path ``(N_k, M)`` from first-knot joints ``q1`` along ``desired``, or None
         when a waypoint fails."""
         path = [q1]
         for point in desired[1:]:
@@ -193,7 +193,7 @@ class WaypointIK:
             if q is None:
                 return None
             path.append(q)
-        return np.array(path).T
+        return np.array(path)
 
 
 @dataclass(frozen=True)
@@ -205,20 +205,38 @@ class DrakeResult:
     wall_time_s: float
     branches: int
     completed: int
-    joint_path: np.ndarray | None
+    joint_path_rad: np.ndarray | None  # (N_k, M)
     criteria: Criteria | None
 
     def to_json(self) -> dict:
         return {"success": self.success, "wall_time_s": self.wall_time_s, "branches": self.branches,
                 "completed": self.completed,
                 "criteria": None if self.criteria is None else self.criteria.to_json(),
-                "joint_path_rad": None if self.joint_path is None else self.joint_path.T.tolist()}
+                "joint_path_rad": None if self.joint_path_rad is None else self.joint_path_rad.tolist()}
+
+
+def unsupported(problem: Problem) -> list[str]:
+    """What of ``problem`` the peer does not model: it sees spheres and a position task only."""
+    out = []
+    if problem.shapes or problem.meshes:
+        out.append("obstacles other than spheres")
+    if problem.self_collision:
+        out.append("self-collision")
+    if problem.orientation.tracked:
+        out.append(f"a {problem.orientation.kind} task")
+    if problem.start is not None:
+        out.append("a start pose")
+    return out
 
 
 def plan_drake(problem: Problem, box_m: float = POSITION_BOX_M,
                same_branch_rad: float = SAME_BRANCH_RAD) -> DrakeResult:
     """Plan ``problem`` with Drake's per-waypoint IK; the wall time covers building the
-    plant, every solve and the assessment."""
+    plant, every solve and the assessment.  A problem with more than the peer models is a
+    ValueError (:func:`unsupported`)."""
+    missing = unsupported(problem)
+    if missing:
+        raise ValueError(f"{problem.name}: the Drake peer does not model {', '.join(missing)}")
     t0 = time.perf_counter()
     model = build_model(problem)
     firsts: list[np.ndarray] = []
@@ -233,8 +251,8 @@ def plan_drake(problem: Problem, box_m: float = POSITION_BOX_M,
         if path is not None:
             paths.append(path)
     sols = [assess(problem, p) for p in paths]
-    valid = [s for s in sols if s.valid]
-    best = max(valid or sols, key=lambda s: s.dmin_all_m, default=None)
+    valid = [s for s in sols if s.criteria.valid]
+    best = max(valid or sols, key=lambda s: s.criteria.dmin_all_m, default=None)
     return DrakeResult(success=bool(valid), wall_time_s=time.perf_counter() - t0, branches=len(firsts),
-                       completed=len(paths), joint_path=None if best is None else best.joint_path,
+                       completed=len(paths), joint_path_rad=None if best is None else best.joint_path_rad,
                        criteria=None if best is None else best.criteria)
