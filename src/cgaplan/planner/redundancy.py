@@ -117,8 +117,8 @@ def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
     differ by at most ``max_step_rad`` in every joint: ``(N_k - 1, S, S)``.
 
     >>> q = np.array([[[0.0], [0.4]], [[0.1], [1.0]]])
-    >>> steps_within(q, 0.5)[0].tolist()
-    [[True, False], [False, False]]
+    >>> steps_within(q, 0.5)[0].tolist()   # 0.4 is within 0.5 of both 0.0 and 0.1; 1.0 of neither
+    [[True, True], [False, False]]
     """
     a, b = q_rad[:, 1:], q_rad[:, :-1]
     ok = np.ones((q_rad.shape[1] - 1, q_rad.shape[0], q_rad.shape[0]), dtype=bool)
