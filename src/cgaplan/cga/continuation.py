@@ -1,0 +1,148 @@
+"""Continuation: individuals that follow one IK branch along the task, by damped least squares on FK.
+
+The CGA is good at choosing among branches and trading clearance against
+smoothness, poor at fine-tuning many coupled joints onto the path.  A memetic
+seed does the fine-tuning: from a joint vector at knot 0, Levenberg–Marquardt
+steps on FK (:mod:`cgaplan.model.dls`) converge it onto the task there; each next
+knot starts from the previous two (a secant predictor) and is refined by a few
+steps.  The result is chained IK, FK only, on the branch the start fell into:
+vectorised over many individuals at once, knot by knot.
+
+A path stops being followed where a knot does not converge, or would step more
+than the problem's ``max_joint_step`` (a jump: the branch ends or turns back
+there); the rest of it holds the last knot followed, which the GA then repairs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
+from cgaplan.model.problem import Problem
+from cgaplan.model.robot import into_limits
+
+FIRST_ITERATIONS = 60  # knot 0 starts anywhere in the limits
+NEXT_ITERATIONS = 8  # a later knot starts within a step of its solution
+PRECISION_FRACTION = 1e-6  # converged: the knot's residual (L1, metres) below this share of the tolerance
+DAMPING_START = 1e-3  # Levenberg–Marquardt lambda, in the residual's metres
+DAMPING_RANGE = (1e-9, 1e3)
+
+
+def limited_step(q: np.ndarray, jac: np.ndarray, r: np.ndarray, damping: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray) -> np.ndarray:
+    """The damped least-squares step (n, M) with the joints that sit on a limit and would step past
+    it left out (their Jacobian columns zeroed, the step solved again), so that the other joints
+    do the work instead of the clip undoing it.
+
+    >>> jac = np.array([[[1.0, 1.0]]])   # x = q1 + q2, q1 already at its upper limit 0
+    >>> limited_step(np.zeros((1, 2)), jac, np.array([[1.0]]), np.zeros(1), np.full(2, -1.0), np.array([0.0, 1.0]))
+    array([[0., 1.]])
+    """
+    step = damped_least_squares(jac, r, damping)
+    blocked = ((q <= lo) & (step < 0)) | ((q >= hi) & (step > 0))
+    if not blocked.any():
+        return step
+    return damped_least_squares(np.where(blocked[:, None, :], 0.0, jac), r, damping)
+
+
+def converge(problem: Problem, q: np.ndarray, knot: int, iterations: int, precision_m: float,
+             within_limits: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Joint vectors ``q`` (n, M) refined onto the task at ``knot``: ``(q, converged (n,))``.
+
+    Each row takes damped least-squares steps and keeps a step only when it lowers the
+    residual's L1 norm (its lambda falls after a kept step and rises after a refused
+    one), until that norm is at most ``precision_m`` or the ``iterations`` are spent.
+    ``within_limits``: the steps are kept inside the joint limits (:func:`limited_step`,
+    then clipped); otherwise they are free.
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> p = Problem("p", planar_2r(), np.array([[0.5, 0.5, 0.0]]), (0, 1), np.zeros((0, 3)), [])
+    >>> q, ok = converge(p, np.array([[0.3, 1.2], [-0.5, -1.2]]), 0, 30, 1e-12)
+    >>> ok.tolist(), (q.round(9) + 0.0).tolist()   # the elbow-up and elbow-down solutions
+    ([True, True], [[0.0, 1.570796327], [1.570796327, -1.570796327]])
+    """
+    lo, hi = (problem.limits[:, 0], problem.limits[:, 1]) if within_limits else (-np.inf, np.inf)
+    q = np.clip(np.array(q, dtype=float), lo, hi)
+    r, jac = residual_and_jacobian(problem, q, knot)
+    err = np.abs(r).sum(axis=-1)
+    lam = np.full(len(q), DAMPING_START)
+    for _ in range(iterations):
+        active = np.flatnonzero(err > precision_m)
+        if not active.size:
+            break
+        step = limited_step(q[active], jac[active], r[active], lam[active], lo, hi)
+        trial = np.clip(q[active] + step, lo, hi)
+        r_t, jac_t = residual_and_jacobian(problem, trial, knot)
+        err_t = np.abs(r_t).sum(axis=-1)
+        better = err_t < err[active]
+        kept = active[better]
+        q[kept], r[kept], jac[kept], err[kept] = trial[better], r_t[better], jac_t[better], err_t[better]
+        lam[active] = np.clip(np.where(better, lam[active] * 0.3, lam[active] * 10.0), *DAMPING_RANGE)
+    return q, err <= precision_m
+
+
+@dataclass(frozen=True, eq=False)
+class Followed:
+    """Joint paths followed along the task from their knot 0, one per start."""
+
+    joint_path_rad: np.ndarray  # (n, M, N_k): each holds its last knot followed to the end
+    knots_followed: np.ndarray  # (n,) how many knots, from knot 0, are on the task (0: knot 0 did not converge)
+
+
+def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float,
+           first_iterations: int = FIRST_ITERATIONS, next_iterations: int = NEXT_ITERATIONS) -> Followed:
+    """Chained IK from joint vectors ``q_start`` (n, M): knot 0 converged from them (and turned
+    into the limits, or not followed where it does not fit), each next knot
+    from the secant prediction ``2 q_{k-1} - q_{k-2}``, until a knot does not converge or would
+    step more than ``max_joint_step_rad`` in some joint from the one before."""
+    n, m = q_start.shape
+    precision_m = PRECISION_FRACTION * problem.tolerance
+    path = np.empty((n, m, problem.n_knots))
+    # knot 0 free of the limits, then turned by whole turns into them: clipped steps from a
+    # start anywhere in the limits end on a limit far more often than on the task
+    free, ok = converge(problem, q_start, 0, first_iterations, precision_m, within_limits=False)
+    prev = into_limits(free, problem.limits)
+    ok &= ((prev >= problem.limits[:, 0]) & (prev <= problem.limits[:, 1])).all(axis=-1)
+    before = prev.copy()
+    count = ok.astype(int)
+    path[:, :, 0] = prev
+    alive = np.flatnonzero(ok)
+    for k in range(1, problem.n_knots):
+        if not alive.size:
+            path[:, :, k:] = prev[:, :, None]
+            break
+        q_k, converged = converge(problem, 2 * prev[alive] - before[alive], k, next_iterations, precision_m)
+        good = converged & (np.abs(q_k - prev[alive]).max(axis=-1) <= max_joint_step_rad)
+        alive = alive[good]
+        before[alive] = prev[alive]
+        prev[alive] = q_k[good]
+        count[alive] += 1
+        path[:, :, k] = prev
+    return Followed(path, count)
+
+
+@dataclass(frozen=True, eq=False)
+class Continuation:
+    """Seeds a share of fresh individuals with followed paths (:func:`follow`)."""
+
+    problem: Problem
+    share: float  # of each block seeded, in [0, 1]
+
+    def seed(self, block: np.ndarray) -> np.ndarray:
+        """``block`` (n, M, N_k) with its first ``round(share * n)`` individuals replaced by the paths
+        followed from their own knot 0 (an anchor draw), where knot 0 converged."""
+        n = int(round(self.share * len(block)))
+        out = block.copy()
+        if n == 0:
+            return out
+        f = follow(self.problem, block[:n, :, 0], self.problem.max_joint_step)
+        took = np.flatnonzero(f.knots_followed > 0)
+        out[took] = f.joint_path_rad[took]
+        return out
+
+
+def make_continuation(problem: Problem, share: float) -> Continuation | None:
+    """The run's continuation seeding, or None where the share is 0 (the engine then runs as before it)."""
+    return Continuation(problem, share) if share > 0 else None
