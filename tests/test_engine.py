@@ -73,7 +73,10 @@ def fingerprint(run) -> str:
 @pytest.mark.parametrize("name", FINGERPRINTS)
 def test_same_seed_same_run_as_before_the_split(seed_problems, name):
     case, preset, over, seed, termination, generations, expected = FINGERPRINTS[name]
-    run = CGA(seed_problems[case], make_config(preset, **over), np.random.default_rng(seed)).run()
+    # the engine before the split had no continuation seeding: with its share at 0 the runs
+    # must hold bit for bit (the seeding draws nothing from the generator, so it adds no draws)
+    config = make_config(preset, **over, continuation_share=0.0)
+    run = CGA(seed_problems[case], config, np.random.default_rng(seed)).run()
     assert (run.termination, run.generations) == (termination, generations)
     assert fingerprint(run) == expected
 

@@ -78,6 +78,9 @@ class IslandsConfig(_Section):
     watch_factor: float = Field(50.0, ge=0, description=(
         "an island within this many tolerances of the path that is safer than the best "
         "solution keeps the run going"))
+    continuation_share: float = Field(0.0, ge=0, le=1, description=(
+        "share of each fresh island (or of the first population) that follows the task from its "
+        "knot 0 by damped least squares on FK (cgaplan.cga.continuation); 0: none"))
 
 
 class TerminationConfig(_Section):
@@ -192,7 +195,7 @@ PRESETS: dict[str, PlannerConfig] = {
             population=300, mutation_amplitude="deviation", mutation_coupled=True,
             mutation_centre="deviation", mutation_sigma_min=0.4, mutation_sigma_log=True,
             knotwise_rate=0.5, knotwise_elite=True, extend_rate=0.1, immigration_window=100),
-        islands=IslandsConfig(niches=4, niche_patience=40),
+        islands=IslandsConfig(niches=4, niche_patience=40, continuation_share=0.25),
         termination=TerminationConfig(stall_window=500, max_generations=2000, target_fitness=1.0),
     ),
 }

@@ -8,9 +8,11 @@ knot starts from the previous two (a secant predictor) and is refined by a few
 steps.  The result is chained IK, FK only, on the branch the start fell into:
 vectorised over many individuals at once, knot by knot.
 
-A path stops being followed where a knot does not converge, or would step more
-than the problem's ``max_joint_step`` (a jump: the branch ends or turns back
-there); the rest of it holds the last knot followed, which the GA then repairs.
+Every few knots are followed in turn and those between refined together, so
+that a whole path costs a few dozen vectorised FK calls.  A path stops being
+followed where a knot does not converge, or would step more than the problem's
+``max_joint_step`` (a jump: the branch ends or turns back there); the rest of it
+holds the last knot followed, which the GA then repairs.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from cgaplan.model.robot import into_limits
 
 FIRST_ITERATIONS = 60  # knot 0 starts anywhere in the limits
 NEXT_ITERATIONS = 8  # a later knot starts within a step of its solution
-PRECISION_FRACTION = 1e-6  # converged: the knot's residual (L1, metres) below this share of the tolerance
+STRIDE = 4  # knots followed in turn are this far apart; those between are refined all at once
+PRECISION_FRACTION = 1e-9  # converged: the residual (L1, metres) below this share of the tolerance (1e-12 m for 1 mm)
 DAMPING_START = 1e-3  # Levenberg–Marquardt lambda, in the residual's metres
 DAMPING_RANGE = (1e-9, 1e3)
 
@@ -47,9 +50,10 @@ def limited_step(q: np.ndarray, jac: np.ndarray, r: np.ndarray, damping: np.ndar
     return damped_least_squares(np.where(blocked[:, None, :], 0.0, jac), r, damping)
 
 
-def converge(problem: Problem, q: np.ndarray, knot: int, iterations: int, precision_m: float,
+def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_m: float,
              within_limits: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Joint vectors ``q`` (n, M) refined onto the task at ``knot``: ``(q, converged (n,))``.
+    """Joint vectors ``q`` (n, M) refined onto the task at ``knots`` (one, or one each):
+    ``(q, converged (n,))``.
 
     Each row takes damped least-squares steps and keeps a step only when it lowers the
     residual's L1 norm (its lambda falls after a kept step and rises after a refused
@@ -65,7 +69,8 @@ def converge(problem: Problem, q: np.ndarray, knot: int, iterations: int, precis
     """
     lo, hi = (problem.limits[:, 0], problem.limits[:, 1]) if within_limits else (-np.inf, np.inf)
     q = np.clip(np.array(q, dtype=float), lo, hi)
-    r, jac = residual_and_jacobian(problem, q, knot)
+    knots = np.broadcast_to(np.asarray(knots), (len(q),))
+    r, jac = residual_and_jacobian(problem, q, knots)
     err = np.abs(r).sum(axis=-1)
     lam = np.full(len(q), DAMPING_START)
     for _ in range(iterations):
@@ -74,7 +79,7 @@ def converge(problem: Problem, q: np.ndarray, knot: int, iterations: int, precis
             break
         step = limited_step(q[active], jac[active], r[active], lam[active], lo, hi)
         trial = np.clip(q[active] + step, lo, hi)
-        r_t, jac_t = residual_and_jacobian(problem, trial, knot)
+        r_t, jac_t = residual_and_jacobian(problem, trial, knots[active])
         err_t = np.abs(r_t).sum(axis=-1)
         better = err_t < err[active]
         kept = active[better]
@@ -91,35 +96,78 @@ class Followed:
     knots_followed: np.ndarray  # (n,) how many knots, from knot 0, are on the task (0: knot 0 did not converge)
 
 
-def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float,
+def stride_knots(n_knots: int, stride: int) -> np.ndarray:
+    """The knots followed in turn: every ``stride``-th, and the last.
+
+    >>> stride_knots(10, 4).tolist(), stride_knots(9, 4).tolist(), stride_knots(1, 4).tolist()
+    ([0, 4, 8, 9], [0, 4, 8], [0])
+    """
+    return np.unique(np.r_[np.arange(0, n_knots, stride), n_knots - 1])
+
+
+def first_failure(ok: np.ndarray) -> np.ndarray:
+    """Per row of ``ok`` (n, K), the index of its first False, or K where there is none.
+
+    >>> first_failure(np.array([[True, False, True], [True, True, True], [False, True, True]])).tolist()
+    [1, 3, 0]
+    """
+    return np.where(ok.all(axis=-1), ok.shape[-1], np.argmin(ok, axis=-1))
+
+
+def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, stride: int = STRIDE,
            first_iterations: int = FIRST_ITERATIONS, next_iterations: int = NEXT_ITERATIONS) -> Followed:
-    """Chained IK from joint vectors ``q_start`` (n, M): knot 0 converged from them (and turned
-    into the limits, or not followed where it does not fit), each next knot
-    from the secant prediction ``2 q_{k-1} - q_{k-2}``, until a knot does not converge or would
-    step more than ``max_joint_step_rad`` in some joint from the one before."""
+    """Chained IK from joint vectors ``q_start`` (n, M), up to the first knot that does not
+    converge or that steps more than ``max_joint_step_rad`` in some joint from the one before.
+
+    Knot 0 is converged from the starts free of the limits, then turned by whole turns
+    into them (a start whose solution does not fit is not followed): clipped steps from a
+    start anywhere in the limits end on a limit far more often than on the task.  Every
+    ``stride``-th knot (:func:`stride_knots`) is then converged in turn from the secant
+    prediction of the two before it; the knots between start from the joint-space
+    interpolation of their neighbours and are refined all at once.  Where a knot followed in
+    turn fails, the path stops at the one before it, up to ``stride - 1`` knots earlier than
+    following every knot would (the GA carries it on from there).
+    """
     n, m = q_start.shape
+    n_k, lim = problem.n_knots, problem.limits
     precision_m = PRECISION_FRACTION * problem.tolerance
-    path = np.empty((n, m, problem.n_knots))
-    # knot 0 free of the limits, then turned by whole turns into them: clipped steps from a
-    # start anywhere in the limits end on a limit far more often than on the task
     free, ok = converge(problem, q_start, 0, first_iterations, precision_m, within_limits=False)
-    prev = into_limits(free, problem.limits)
-    ok &= ((prev >= problem.limits[:, 0]) & (prev <= problem.limits[:, 1])).all(axis=-1)
+    prev = into_limits(free, lim)
+    ok &= ((prev >= lim[:, 0]) & (prev <= lim[:, 1])).all(axis=-1)
+    coarse = stride_knots(n_k, stride)
+    at = np.repeat(prev[:, :, None], len(coarse), axis=2)  # the coarse knots' joints, held past the last reached
+    reached = ok.astype(int)  # coarse knots reached
     before = prev.copy()
-    count = ok.astype(int)
-    path[:, :, 0] = prev
     alive = np.flatnonzero(ok)
-    for k in range(1, problem.n_knots):
+    for j in range(1, len(coarse)):
         if not alive.size:
-            path[:, :, k:] = prev[:, :, None]
             break
-        q_k, converged = converge(problem, 2 * prev[alive] - before[alive], k, next_iterations, precision_m)
-        good = converged & (np.abs(q_k - prev[alive]).max(axis=-1) <= max_joint_step_rad)
+        gap = coarse[j] - coarse[j - 1]
+        ratio = gap / (coarse[j - 1] - coarse[j - 2]) if j > 1 else 0.0  # the last gap may be shorter
+        guess = prev[alive] + ratio * (prev[alive] - before[alive])
+        q_j, converged = converge(problem, guess, int(coarse[j]), next_iterations, precision_m)
+        good = converged & (np.abs(q_j - prev[alive]).max(axis=-1) <= gap * max_joint_step_rad)
         alive = alive[good]
         before[alive] = prev[alive]
-        prev[alive] = q_k[good]
-        count[alive] += 1
-        path[:, :, k] = prev
+        prev[alive] = q_j[good]
+        at[alive, :, j:] = q_j[good][:, :, None]
+        reached[alive] += 1
+    seg = np.clip(np.searchsorted(coarse, np.arange(n_k), side="right") - 1, 0, max(len(coarse) - 2, 0))
+    nxt = np.minimum(seg + 1, len(coarse) - 1)
+    w = (np.arange(n_k) - coarse[seg]) / np.maximum(coarse[nxt] - coarse[seg], 1)
+    path = at[:, :, seg] * (1.0 - w) + at[:, :, nxt] * w
+    last = coarse[np.maximum(reached - 1, 0)]  # each start's last coarse knot reached
+    on = (np.arange(n_k) <= last[:, None]) & ok[:, None]
+    between = on & ~np.isin(np.arange(n_k), coarse)
+    rows, knots = np.nonzero(between)
+    if rows.size:
+        q_b, converged_b = converge(problem, path[rows, :, knots], knots, next_iterations, precision_m)
+        path[rows, :, knots] = q_b
+        on[rows[~converged_b], knots[~converged_b]] = False
+    on[:, 1:] &= np.abs(np.diff(path, axis=2)).max(axis=1) <= max_joint_step_rad
+    count = first_failure(on)
+    held = np.arange(n_k) >= np.maximum(count, 1)[:, None]
+    path = np.where(held[:, None, :], path[np.arange(n), :, np.maximum(count - 1, 0)][:, :, None], path)
     return Followed(path, count)
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from cgaplan.cga.archive import Archive, Candidate, comparison_knots
 from cgaplan.cga.config import PlannerConfig
+from cgaplan.cga.continuation import make_continuation
 from cgaplan.cga.islands import Islands, layout
 from cgaplan.cga.offspring import make_breeder
 from cgaplan.cga.recorder import History, Recorder, history_knots
@@ -79,14 +80,15 @@ class CGA:
         n_p = config.operators.population
         islands = layout(n_p, config.islands.niches)
         multi = len(islands) > 1
+        seeding = make_continuation(problem, config.islands.continuation_share)
         self.strategy: Strategy
         if multi:
             self.strategy = Islands(breeder, rng, evaluate, n_p, islands, archive, config.islands.niche_patience,
-                                    tolerance, clearance)
+                                    tolerance, clearance, seeding)
         else:
             self.strategy = SinglePopulation(breeder, rng, evaluate, n_p, archive, tolerance, clearance,
                                              config.operators.immigration_window,
-                                             config.operators.immigration_threshold)
+                                             config.operators.immigration_threshold, seeding)
         self.termination: AnyOf = stopping_rules(
             config.termination, tolerance, config.islands.watch_factor * tolerance,
             explore_rounds=len(islands) if multi else 0, stall_needs_solution=multi)

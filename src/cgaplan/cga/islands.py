@@ -23,6 +23,7 @@ import numpy as np
 
 from cgaplan.cga import operators as op
 from cgaplan.cga.archive import Archive, near
+from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
 from cgaplan.cga.state import Island, SearchState, settle
 from cgaplan.objective.reference import Evaluation
@@ -149,13 +150,15 @@ class Islands:
     patience: int  # generations an island may go without progress, or stay done
     tolerance_m: float
     needs_clearance: bool
+    continuation: Continuation | None = None  # seeds a share of each fresh island on the task
 
     def start(self) -> SearchState:
         """Each island anchored away from those before it, evaluated."""
         pop = np.empty((self.population, self.breeder.limits.shape[0], self.breeder.n_knots))
         for isl in self.layout:
             known = [pop[o.start] for o in self.layout if o.stop <= isl.start]
-            pop[isl.start:isl.stop] = anchored(self.breeder, self.rng, isl.size, known, self.archive.knots)
+            pop[isl.start:isl.stop] = self._seeded(anchored(self.breeder, self.rng, isl.size, known,
+                                                             self.archive.knots))
         return self._settle(0, pop, self.layout, self.archive, None, 0)
 
     def step(self, state: SearchState) -> SearchState:
@@ -172,10 +175,14 @@ class Islands:
         islands = list(rev.islands)
         for i in rev.retired:
             isl = islands[i]
-            new[isl.start:isl.stop] = anchored(self.breeder, self.rng, isl.size, known, self.archive.knots)
+            new[isl.start:isl.stop] = self._seeded(anchored(self.breeder, self.rng, isl.size, known,
+                                                             self.archive.knots))
             known.append(new[isl.start])
             islands[i] = Island(isl.start, isl.stop, gen + 1, last_progress=gen + 1)
         return self._settle(gen + 1, new, tuple(islands), rev.archive, state, fresh)
+
+    def _seeded(self, block: np.ndarray) -> np.ndarray:
+        return block if self.continuation is None else self.continuation.seed(block)
 
     def _settle(self, generation: int, pop: np.ndarray, islands: tuple[Island, ...], archive: Archive,
                 before: SearchState | None, fresh_retired: int) -> SearchState:

@@ -8,6 +8,7 @@ from typing import Callable
 import numpy as np
 
 from cgaplan.cga.archive import Archive
+from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
 from cgaplan.cga.state import Island, SearchState, Trace, settle
 from cgaplan.objective.reference import Evaluation
@@ -41,10 +42,13 @@ class SinglePopulation:
     needs_clearance: bool
     immigration_window: int
     immigration_threshold: float
+    continuation: Continuation | None = None  # seeds a share of the first population on the task
 
     def start(self) -> SearchState:
         """Step 1 and 2: a random population, evaluated."""
         pop = self.breeder.immigrants(self.rng, self.population)
+        if self.continuation is not None:
+            pop = self.continuation.seed(pop)
         return self._settle(0, pop, (Island(0, self.population, 0),), self.archive, None)
 
     def step(self, state: SearchState) -> SearchState:

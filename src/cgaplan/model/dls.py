@@ -34,8 +34,9 @@ def damped_least_squares(jac: np.ndarray, residual: np.ndarray, damping: np.ndar
     return np.einsum("...dm,...d->...m", jac, y)
 
 
-def orientation_residual(task: OrientationTask, rotations: np.ndarray, knot: int) -> np.ndarray:
-    """What tool rotations ``(..., 3, 3)`` lack of the desired orientation at ``knot``: ``(..., 3 | 2 | 0)``.
+def orientation_residual(task: OrientationTask, rotations: np.ndarray, knots) -> np.ndarray:
+    """What tool rotations ``(..., 3, 3)`` lack of the desired orientation at ``knots`` (an index, or
+    indices broadcasting with the rotations' leading shape): ``(..., 3 | 2 | 0)``.
 
     A pose: the rotation vector of ``R R_d^T``; an axis: ``z x a_d`` in the two
     directions normal to ``a_d`` (the spin about the axis is free); a position task:
@@ -50,15 +51,16 @@ def orientation_residual(task: OrientationTask, rotations: np.ndarray, knot: int
     [0.0, 0.0, 0.2]
     """
     if task.rotations is not None:
-        return rotation_vector(rotations @ task.rotations[knot].T)
+        return rotation_vector(rotations @ np.swapaxes(task.rotations[knots], -1, -2))
     if task.axes is not None:
-        a = task.axes[knot]
-        return np.cross(rotations[..., :, 2], a) @ normal_basis(a).T
+        a = task.axes[knots]
+        return np.einsum("...ij,...j->...i", normal_basis(a), np.cross(rotations[..., :, 2], a))
     return np.zeros(rotations.shape[:-2] + (0,))
 
 
-def knot_residual(problem: Problem, frames: np.ndarray, knot: int) -> np.ndarray:
-    """``desired - generated`` at ``knot`` for tool frames ``(..., 4, 4)``: ``(..., N + 3 | 2 | 0)``.
+def knot_residual(problem: Problem, frames: np.ndarray, knots) -> np.ndarray:
+    """``desired - generated`` at ``knots`` (as :func:`orientation_residual` takes them) for tool
+    frames ``(..., 4, 4)``: ``(..., N + 3 | 2 | 0)``.
 
     The tracked coordinates in metres, then ``-scale`` times the orientation residual
     (``scale = problem.orientation_scale_m_per_rad``, as E(i) weighs an angle).
@@ -68,16 +70,17 @@ def knot_residual(problem: Problem, frames: np.ndarray, knot: int) -> np.ndarray
     >>> knot_residual(p, tool_frame(p.robot, np.zeros(2)), 0).round(12).tolist()
     [0.0, 0.2]
     """
-    r = problem.desired_task[knot] - frames[..., list(problem.task), 3]
+    r = problem.desired_task[knots] - frames[..., list(problem.task), 3]
     if not problem.orientation.tracked:
         return r
-    r_o = orientation_residual(problem.orientation, frames[..., :3, :3], knot)
+    r_o = orientation_residual(problem.orientation, frames[..., :3, :3], knots)
     return np.concatenate([r, -problem.orientation_scale_m_per_rad * r_o], axis=-1)
 
 
-def residual_and_jacobian(problem: Problem, q: np.ndarray, knot: int,
+def residual_and_jacobian(problem: Problem, q: np.ndarray, knots,
                           step: float = JACOBIAN_STEP_RAD) -> tuple[np.ndarray, np.ndarray]:
-    """The residual ``r`` (..., D) at ``knot`` for joint vectors ``q`` (..., M), and the Jacobian of
+    """The residual ``r`` (..., D) at ``knots`` (an index, or one per joint vector) for joint vectors
+    ``q`` (..., M), and the Jacobian of
     the generated side, ``-dr/dq`` (..., D, M), by central differences: one FK call over ``q``
     and its 2M neighbours ``q +- step e_k``.
 
@@ -92,6 +95,6 @@ def residual_and_jacobian(problem: Problem, q: np.ndarray, knot: int,
     q = np.asarray(q, dtype=float)
     m = q.shape[-1]
     shifts = np.concatenate([np.zeros((1, m)), step * np.eye(m), -step * np.eye(m)])
-    r = knot_residual(problem, tool_frame(problem.robot, q[..., None, :] + shifts), knot)
+    r = knot_residual(problem, tool_frame(problem.robot, q[..., None, :] + shifts), np.asarray(knots)[..., None])
     jac = (r[..., 1 + m:, :] - r[..., 1:1 + m, :]) / (2 * step)  # -(r(q + h) - r(q - h)) / 2h
     return r[..., 0, :], np.swapaxes(jac, -1, -2)
