@@ -18,6 +18,7 @@ holds the last knot followed, which the GA then repairs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from cgaplan.model.robot import into_limits
 FIRST_ITERATIONS = 60  # knot 0 starts anywhere in the limits
 NEXT_ITERATIONS = 8  # a later knot starts within a step of its solution
 STRIDE = 4  # knots followed in turn are this far apart; those between are refined all at once
+SEED_PRECISION_FRACTION = 1e-6  # what seeding asks: 1 um for a tolerance of 1 mm
 PRECISION_FRACTION = 1e-9  # converged: the residual (L1, metres) below this share of the tolerance (1e-12 m for 1 mm)
 DAMPING_START = 1e-3  # Levenberg–Marquardt lambda, in the residual's metres
 DAMPING_RANGE = (1e-9, 1e3)
@@ -115,7 +117,8 @@ def first_failure(ok: np.ndarray) -> np.ndarray:
 
 
 def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, stride: int = STRIDE,
-           first_iterations: int = FIRST_ITERATIONS, next_iterations: int = NEXT_ITERATIONS) -> Followed:
+           precision_m: float | None = None, first_iterations: int = FIRST_ITERATIONS,
+           next_iterations: int = NEXT_ITERATIONS) -> Followed:
     """Chained IK from joint vectors ``q_start`` (n, M), up to the first knot that does not
     converge or that steps more than ``max_joint_step_rad`` in some joint from the one before.
 
@@ -126,11 +129,13 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
     prediction of the two before it; the knots between start from the joint-space
     interpolation of their neighbours and are refined all at once.  Where a knot followed in
     turn fails, the path stops at the one before it, up to ``stride - 1`` knots earlier than
-    following every knot would (the GA carries it on from there).
+    following every knot would (the GA carries it on from there).  A knot is on the task when
+    its residual's L1 norm is at most ``precision_m`` (default: :data:`PRECISION_FRACTION` of
+    the tolerance).
     """
     n, m = q_start.shape
     n_k, lim = problem.n_knots, problem.limits
-    precision_m = PRECISION_FRACTION * problem.tolerance
+    precision_m = PRECISION_FRACTION * problem.tolerance if precision_m is None else precision_m
     free, ok = converge(problem, q_start, 0, first_iterations, precision_m, within_limits=False)
     prev = into_limits(free, lim)
     ok &= ((prev >= lim[:, 0]) & (prev <= lim[:, 1])).all(axis=-1)
@@ -178,17 +183,25 @@ class Continuation:
     problem: Problem
     share: float  # of each block seeded, in [0, 1]
 
-    def seed(self, block: np.ndarray) -> np.ndarray:
-        """``block`` (n, M, N_k) with its first ``round(share * n)`` individuals replaced by the paths
-        followed from their own knot 0 (an anchor draw), where knot 0 converged."""
-        n = int(round(self.share * len(block)))
-        out = block.copy()
-        if n == 0:
+    def seed(self, pop: np.ndarray, blocks: Sequence[tuple[int, int]]) -> np.ndarray:
+        """``pop`` (N_p, M, N_k) with the first ``round(share * size)`` individuals of each block
+        ``[start, stop)`` replaced by the paths followed from their own knot 0 (an anchor draw),
+        where knot 0 converged; all blocks in one batch."""
+        rows = np.concatenate([np.arange(a, a + int(round(self.share * (b - a)))) for a, b in blocks]
+                              + [np.zeros(0, dtype=int)])
+        out = pop.copy()
+        if not rows.size:
             return out
-        f = follow(self.problem, block[:n, :, 0], self.problem.max_joint_step)
-        took = np.flatnonzero(f.knots_followed > 0)
-        out[took] = f.joint_path_rad[took]
+        f = follow(self.problem, pop[rows, :, 0], self.problem.max_joint_step, precision_m=self.precision_m)
+        took = f.knots_followed > 0
+        out[rows[took]] = f.joint_path_rad[took]
         return out
+
+    @property
+    def precision_m(self) -> float:
+        """How close a seed's knots come to the task: far below the tolerance, which is all the GA
+        and the polish need of them (a tighter one only costs iterations)."""
+        return SEED_PRECISION_FRACTION * self.problem.tolerance
 
 
 def make_continuation(problem: Problem, share: float) -> Continuation | None:
