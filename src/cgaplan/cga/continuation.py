@@ -69,7 +69,8 @@ def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_
     >>> ok.tolist(), (q.round(9) + 0.0).tolist()   # the elbow-up and elbow-down solutions
     ([True, True], [[0.0, 1.570796327], [1.570796327, -1.570796327]])
     """
-    lo, hi = (problem.limits[:, 0], problem.limits[:, 1]) if within_limits else (-np.inf, np.inf)
+    free = np.full(problem.n_joints, np.inf)
+    lo, hi = (problem.limits[:, 0], problem.limits[:, 1]) if within_limits else (-free, free)
     q = np.clip(np.array(q, dtype=float), lo, hi)
     knots = np.broadcast_to(np.asarray(knots), (len(q),))
     r, jac = residual_and_jacobian(problem, q, knots)
