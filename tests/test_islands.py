@@ -98,7 +98,8 @@ def test_review_recycles_merged_done_and_stale_islands_fittest_first():
 @pytest.fixture
 def started(seed_problems):
     def make(patience):
-        cfg = make_config("default", population=40, niches=4, niche_patience=patience)
+        # no continuation seeding: these follow islands that have not found the path yet
+        cfg = make_config("default", population=40, niches=4, niche_patience=patience, continuation_share=0.0)
         cga = CGA(seed_problems["2r-path1"], cfg, np.random.default_rng(3))
         return cga.strategy, cga.strategy.start()
     return make
