@@ -287,7 +287,9 @@ def test_export_and_branches_check_their_files(tmp_path, capsys):
 
 
 def test_json_to_stdout_keeps_stdout_parseable(capsys):
-    rc, out, err = run(capsys, "solve", "2r-path2", "--json", "-", "--max-generations", "5", "--no-polish")
+    # the paper's CGA (no continuation seeding) is not on the path after 5 generations: exit code 1
+    rc, out, err = run(capsys, "solve", "2r-path2", "--json", "-", "--max-generations", "5", "--no-polish",
+                       "--preset", "paper")
     assert rc == 1
     data = json.loads(out)
     assert data["generations"] == 5 and data["polish"]["enabled"] is False

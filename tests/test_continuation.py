@@ -134,20 +134,26 @@ def test_the_puma_reproduces_the_pose_at_every_knot_on_an_analytic_branch():
     assert np.all(on == on[:, :1])  # one branch along the whole path
 
 
+def seeded(c, pop, blocks):
+    out = pop.copy()
+    c.seed(out, blocks)
+    return out
+
+
 def test_seeding_replaces_the_share_that_reaches_the_task():
     prob = arc_problem(np.linspace(0.1, 1.4, 10))
     block = np.zeros((4, 2, 10))
     block[:, 0, :] = 0.4
     block[:, 1, :] = 1.2
-    out = Continuation(prob, 0.5).seed(block, [(0, 4)])
+    out = seeded(Continuation(prob, 0.5), block, [(0, 4)])
     t1, t2 = ik_2r(prob.desired[:, 0], prob.desired[:, 1], 0.5, 0.5, +1)
     np.testing.assert_allclose(out[:2], np.broadcast_to(np.stack([t1, t2]), (2, 2, 10)), rtol=0, atol=1e-5)
     np.testing.assert_array_equal(out[2:], block[2:])
     # two blocks of two: the first of each
-    np.testing.assert_array_equal(Continuation(prob, 0.5).seed(block, [(0, 2), (2, 4)])[[0, 2]], out[[0, 1]])
-    np.testing.assert_array_equal(Continuation(prob, 0.1).seed(block, [(0, 4)]), block)  # round(0.4) = 0 seeded
+    np.testing.assert_array_equal(seeded(Continuation(prob, 0.5), block, [(0, 2), (2, 4)])[[0, 2]], out[[0, 1]])
+    np.testing.assert_array_equal(seeded(Continuation(prob, 0.1), block, [(0, 4)]), block)  # round(0.4) = 0 seeded
     far = arc_problem(np.linspace(0.1, 1.4, 10), radius_m=1.5)
-    np.testing.assert_array_equal(Continuation(far, 1.0).seed(block, [(0, 4)]), block)  # nothing reached: kept
+    np.testing.assert_array_equal(seeded(Continuation(far, 1.0), block, [(0, 4)]), block)  # nothing reached: kept
 
 
 def test_the_share_is_configured_and_seeds_the_engine(seed_problems):

@@ -89,7 +89,8 @@ def test_interrupt_returns_the_best_so_far(seed_problems):
         if gen == 5:
             raise KeyboardInterrupt
 
-    cfg = make_config("default", population=50, max_generations=100)
+    # without continuation seeding, which would put it on the path before generation 5
+    cfg = make_config("default", population=50, max_generations=100, continuation_share=0.0)
     run = CGA(seed_problems["2r-path1"], cfg, np.random.default_rng(0), progress=progress).run()
     assert run.termination == "interrupted" and run.generations == 5
     assert run.population_best.joint_path.shape == (2, 100)

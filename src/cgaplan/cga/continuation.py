@@ -28,6 +28,7 @@ from cgaplan.model.robot import into_limits
 
 FIRST_ITERATIONS = 60  # knot 0 starts anywhere in the limits
 NEXT_ITERATIONS = 8  # a later knot starts within a step of its solution
+BATCH_ROWS = 256  # joint vectors refined at once between the knots followed in turn (bounds the memory)
 STRIDE = 4  # knots followed in turn are this far apart; those between are refined all at once
 SEED_PRECISION_FRACTION = 1e-6  # what seeding asks: 1 um for a tolerance of 1 mm
 PRECISION_FRACTION = 1e-9  # converged: the residual (L1, metres) below this share of the tolerance (1e-12 m for 1 mm)
@@ -166,10 +167,12 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
     on = (np.arange(n_k) <= last[:, None]) & ok[:, None]
     between = on & ~np.isin(np.arange(n_k), coarse)
     rows, knots = np.nonzero(between)
-    if rows.size:
-        q_b, converged_b = converge(problem, path[rows, :, knots], knots, next_iterations, precision_m)
-        path[rows, :, knots] = q_b
-        on[rows[~converged_b], knots[~converged_b]] = False
+    # in batches: each row's FK carries 2M + 1 tool frames, far more than a knot of an individual
+    for first in range(0, rows.size, BATCH_ROWS):
+        r_p, k_p = rows[first:first + BATCH_ROWS], knots[first:first + BATCH_ROWS]
+        q_b, converged_b = converge(problem, path[r_p, :, k_p], k_p, next_iterations, precision_m)
+        path[r_p, :, k_p] = q_b
+        on[r_p[~converged_b], k_p[~converged_b]] = False
     on[:, 1:] &= np.abs(np.diff(path, axis=2)).max(axis=1) <= max_joint_step_rad
     count = first_failure(on)
     held = np.arange(n_k) >= np.maximum(count, 1)[:, None]
@@ -184,19 +187,17 @@ class Continuation:
     problem: Problem
     share: float  # of each block seeded, in [0, 1]
 
-    def seed(self, pop: np.ndarray, blocks: Sequence[tuple[int, int]]) -> np.ndarray:
-        """``pop`` (N_p, M, N_k) with the first ``round(share * size)`` individuals of each block
-        ``[start, stop)`` replaced by the paths followed from their own knot 0 (an anchor draw),
+    def seed(self, pop: np.ndarray, blocks: Sequence[tuple[int, int]]) -> None:
+        """Write into ``pop`` (N_p, M, N_k), in place of the first ``round(share * size)`` individuals
+        of each block ``[start, stop)``, the paths followed from their own knot 0 (an anchor draw),
         where knot 0 converged; all blocks in one batch."""
         rows = np.concatenate([np.arange(a, a + int(round(self.share * (b - a)))) for a, b in blocks]
                               + [np.zeros(0, dtype=int)])
-        out = pop.copy()
         if not rows.size:
-            return out
+            return
         f = follow(self.problem, pop[rows, :, 0], self.problem.max_joint_step, precision_m=self.precision_m)
         took = f.knots_followed > 0
-        out[rows[took]] = f.joint_path_rad[took]
-        return out
+        pop[rows[took]] = f.joint_path_rad[took]
 
     @property
     def precision_m(self) -> float:

@@ -158,7 +158,7 @@ class Islands:
         for isl in self.layout:
             known = [pop[o.start] for o in self.layout if o.stop <= isl.start]
             pop[isl.start:isl.stop] = anchored(self.breeder, self.rng, isl.size, known, self.archive.knots)
-        pop = self._seeded(pop, self.layout)
+        self._seed(pop, self.layout)
         return self._settle(0, pop, self.layout, self.archive, None, 0)
 
     def step(self, state: SearchState) -> SearchState:
@@ -178,14 +178,13 @@ class Islands:
             new[isl.start:isl.stop] = anchored(self.breeder, self.rng, isl.size, known, self.archive.knots)
             known.append(new[isl.start])
             islands[i] = Island(isl.start, isl.stop, gen + 1, last_progress=gen + 1)
-        new = self._seeded(new, [islands[i] for i in rev.retired])
+        self._seed(new, [islands[i] for i in rev.retired])
         return self._settle(gen + 1, new, tuple(islands), rev.archive, state, fresh)
 
-    def _seeded(self, pop: np.ndarray, fresh: Sequence[Island]) -> np.ndarray:
-        """``pop`` with the continuation's share of each ``fresh`` island seeded on the task."""
-        if self.continuation is None or not fresh:
-            return pop
-        return self.continuation.seed(pop, [(isl.start, isl.stop) for isl in fresh])
+    def _seed(self, pop: np.ndarray, fresh: Sequence[Island]) -> None:
+        """The continuation's share of each ``fresh`` island of ``pop`` seeded on the task, in place."""
+        if self.continuation is not None and fresh:
+            self.continuation.seed(pop, [(isl.start, isl.stop) for isl in fresh])
 
     def _settle(self, generation: int, pop: np.ndarray, islands: tuple[Island, ...], archive: Archive,
                 before: SearchState | None, fresh_retired: int) -> SearchState:

@@ -48,7 +48,7 @@ class SinglePopulation:
         """Step 1 and 2: a random population, evaluated."""
         pop = self.breeder.immigrants(self.rng, self.population)
         if self.continuation is not None:
-            pop = self.continuation.seed(pop, [(0, self.population)])
+            self.continuation.seed(pop, [(0, self.population)])
         return self._settle(0, pop, (Island(0, self.population, 0),), self.archive, None)
 
     def step(self, state: SearchState) -> SearchState:
