@@ -23,6 +23,7 @@ import numpy as np
 
 from cgaplan.cga import operators as op
 from cgaplan.cga.archive import Archive, near
+from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
 from cgaplan.cga.state import Island, SearchState, settle
 from cgaplan.objective.reference import Evaluation
@@ -153,6 +154,7 @@ class Islands:
     patience: int  # generations an island may go without progress, or stay done
     tolerance_m: float
     needs_clearance: bool
+    continuation: Continuation | None = None  # seeds a share of each fresh island on the task
 
     def start(self) -> SearchState:
         """Each island anchored away from those before it, evaluated."""
@@ -160,6 +162,7 @@ class Islands:
         for isl in self.layout:
             known = [pop[o.start] for o in self.layout if o.stop <= isl.start]
             pop[isl.start:isl.stop] = anchored(self.breeder, self.rng, isl.size, known, self.archive.knots)
+        self._seed(pop, self.layout)
         return self._settle(0, pop, self.layout, self.archive, None, 0)
 
     def step(self, state: SearchState) -> SearchState:
@@ -179,7 +182,13 @@ class Islands:
             new[isl.start:isl.stop] = anchored(self.breeder, self.rng, isl.size, known, self.archive.knots)
             known.append(new[isl.start])
             islands[i] = Island(isl.start, isl.stop, gen + 1, last_progress=gen + 1)
+        self._seed(new, [islands[i] for i in rev.retired])
         return self._settle(gen + 1, new, tuple(islands), rev.archive, state, fresh)
+
+    def _seed(self, pop: np.ndarray, fresh: Sequence[Island]) -> None:
+        """The continuation's share of each ``fresh`` island of ``pop`` seeded on the task, in place."""
+        if self.continuation is not None and fresh:
+            self.continuation.seed(pop, [(isl.start, isl.stop) for isl in fresh])
 
     def _settle(self, generation: int, pop: np.ndarray, islands: tuple[Island, ...], archive: Archive,
                 before: SearchState | None, fresh_retired: int) -> SearchState:
