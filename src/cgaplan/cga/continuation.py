@@ -22,6 +22,8 @@ from typing import Sequence
 
 import numpy as np
 
+from cgaplan.cga.offspring import START_WIDTH_KNOTS
+from cgaplan.cga.operators import restore_start
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import into_limits
@@ -197,7 +199,12 @@ class Continuation:
             return
         f = follow(self.problem, pop[rows, :, 0], self.problem.max_joint_step, precision_m=self.precision_m)
         took = f.knots_followed > 0
-        pop[rows[took]] = f.joint_path_rad[took]
+        paths = f.joint_path_rad[took]
+        if self.problem.start is not None:
+            # knot 0 belongs to the robot, not to the search: a seed converged beside the start is
+            # pulled back to it as every other individual is (a start off the path stays off it)
+            paths = restore_start(paths, np.asarray(self.problem.start), self.problem.limits, START_WIDTH_KNOTS)
+        pop[rows[took]] = paths
 
     @property
     def precision_m(self) -> float:

@@ -14,11 +14,14 @@ from typing import Any
 import numpy as np
 
 
+START_TOLERANCE_RAD = 1e-9  # the first knot against a given start pose
+
+
 def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_limits=True,
                require_clearance: bool = True, dmin_swept_m=np.inf,
                max_deviation_between_knots_m=0.0, between_knots_tolerance_m: float | None = None,
                max_orientation_error_rad=0.0, orientation_tolerance_rad: float | None = None,
-               dmin_mesh_exact_m=np.inf):
+               dmin_mesh_exact_m=np.inf, start_error_rad=0.0):
     """A solution: on the path within tolerance, without a jump, within the limits and
     (unless ``require_clearance`` is off, as in the paper's own stopping rule) collision-free,
     at the knots (``collisions``) and over the whole motion between them (``dmin_swept_m``,
@@ -51,6 +54,8 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
         ok = ok & (np.asarray(max_deviation_between_knots_m) <= between_knots_tolerance_m)
     if orientation_tolerance_rad is not None:
         ok = ok & (np.asarray(max_orientation_error_rad) <= orientation_tolerance_rad)
+    # with a start pose, the path starts where the robot stands (to rounding)
+    ok = ok & (np.asarray(start_error_rad) <= START_TOLERANCE_RAD)
     return ok
 
 
@@ -86,6 +91,8 @@ class Criteria:
     # least exact (coal) distance of the links to the mesh obstacles' triangles over the knots;
     # inf: no mesh
     dmin_mesh_exact_m: float = math.inf
+    # with a start pose: the largest |q(knot 0) - start| over the joints (0: no start given)
+    start_error_rad: float = 0.0
 
     @property
     def within_tolerance(self) -> bool:
@@ -114,7 +121,8 @@ class Criteria:
                                max_orientation_error_rad=math.radians(self.max_orientation_error_deg),
                                orientation_tolerance_rad=(None if self.orientation_tolerance_deg is None
                                                           else math.radians(self.orientation_tolerance_deg)),
-                               dmin_mesh_exact_m=self.dmin_mesh_exact_m))
+                               dmin_mesh_exact_m=self.dmin_mesh_exact_m,
+                               start_error_rad=self.start_error_rad))
 
     def to_json(self) -> dict[str, Any]:
         """The criteria as written out: point numbers 1-based, verdicts spelled out."""
@@ -142,6 +150,7 @@ class Criteria:
             "max_orientation_error_deg": self.max_orientation_error_deg,
             "orientation_tolerance_deg": self.orientation_tolerance_deg,
             "dmin_mesh_exact_m": self.dmin_mesh_exact_m,
+            "start_error_rad": self.start_error_rad,
             "valid": self.valid,
         }
 

@@ -94,6 +94,7 @@ class Objective:
             max_orientation_error_deg=math.degrees(float(ev.max_orientation_error[0])),
             orientation_tolerance_deg=math.degrees(pr.orientation.tolerance_rad) if tracked else None,
             dmin_mesh_exact_m=exact_mesh_clearance(pr, q),
+            start_error_rad=0.0 if pr.start is None else float(np.abs(q[:, 0] - np.asarray(pr.start)).max()),
         )
 
 
