@@ -403,7 +403,7 @@ class ObstacleSpec(_Strict):
     radius: Distance
 
     def record(self, base_dir: Path | None = None) -> Sphere:
-        return Sphere(self.center, self.radius)
+        return Sphere(np.asarray(self.center), self.radius)
 
 
 class BoxBody(_Strict):
@@ -429,7 +429,7 @@ class CapsuleSpec(_Strict):
     capsule: CapsuleBody
 
     def record(self, base_dir: Path | None = None) -> Capsule:
-        return Capsule(self.capsule.a, self.capsule.b, self.capsule.radius)
+        return Capsule(np.asarray(self.capsule.a), np.asarray(self.capsule.b), self.capsule.radius)
 
 
 class CylinderBody(_Strict):
@@ -456,7 +456,7 @@ class PlaneSpec(_Strict):
     plane: PlaneBody
 
     def record(self, base_dir: Path | None = None) -> Plane:
-        return Plane(self.plane.point, self.plane.normal)
+        return Plane(np.asarray(self.plane.point), np.asarray(self.plane.normal))
 
 
 class MeshBody(_Strict):
@@ -488,8 +488,9 @@ def _obstacle_kind(v) -> str:
     """Which obstacle form a value is (the tag is capitalised, so error paths leave it out)."""
     if isinstance(v, dict):
         return next((k for k in _SHAPE_KEYS if k in v), "sphere").capitalize()
-    return {BoxSpec: "Box", CapsuleSpec: "Capsule", CylinderSpec: "Cylinder", PlaneSpec: "Plane",
-            MeshSpec: "Mesh"}.get(type(v), "Sphere")
+    kinds: dict[type, str] = {BoxSpec: "Box", CapsuleSpec: "Capsule", CylinderSpec: "Cylinder",
+                              PlaneSpec: "Plane", MeshSpec: "Mesh"}
+    return kinds.get(type(v), "Sphere")
 
 
 ObstacleField = Annotated[
@@ -641,11 +642,13 @@ class Scenario(_Strict):
         n = p.n_knots(default=100)  # its size was checked by parse_scenario
         task = list(self.task_axes)
         if p.builtin is not None:
+            assert n is not None  # n_knots gives a built-in path its default
             return SEED_PATHS[p.builtin](n, z=p.z), None
         if p.points is not None:
             raw = np.asarray(p.points, dtype=float)
             where = "path.points"
         else:
+            assert p.csv is not None  # PathSpec._source: exactly one of points, csv, builtin
             f = Path(p.csv)
             if not f.is_absolute() and base_dir is not None:
                 f = base_dir / f
@@ -836,17 +839,19 @@ def robot_spec(robot: Robot) -> dict:
     """A robot as the editable ``robot:`` mapping of a scenario file (angles in degrees)."""
     links = []
     for row in robot.rows:
-        link = {"alpha": _deg(row.alpha), "a": float(row.a), "d": float(row.d)}
+        link: dict[str, float | list[float]] = {"alpha": _deg(row.alpha), "a": float(row.a),
+                                                "d": float(row.d)}
         if row.offset:
             link["offset"] = _deg(row.offset)
         if row.is_joint:
             link["limits"] = [_deg(row.limits[0]), _deg(row.limits[1])]
         else:
+            assert row.fixed is not None  # what makes the row not a joint
             link["fixed"] = _deg(row.fixed)
         links.append(link)
     radius = [float(r) for r in robot.link_radius]
-    spec = {"name": robot.name, "dh": robot.convention, "angle_unit": "deg",
-            "link_radius": radius[0] if len(set(radius)) == 1 else radius, "links": links}
+    spec: dict[str, object] = {"name": robot.name, "dh": robot.convention, "angle_unit": "deg",
+                               "link_radius": radius[0] if len(set(radius)) == 1 else radius, "links": links}
     for key, xyz, rpy in (("tool", robot.tool, robot.tool_rpy_rad), ("base", robot.base, robot.base_rpy_rad)):
         if any(rpy):
             spec[key] = {"xyz": list(xyz), "rpy_deg": [_deg(a) for a in rpy]}

@@ -31,12 +31,16 @@ import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import TYPE_CHECKING, Iterable, Iterator
 
 import numpy as np
 
 from cgaplan.outputs.io import _default, finite_or_none
 from cgaplan.outputs.progress import TerminalBar
+
+if TYPE_CHECKING:  # cgaplan.cga loads numba: only run_one needs it at run time
+    from cgaplan.cga.config import PlannerConfig
+    from cgaplan.model.problem import Problem
 
 
 CONNECT_TIMEOUT_S = 10  # how long to try reaching a --scheduler address
@@ -56,8 +60,8 @@ class RunSpec:
     scenario: str  # as the user named it: a built-in name or a file path
     seed: int
     preset: str = "default"
-    problem: object | None = None  # cgaplan.problem.Problem
-    config: object | None = None  # cgaplan.cga.PlannerConfig
+    problem: Problem | None = None
+    config: PlannerConfig | None = None
     with_history: bool = False
     error: str | None = None
 
@@ -101,7 +105,7 @@ def plan_specs(refs: Iterable[str], seeds: Iterable[int], preset: str = "default
     return specs
 
 
-def writable(problem):
+def writable(problem: Problem) -> Problem:
     """The same problem with arrays of its own.
 
     Dask hands arrays over as read-only views of the message; the compiled kernel
@@ -124,6 +128,8 @@ def run_one(spec: RunSpec) -> dict:
     before = numba.get_num_threads()
     try:
         set_threads(1)  # one Dask thread per core already: more kernel threads would only contend
+        if spec.problem is None or spec.config is None:
+            raise ValueError("the run spec has neither a problem and a config nor an error")
         result = solve(writable(spec.problem), spec.config, seed=spec.seed)
         data = result.to_json(include_history=spec.with_history)
     except Exception as exc:  # noqa: BLE001 - a failed run must never stop the others
@@ -267,6 +273,7 @@ class JsonlWriter:
     def finish(self) -> None:
         """Every run is in: the file is complete."""
         if self.partial is not None:
+            assert self.target is not None  # __init__ sets partial exactly when target is a file
             self.fh.close()
             os.replace(self.partial, self.target)
 

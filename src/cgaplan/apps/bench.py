@@ -33,7 +33,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NotRequired, TypedDict
 
 import numpy as np
 
@@ -113,6 +113,7 @@ def machine_info(threads: int) -> dict:
                     break
     except OSError:
         pass
+    usable: int | None
     try:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:
@@ -199,24 +200,54 @@ def bench_generation(plan: Plan) -> list[dict]:
 
 
 # --- (c) time to success -----------------------------------------------------------------
+class SeedRun(TypedDict):
+    """One seed of (c): its in-process solve, then (the ``process_`` keys) the same as a whole process."""
+
+    seed: int
+    success: bool
+    wall_s: float
+    generations: int
+    termination: str
+    max_deviation_m: float
+    dmin_all_m: float
+    process_s: NotRequired[float]
+    process_rc: NotRequired[int]
+    process_error: NotRequired[str]  # the end of its stderr, when the process did not run to an answer
+
+
+class SuccessRow(TypedDict):
+    """One scenario of (c): its seeds, then (once every process has run) their summary."""
+
+    scenario: str
+    runs: list[SeedRun]
+    seeds: NotRequired[int]
+    successes: NotRequired[int]
+    process_successes: NotRequired[int]
+    median_s: NotRequired[float]
+    worst_s: NotRequired[float]
+    process_median_s: NotRequired[float]
+    process_worst_s: NotRequired[float]
+    median_generations: NotRequired[float]
+
+
 def _solve_cmd(name: str, seed: int, threads: int | None = None) -> list[str]:
     cmd = [sys.executable, "-m", "cgaplan", "solve", name, "--seed", str(seed)]
     return cmd + (["--threads", str(threads)] if threads else [])
 
 
 def bench_success(plan: Plan, threads: int | None = None,
-                  log: Callable[[str], None] = lambda s: None) -> list[dict]:
+                  log: Callable[[str], None] = lambda s: None) -> list[SuccessRow]:
     """Per scenario and seed: in-process ``solve`` wall time, then a whole fresh process.
 
     ``log`` hears one line per run: this section takes minutes.
     """
     from cgaplan.planner.plan import solve
 
-    rows = []
+    rows: list[SuccessRow] = []
     for name in SCENARIOS:
         sc, problem = _load(name)
         config = sc.config("default")
-        runs = []
+        runs: list[SeedRun] = []
         for seed in range(plan.seeds):
             t0 = time.perf_counter()
             res = solve(problem, config, seed=seed)
@@ -242,12 +273,12 @@ def bench_success(plan: Plan, threads: int | None = None,
                 r["process_error"] = proc.stderr.decode(errors="replace").strip()[-500:]
     for row in rows:
         ok = [r for r in row["runs"] if r["success"]]
-        wall = [r["wall_s"] for r in row["runs"]]
-        proc = [r["process_s"] for r in row["runs"]]
+        wall_s = [r["wall_s"] for r in row["runs"]]
+        process_s = [r["process_s"] for r in row["runs"]]
         row.update({"seeds": len(row["runs"]), "successes": len(ok),
                     "process_successes": sum(r["process_rc"] == 0 for r in row["runs"]),
-                    "median_s": statistics.median(wall), "worst_s": max(wall),
-                    "process_median_s": statistics.median(proc), "process_worst_s": max(proc),
+                    "median_s": statistics.median(wall_s), "worst_s": max(wall_s),
+                    "process_median_s": statistics.median(process_s), "process_worst_s": max(process_s),
                     "median_generations": statistics.median(r["generations"] for r in row["runs"])})
     return rows
 
@@ -502,10 +533,11 @@ def run(quick: bool = False, threads: int | None = None,
     plan = QUICK if quick else FULL
     threads = set_threads(threads)
     t0 = time.perf_counter()
-    out = {"quick": quick, "machine": machine_info(threads)}
+    machine = machine_info(threads)
+    out = {"quick": quick, "machine": machine}
     log("(a) evaluation: numpy reference vs fused kernel")
     out["evaluation"] = bench_evaluation(plan, threads)
-    out["machine"]["threading_layer"] = _threading_layer()
+    machine["threading_layer"] = _threading_layer()
     log("(b) whole generation")
     out["generation"] = bench_generation(plan)
     log(f"(c) time to success, {plan.seeds} seeds per case, in-process and whole process")
@@ -518,7 +550,7 @@ def run(quick: bool = False, threads: int | None = None,
     out["memory"] = bench_memory(threads=threads)
     log("(g) peers: Drake per-waypoint IK")
     out["peers"] = bench_peers(threads)
-    out["machine"]["load_average_end"] = list(os.getloadavg())
+    machine["load_average_end"] = list(os.getloadavg())
     out["bench_wall_s"] = time.perf_counter() - t0
     return out
 

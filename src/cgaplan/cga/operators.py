@@ -304,8 +304,8 @@ def differential_bump(rng: np.random.Generator, children: np.ndarray, donors_a: 
     Applied to each child with probability ``rate``.
     """
     n, m, n_k = children.shape
-    hit = rng.random(n) < rate
-    f = rng.uniform(0.0, 1.0, size=n) * hit
+    hit = rng.random((n,)) < rate
+    f = rng.uniform(0.0, 1.0, size=(n,)) * hit
     mu = sample_centres(rng, (n,), n_k, centre_weights)
     sigma = sample_widths(rng, n, *widths)
     bump = gaussian_bumps(mu, sigma, n_k)[:, None, :]

@@ -661,4 +661,5 @@ def puma560_full(link_radius: float = 0.0, tool: tuple[float, float, float] = (0
                  tool=tool, tool_rpy_rad=tool_rpy_rad, analytic_ik=ik)
 
 
-BUILTIN_ROBOTS = {"planar-2r": planar_2r, "puma560": puma560, "puma560-full": puma560_full}
+BUILTIN_ROBOTS: dict[str, Callable[..., Robot]] = {"planar-2r": planar_2r, "puma560": puma560,
+                                                   "puma560-full": puma560_full}

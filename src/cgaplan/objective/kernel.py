@@ -528,9 +528,11 @@ class FastEvaluator:
 
 def set_threads(n: int | None) -> int:
     """Use ``n`` threads (default: NUMBA_NUM_THREADS if set, else every core); returns the count."""
+    # numba.config sets its attributes at import from the environment, out of mypy's sight
+    max_threads: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
     if n is None:
         env = os.environ.get("NUMBA_NUM_THREADS")
-        n = int(env) if env else numba.config.NUMBA_NUM_THREADS
-    n = max(1, min(int(n), numba.config.NUMBA_NUM_THREADS))
+        n = int(env) if env else max_threads
+    n = max(1, min(int(n), max_threads))
     numba.set_num_threads(n)
     return n

@@ -40,6 +40,7 @@ class Objective:
         self.jump_penalty = float(jump_penalty)
         self.backend = backend
         self._equations: Callable[[np.ndarray], Evaluation]
+        self._jumps: Callable[[np.ndarray, float], np.ndarray]
         if backend == "numba":
             from cgaplan.objective.kernel import FastEvaluator
             self._equations = FastEvaluator(problem)
@@ -62,6 +63,7 @@ class Objective:
         """All criteria of one joint path ``(M, N_k)``, the motion between knots included."""
         q = np.asarray(joint_path, dtype=float)
         ev = self(q[None])
+        assert ev.jumps is not None  # __call__ always counts them
         pr = self.problem
         # the meshes enter the swept check as their cover boxes, which contain them: a positive
         # certified swept clearance to the cover certifies the mesh clear between the knots too
