@@ -32,9 +32,25 @@ from cgaplan.objective.reference import clearance
 from cgaplan.planner.polish import damped_least_squares
 
 
+TASK_ORIENTATION_DOF = {"position": 0, "axis": 2, "pose": 3}  # what an orientation task adds to the positions
+
+
+def task_dof(problem: Problem) -> int:
+    """How many coordinates the task fixes: the tracked positions, plus 2 for an axis (the spin
+    about it stays free) or 3 for a whole pose.
+
+    >>> from cgaplan.scenario import load_scenario
+    >>> sc, base = load_scenario("2r-path1"); task_dof(sc.compile(base))
+    2
+    """
+    return len(problem.task) + TASK_ORIENTATION_DOF[problem.orientation.kind]
+
+
 def is_redundant(problem: Problem) -> bool:
-    """Whether the task leaves the arm freedom: more joints than tracked coordinates."""
-    return problem.n_joints > len(problem.task)
+    """Whether this stage applies: the task leaves the arm freedom (more joints than the
+    coordinates it fixes) and tracks positions only (the self-motion samples here follow the
+    position Jacobian; an axis task's free spin is left to the CGA)."""
+    return problem.orientation.kind == "position" and problem.n_joints > task_dof(problem)
 
 
 def joint_travel(joint_path_rad: np.ndarray) -> float:
