@@ -75,6 +75,8 @@ class IslandsConfig(_Section):
     niche_radius: float = Field(0.3, gt=0, description="radians, mean joint-angle distance")
     niche_patience: int = Field(0, ge=0,
                                 description="generations an island may go without improving")
+    explore_rounds: int = Field(1, ge=1, description=(
+        "full rounds of fresh islands that must find nothing new before the tolerance rule stops"))
     watch_factor: float = Field(50.0, ge=0, description=(
         "an island within this many tolerances of the path that is safer than the best "
         "solution keeps the run going"))

@@ -91,7 +91,7 @@ class CGA:
                                              config.operators.immigration_threshold, seeding)
         self.termination: AnyOf = stopping_rules(
             config.termination, tolerance, config.islands.watch_factor * tolerance,
-            explore_rounds=len(islands) if multi else 0, stall_needs_solution=multi)
+            explore_rounds=config.islands.explore_rounds * len(islands) if multi else 0, stall_needs_solution=multi)
 
     def run(self) -> RunResult:
         t0 = time.perf_counter()
