@@ -100,11 +100,11 @@ class _Console(Console):
 
 
 def err_console() -> Console:
-    return _Console(stderr=True, soft_wrap=True, width=None if sys.stderr.isatty() else 130)
+    return _Console(stderr=True, soft_wrap=True, width=None if sys.stderr.isatty() else 160)
 
 
 def out_console() -> Console:
-    return _Console(soft_wrap=True, width=None if sys.stdout.isatty() else 130)
+    return _Console(soft_wrap=True, width=None if sys.stdout.isatty() else 160)
 
 
 def print_closed_ok(show: Callable[[], object]) -> None:

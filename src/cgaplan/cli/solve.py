@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
 from rich.console import Console
-from rich.table import Table
+from rich.table import Column, Table
 
 from cgaplan.cli.options import (require_extra, MaxGenerations, Preset, Seed, Threads, check_outputs, err_console, error_line,
                                  fail, flag, out_console, print_closed_ok, write_output)
@@ -126,7 +126,10 @@ def _yes(flag: bool) -> str:
 def solutions_table(result: PlanResult) -> Table:
     """The distinct solutions with every criterion that decides validity, and the branch where known."""
     has_branch = any(s.branch for s in result.solutions)
-    t = Table("", *(["branch"] if has_branch else []), "fitness", "max dev mm", "D_minAll m", "point",
+    # a branch name is the answer a reader looks for: never cut it
+    branch = [Column("branch", no_wrap=True, min_width=max(len(s.branch.label) for s in result.solutions
+                                                            if s.branch is not None))] if has_branch else []
+    t = Table("", *branch, "fitness", "max dev mm", "D_minAll m", "point",
               "centre m", "swept m", "collisions", "in limits", "no jump", "valid", title="distinct solutions")
     for k, s in enumerate(result.solutions, start=1):
         c = s.criteria
