@@ -127,9 +127,9 @@ def solutions_table(result: PlanResult) -> Table:
     """The distinct solutions with every criterion that decides validity, and the branch where known."""
     has_branch = any(s.branch for s in result.solutions)
     # a branch name is the answer a reader looks for: never cut it
-    branch = [Column("branch", no_wrap=True, min_width=max(len(s.branch.label) for s in result.solutions
-                                                            if s.branch is not None))] if has_branch else []
-    t = Table("", *branch, "fitness", "max dev mm", "D_minAll m", "point",
+    branch_column = [Column("branch", no_wrap=True, min_width=max(len(s.branch.label) for s in result.solutions
+                                                                   if s.branch is not None))] if has_branch else []
+    t = Table("", *branch_column, "fitness", "max dev mm", "D_minAll m", "point",
               "centre m", "swept m", "collisions", "in limits", "no jump", "valid", title="distinct solutions")
     for k, s in enumerate(result.solutions, start=1):
         c = s.criteria

@@ -36,6 +36,7 @@ from typing import Literal
 import numpy as np
 
 from cgaplan.model.closed_form import planar_2r_branches, puma_wrist_branches
+from cgaplan.model.task import rpy_to_matrix
 
 Convention = Literal["standard", "modified"]
 Matrix4 = tuple[tuple[float, ...], ...]
@@ -87,15 +88,7 @@ def rpy_matrix(rpy_rad) -> np.ndarray:
     >>> (np.round(rpy_matrix([np.pi / 2, 0.0, np.pi / 2]) @ [0.0, 1.0, 0.0], 12) + 0.0).tolist()
     [0.0, 0.0, 1.0]
     """
-    roll, pitch, yaw = (float(a) for a in rpy_rad)
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
+    return rpy_to_matrix(np.asarray(rpy_rad, dtype=float).reshape(3))
 
 
 def pose_matrix(xyz_m, rpy_rad) -> np.ndarray:

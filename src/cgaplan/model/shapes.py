@@ -30,6 +30,7 @@ import numpy as np
 from numba import njit
 
 from cgaplan.model.geometry import centre_distance, cylisphere_sphere_distance
+from cgaplan.model.task import rpy_to_matrix
 
 # inline="always": the kernel's loop over obstacles gets the body, not a call;
 # error_model="numpy": no zero-division checks, as in the kernel (none can trigger here).
@@ -99,14 +100,7 @@ def rpy_matrix(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
            [1., 0., 0.],
            [0., 1., 0.]])
     """
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
-    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
+    return rpy_to_matrix(np.array([roll_rad, pitch_rad, yaw_rad], dtype=float))
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cgaplan.model.kinematics import end_effector, jacobian_position, tool_frame
-from cgaplan.model.problem import OrientationTask, Problem
-from cgaplan.model.task import normal_basis, rotation_vector
+from cgaplan.model.dls import damped_least_squares, orientation_residual
+from cgaplan.model.problem import Problem
 from cgaplan.objective.reference import knot_deviation, orientation_error
 
 
@@ -28,42 +28,6 @@ class PolishOutcome:
     joint_path_rad: np.ndarray  # (N_k, M)
     iterations: int
     max_change_rad: float
-
-
-def damped_least_squares(jac: np.ndarray, residual: np.ndarray, damping: np.ndarray) -> np.ndarray:
-    """Step ``J^T (J J^T + lambda^2 I)^-1 r`` for stacks of ``J`` (..., N, M) and ``r`` (..., N).
-
-    >>> J = np.array([[[1.0, 0.0], [0.0, 2.0]]])
-    >>> damped_least_squares(J, np.array([[1.0, 2.0]]), np.array([0.0])).round(12).tolist()
-    [[1.0, 1.0]]
-    """
-    n = jac.shape[-2]
-    a = jac @ np.swapaxes(jac, -1, -2) + (damping**2)[..., None, None] * np.eye(n)
-    y = np.linalg.solve(a, residual[..., None])[..., 0]
-    return np.einsum("...nm,...n->...m", jac, y)
-
-
-def orientation_residual(task: OrientationTask, rotations: np.ndarray, knots: np.ndarray) -> np.ndarray:
-    """What the tool rotations ``(n, 3, 3)`` at ``knots`` (n,) lack of the desired orientation, ``(n, 3 or 2)``.
-
-    A pose: the rotation vector of ``R R_d^T`` (the turn, in the world, from the desired
-    rotation to the tool's).  An axis: the cross product ``z x a_d`` of the tool's z axis
-    and the desired axis, in the two directions normal to ``a_d`` (:func:`normal_basis`;
-    its third component, along ``a_d``, is always zero); the spin about the axis is free.
-    Each is zero where the knot's orientation is met and has the angle error for length,
-    or its sine for an axis.
-
-    >>> from cgaplan.model.task import rpy_to_matrix
-    >>> axis = OrientationTask("axis", axes=np.array([[0.0, 0.0, 1.0]]))
-    >>> orientation_residual(axis, rpy_to_matrix([[0.0, 0.1, 0.0]]), np.array([0])).round(12).tolist()
-    [[-0.099833416647, 0.0]]
-    """
-    if task.rotations is not None:
-        return rotation_vector(rotations @ np.swapaxes(task.rotations[knots], -1, -2))
-    if task.axes is not None:
-        a = task.axes[knots]
-        return np.einsum("nij,nj->ni", normal_basis(a), np.cross(rotations[..., :, 2], a))
-    return np.zeros((len(knots), 0))
 
 
 def task_residual(problem: Problem, q: np.ndarray, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

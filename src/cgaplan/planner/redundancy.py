@@ -29,7 +29,7 @@ import numpy as np
 from cgaplan.model.kinematics import end_effector, jacobian_position
 from cgaplan.model.problem import Problem
 from cgaplan.objective.reference import clearance
-from cgaplan.planner.polish import damped_least_squares
+from cgaplan.model.dls import damped_least_squares
 
 
 TASK_ORIENTATION_DOF = {"position": 0, "axis": 2, "pose": 3}  # what an orientation task adds to the positions
