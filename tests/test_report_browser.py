@@ -159,7 +159,8 @@ def test_viewer_draws_the_pages_data_under_node(tmp_path):
     drawn = json.loads(proc.stdout)["run"]
     assert drawn["frames"] == 1  # the first frame; the animation waits for requestAnimationFrame
     view = json.loads(data)["views"]["run"]
-    n_links = len(view["chain"][0]) - 1
+    n_links = len(view["links"])
+    assert len(view["clearance"]) == len(view["chain"]) and view["safety_m"] == problem.safety_distance
     # one arc per sphere, two joint dots per link and the tool's dot; a stroke per link, path and grid line
     assert drawn["calls"]["arc"] == len(problem.obstacle_radii) + 2 * n_links + 1
     assert drawn["calls"]["stroke"] > n_links and drawn["calls"]["fillText"] >= 3

@@ -27,6 +27,7 @@ from cgaplan import __version__
 from cgaplan.analysis.labels import labelled
 from cgaplan.model.kinematics import chain_points
 from cgaplan.model.problem import Problem
+from cgaplan.objective.reference import evaluate
 from cgaplan.outputs.figures import FIGURE_SIZE_PX, Figure, run_figures, scene_bounds, shape_outlines
 from cgaplan.outputs.io import _default, atomic_write_text, finite_or_none
 from cgaplan.records import PlanResult, Solution
@@ -89,6 +90,11 @@ def view_data(problem: Problem, joint_path_rad: np.ndarray, title: str) -> dict:
         "obstacles": [{"c": c.tolist(), "r": float(r)} for c, r in
                       zip(problem.obstacle_centres, problem.obstacle_radii)],
         "link_radius": [float(r) for r in problem.link_radii],
+        "links": problem.robot.chain.link_ends.tolist(),
+        # the least clearance at each knot, so the view can show the colliding (or too close) poses
+        "clearance": [None if not np.isfinite(c) else round(float(c), 6) for c in
+                      evaluate(problem, np.asarray(joint_path_rad, dtype=float).T[None]).knot_clearance[0]],
+        "safety_m": float(problem.safety_distance),
         "shapes": [{"kind": kind, "line": np.round(line, 6).tolist()}
                    for kind, line in shape_outlines(problem, *scene_bounds(problem, pts))],
     }

@@ -34,6 +34,12 @@
     // planes are squares sized to the rest of the scene: they do not grow it
     shapes.forEach(function (s) { if (s.kind !== "plane") { s.line.forEach(function (p) { grow(p, 0); }); } });
     var SHAPE_COLOR = { box: "#8c564b", cylinder: "#9467bd", capsule: "#e377c2", plane: "#7f7f7f", mesh: "#bcbd22" };
+    var ARM_COLOR = { clear: "#2c5d8f", close: "#ff9f1c", collision: "#d62728" };
+    var links = v.links || v.chain[0].slice(1).map(function (_, j) { return [j, j + 1]; });
+    var closest = 0;  // the knot of least clearance
+    (v.clearance || []).forEach(function (c, k) {
+      if (c !== null && (v.clearance[closest] === null || c < v.clearance[closest])) { closest = k; }
+    });
     var centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
     var radius = Math.max(1e-3, 0.5 * Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]));
     var floorZ = v.planar ? 0 : lo[2];
@@ -87,6 +93,33 @@
       });
     }
 
+    // the legend: what each colour is
+    function legend() {
+      var rows = [["arm", ARM_COLOR.clear], ["arm, closer than the safety distance", ARM_COLOR.close],
+                  ["arm, colliding", ARM_COLOR.collision], ["desired path (dashed)", "#333"],
+                  ["traced tool path", "#ff7f0e"], ["closest pose", "#d62728"]];
+      if (v.obstacles.length) { rows.push(["sphere", "#c0392b"]); }
+      Object.keys(SHAPE_COLOR).forEach(function (k) {
+        if (shapes.some(function (s) { return s.kind === k; })) { rows.push([k, SHAPE_COLOR[k]]); }
+      });
+      ctx.font = "11px sans-serif";
+      rows.forEach(function (r, i) {
+        var y = 14 + 14 * i;
+        ctx.fillStyle = r[1]; ctx.fillRect(W - 190, y - 8, 10, 10);
+        ctx.fillStyle = "#333"; ctx.fillText(r[0], W - 175, y + 1);
+      });
+    }
+
+    // a scale bar of a round length, at the scene's centre depth
+    function scaleBar() {
+      var pxPerM = zoom * 0.6 * Math.min(W, H) / radius;
+      var len = Math.pow(10, Math.floor(Math.log10(120 / pxPerM)));
+      [5, 2, 1].some(function (f) { if (f * len * pxPerM <= 120) { len *= f; return true; } return false; });
+      var px = len * pxPerM, x = W - 20 - px, y = H - 16;
+      ctx.fillStyle = "#333"; ctx.fillRect(x, y, px, 3);
+      ctx.font = "11px sans-serif"; ctx.fillText((len >= 1 ? len.toFixed(0) + " m" : (len * 1000).toFixed(0) + " mm"), x, y - 4);
+    }
+
     function draw() {
       ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
       ctx.fillStyle = BG; ctx.fillRect(0, 0, W, H);
@@ -108,25 +141,38 @@
         } });
       });
       var pts = v.chain[knot];
-      for (var j = 0; j + 1 < pts.length; j++) {
+      var c = v.clearance ? v.clearance[knot] : null;  // null: no obstacle
+      var state = c === null ? "clear" : (c <= 0 ? "collision" : (c < v.safety_m ? "close" : "clear"));
+      var armColor = ARM_COLOR[state];
+      links.forEach(function (ends, j) {
         (function (a, b, rl) {
           var pa = project(a), pb = project(b);
           items.push({ depth: (pa.depth + pb.depth) / 2, paint: function () {
             ctx.beginPath(); ctx.moveTo(pa.x, pa.y); ctx.lineTo(pb.x, pb.y);
-            ctx.strokeStyle = "#2c5d8f"; ctx.lineCap = "round";
+            ctx.strokeStyle = armColor; ctx.lineCap = "round";
             ctx.lineWidth = Math.max(5, 2 * rl * (pa.s + pb.s) / 2); ctx.stroke();
             [pa, pb].forEach(function (q) {
               ctx.beginPath(); ctx.arc(q.x, q.y, 4, 0, 2 * Math.PI); ctx.fillStyle = "#17324d"; ctx.fill();
             });
           } });
-        })(pts[j], pts[j + 1], v.link_radius[Math.min(j, v.link_radius.length - 1)] || 0);
-      }
+        })(pts[ends[0]], pts[ends[1]], v.link_radius[Math.min(j, v.link_radius.length - 1)] || 0);
+      });
       items.sort(function (a, b) { return b.depth - a.depth; });
       items.forEach(function (it) { it.paint(); });
       var e = project(pts[pts.length - 1]);
       ctx.beginPath(); ctx.arc(e.x, e.y, 5, 0, 2 * Math.PI); ctx.fillStyle = "#ff7f0e"; ctx.fill();
+      // the closest pose of the whole motion, marked on the traced path
+      var qk = project(traced[closest]);
+      ctx.fillStyle = "#d62728"; ctx.fillRect(qk.x - 4, qk.y - 4, 8, 8);
       ctx.fillStyle = "#333"; ctx.font = "13px sans-serif";
       ctx.fillText(v.title, 10, 18);
+      if (state !== "clear") {
+        ctx.fillStyle = ARM_COLOR[state]; ctx.font = "bold 12px sans-serif";
+        ctx.fillText(state === "collision" ? "collision at this pose" : "closer than the safety distance", 10, 36);
+      }
+      legend();
+      scaleBar();
+      ctx.fillStyle = "#777"; ctx.font = "11px sans-serif";
       ctx.fillStyle = "#777"; ctx.font = "11px sans-serif";
       ctx.fillText("drag: rotate   wheel: zoom   double-click: reset", 10, H - 10);
       label.textContent = "path point " + (knot + 1) + " / " + nK;
