@@ -425,3 +425,12 @@ def test_ctrl_c_in_batch_prints_no_worker_tracebacks(tmp_path):
     assert proc.returncode == 130 and err.splitlines()[-1] == "error: interrupted"
     kept = [json.loads(line) for line in partial.read_text(encoding="utf-8").splitlines()]
     assert kept and f"kept {len(kept)} finished run(s) in {partial}" in err and not out.exists()
+
+
+@pytest.mark.parametrize("command", [[], ["solve"], ["branches"], ["scenarios"], ["export"], ["batch"],
+                                     ["reproduce"], ["bench"]])
+def test_help_shows_flags_as_flags(command, capsys):
+    # a flag takes no value: --help must not print <bool> beside one (not even beside --help)
+    assert main([*command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--help" in out and "<bool>" not in out

@@ -10,9 +10,10 @@ option, no traceback); 130 interrupted before a run was under way.
 
 from __future__ import annotations
 
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
+import typer.core
 
 from cgaplan import __version__
 from cgaplan.cli import batch, bench, branches, reproduce, scenarios, solve
@@ -20,7 +21,25 @@ from cgaplan.cli.options import UsageError, error_line
 from cgaplan.outputs.io import OutputPathError
 from cgaplan.scenario import ScenarioError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+def _as_flag(option: Any) -> Any:
+    """``--help`` shown as the flag it is: this typer prints ``<bool>`` beside a flag whose
+    metavar is not empty, as if it took a value."""
+    if option is not None:
+        option.metavar = ""
+    return option
+
+
+class _Command(typer.core.TyperCommand):
+    def get_help_option(self, ctx: Any) -> Any:
+        return _as_flag(super().get_help_option(ctx))
+
+
+class _Group(typer.core.TyperGroup):
+    def get_help_option(self, ctx: Any) -> Any:
+        return _as_flag(super().get_help_option(ctx))
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, cls=_Group,
                   help="Collision-free Cartesian path planning with a continuous genetic algorithm.")
 
 
@@ -36,13 +55,13 @@ def _root(version: Annotated[Optional[bool], typer.Option(
     """Collision-free Cartesian path planning with a continuous genetic algorithm."""
 
 
-app.command("solve")(solve.solve)
-app.command("branches")(branches.branches)
-app.command("scenarios")(scenarios.scenarios)
-app.command("export")(scenarios.export)
-app.command("batch")(batch.batch)
-app.command("reproduce")(reproduce.reproduce)
-app.command("bench")(bench.bench)
+app.command("solve", cls=_Command)(solve.solve)
+app.command("branches", cls=_Command)(branches.branches)
+app.command("scenarios", cls=_Command)(scenarios.scenarios)
+app.command("export", cls=_Command)(scenarios.export)
+app.command("batch", cls=_Command)(batch.batch)
+app.command("reproduce", cls=_Command)(reproduce.reproduce)
+app.command("bench", cls=_Command)(bench.bench)
 
 
 def main(argv: list[str] | None = None) -> int:
