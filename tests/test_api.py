@@ -44,3 +44,15 @@ def test_bad_input_names_the_field():
         cgaplan.plan("2r-path1", population=1)
     with pytest.raises(cgaplan.ScenarioError, match="seed"):
         cgaplan.plan("2r-path1", seed=-1)
+
+
+def test_the_plan_timed_as_the_scenario_asks():
+    data = export_data("2r-path2")
+    data["path"] = {"builtin": "seed-path-2", "duration_s": 2.0, "update_rate_hz": 20}
+    plan = cgaplan.plan(data, seed=0)
+    traj = cgaplan.trajectory(data, plan)
+    assert traj.positions_rad.shape == traj.velocities_rad_s.shape == (40, 2)  # knots x joints
+    np.testing.assert_allclose(traj.time_s, np.arange(40) / 20)
+    np.testing.assert_allclose(traj.positions_rad, plan.joint_path, atol=1e-12)
+    with pytest.raises(cgaplan.ScenarioError, match="^trajectory: the problem has no timing"):
+        cgaplan.trajectory("2r-path2", cgaplan.plan("2r-path2", seed=0))

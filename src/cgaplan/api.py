@@ -4,6 +4,7 @@
     plan = cgaplan.plan("2r-path2", seed=0)
     plan.success, plan.joint_path.shape      # (True, (100, 2)): knots x joints, radians
     plan.solutions, plan.selected, plan.to_json()["preset"]
+    traj = cgaplan.trajectory("my-cell.yaml", plan)   # times, positions, velocities, accelerations
 """
 
 from __future__ import annotations
@@ -43,3 +44,29 @@ def plan(scenario: str | Path | Scenario | Mapping[str, Any], *, seed: int = 0, 
     if threads is not None:
         set_threads(threads)
     return solve(problem, config, seed=seed, progress=progress)
+
+
+def trajectory(scenario: str | Path | Scenario | Mapping[str, Any], plan, *, base_dir: str | Path | None = None):
+    """The plan's selected joint path timed as ``scenario`` asks (:mod:`cgaplan.planner.timing`):
+    a :class:`~cgaplan.planner.timing.Trajectory` with ``time_s`` (N_k,) and ``positions_rad``,
+    ``velocities_rad_s``, ``accelerations_rad_s2`` (N_k, M), knots x joints like roboticstoolbox.
+
+    The scenario gives the timing: knot times (``path.duration_s`` with ``update_rate_hz``), a
+    ``tool_speed``, or joint velocity and acceleration limits (the time-optimal timing, which
+    needs the ``trajectory`` extra).  A scenario without any raises ScenarioError.
+    """
+    try:
+        from cgaplan.planner.timing import time_problem_path
+    except ImportError:
+        raise ScenarioError("trajectory: timing needs the 'trajectory' extra: pip install 'cgaplan[trajectory]'") from None
+    if isinstance(scenario, Scenario):
+        sc, base = scenario, None
+    elif isinstance(scenario, Mapping):
+        sc, base = parse_scenario(dict(scenario)), None
+    else:
+        sc, base = load_scenario(scenario)
+    problem = sc.compile(Path(base_dir) if base_dir is not None else base)
+    try:
+        return time_problem_path(problem, plan.joint_path)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None

@@ -36,28 +36,13 @@ def reach_message(problem: Problem, violations: list[ReachViolation]) -> str:
 
 
 def timing_method(problem: Problem) -> str | None:
-    """Which timing of :func:`cgaplan.planner.timing.time_parametrise` the problem asks for (None: none).
+    """:func:`cgaplan.planner.timing.timing_method`, its refusals as usage errors (before planning)."""
+    from cgaplan.planner.timing import timing_method as method_of
 
-    Knot times (a duration with an update rate) are used as given; a tool speed
-    drives the tool along its path; joint velocity and acceleration limits alone
-    ask for the time-optimal timing.  Raises :class:`~cgaplan.cli.options.UsageError`
-    for a combination that cannot be timed, before any planning.
-    """
-    times, speed = problem.times(), problem.tool_speed
-    vmax, amax = problem.velocity_limits, problem.acceleration_limits
-    if times is not None and speed is not None:
-        fail("tool_speed: give a tool speed or a path duration with an update rate, not both")
-    if times is not None:
-        return "duration"
-    if speed is not None:
-        return "tool-speed"
-    if vmax is None and amax is None:
-        return None
-    if vmax is None or amax is None:
-        missing, given = ("velocity_limits", "acceleration") if vmax is None else ("acceleration_limits", "velocity")
-        fail(f"{missing}: the time-optimal timing needs joint velocity and acceleration limits, "
-             f"only {given} limits are given")
-    return "time-optimal"
+    try:
+        return method_of(problem)
+    except ValueError as exc:
+        fail(str(exc))
 
 
 def check_timing_extra(method: str | None) -> None:
@@ -70,23 +55,11 @@ def check_timing_extra(method: str | None) -> None:
 
 
 def time_path(problem: Problem, joint_path_rad: Any) -> Trajectory:
-    """The selected joint path ``(N_k, M)`` timed as the problem asks (:func:`timing_method` is not None)."""
-    import numpy as np
+    """:func:`cgaplan.planner.timing.time_problem_path`, a failure as one line."""
+    from cgaplan.planner.timing import time_problem_path
 
-    from cgaplan.model.kinematics import end_effector
-    from cgaplan.planner.timing import time_parametrise
-
-    method = timing_method(problem)
-    q = np.asarray(joint_path_rad, dtype=float)
-    kwargs: dict[str, Any] = {"velocity_limits": problem.velocity_limits,
-                              "acceleration_limits": problem.acceleration_limits}
-    if method == "duration":
-        kwargs["knot_times_s"] = problem.times()
-    elif method == "tool-speed":
-        # the speed that matters is the tool's own, along the path it really traces
-        kwargs.update(tool_path=end_effector(problem.robot, q), tool_speed_m_s=problem.tool_speed)
     try:
-        return time_parametrise(q, **kwargs)
+        return time_problem_path(problem, joint_path_rad)
     except (ValueError, RuntimeError) as exc:
         # e.g. a tool speed that the acceleration limits cannot reach on this path
         fail(f"trajectory: {exc}")

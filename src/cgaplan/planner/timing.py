@@ -35,11 +35,14 @@ Limits are checked on the output, densely between knots and grid points
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
+
+if TYPE_CHECKING:
+    from cgaplan.model.problem import Problem
 
 Method = Literal["time-optimal", "tool-speed", "duration"]
 
@@ -530,3 +533,48 @@ def _time_optimal_timing(q: np.ndarray, velocity_limits: np.ndarray,
                                                          acceleration_limits)}
     excess = max(1.0, use["velocity"], float(np.sqrt(use["acceleration"])))
     return _assemble("time-optimal", path, law.stretched(excess), s_k, velocity_limits, acceleration_limits)
+
+
+def timing_method(problem: "Problem") -> str | None:
+    """Which timing of :func:`cgaplan.planner.timing.time_parametrise` the problem asks for (None: none).
+
+    Knot times (a duration with an update rate) are used as given; a tool speed
+    drives the tool along its path; joint velocity and acceleration limits alone
+    ask for the time-optimal timing.  Raises ValueError, naming the key, for a combination that cannot be timed.
+    """
+    times, speed = problem.times(), problem.tool_speed
+    vmax, amax = problem.velocity_limits, problem.acceleration_limits
+    if times is not None and speed is not None:
+        raise ValueError("tool_speed: give a tool speed or a path duration with an update rate, not both")
+    if times is not None:
+        return "duration"
+    if speed is not None:
+        return "tool-speed"
+    if vmax is None and amax is None:
+        return None
+    if vmax is None or amax is None:
+        missing, given = ("velocity_limits", "acceleration") if vmax is None else ("acceleration_limits", "velocity")
+        raise ValueError(f"{missing}: the time-optimal timing needs joint velocity and acceleration limits, "
+                         f"only {given} limits are given")
+    return "time-optimal"
+
+
+def time_problem_path(problem: "Problem", joint_path_rad) -> Trajectory:
+    """A joint path ``(N_k, M)`` of ``problem`` timed as the problem asks (:func:`timing_method`):
+    its knot times, its tool speed along the path the tool really traces, or time-optimal
+    under its joint limits.  ValueError where the problem gives no timing."""
+    from cgaplan.model.kinematics import end_effector
+
+    method = timing_method(problem)
+    if method is None:
+        raise ValueError("trajectory: the problem has no timing: give knot times (path.duration_s with "
+                         "path.update_rate_hz), a tool_speed, or joint velocity and acceleration limits")
+    q = np.asarray(joint_path_rad, dtype=float)
+    kwargs: dict[str, Any] = {"velocity_limits": problem.velocity_limits,
+                              "acceleration_limits": problem.acceleration_limits}
+    if method == "duration":
+        kwargs["knot_times_s"] = problem.times()
+    elif method == "tool-speed":
+        # the speed that matters is the tool's own, along the path it really traces
+        kwargs.update(tool_path=end_effector(problem.robot, q), tool_speed_m_s=problem.tool_speed)
+    return time_parametrise(q, **kwargs)
