@@ -15,6 +15,18 @@ from typing import Any, Callable, Mapping
 from cgaplan.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 
 
+def _compiled(scenario: str | Path | Scenario | Mapping[str, Any], base_dir: str | Path | None):
+    """The scenario (a name, a file, a Scenario or a mapping) and its compiled problem; relative
+    files (CSV paths, meshes, URDFs) from ``base_dir``, else from the scenario file's folder."""
+    if isinstance(scenario, Scenario):
+        sc, base = scenario, None
+    elif isinstance(scenario, Mapping):
+        sc, base = parse_scenario(dict(scenario)), None
+    else:
+        sc, base = load_scenario(scenario)
+    return sc, sc.compile(Path(base_dir) if base_dir is not None else base)
+
+
 def plan(scenario: str | Path | Scenario | Mapping[str, Any], *, seed: int = 0, preset: str = "default",
          threads: int | None = None, progress: Callable[[int, dict], None] | None = None,
          base_dir: str | Path | None = None, **parameters: Any):
@@ -33,13 +45,7 @@ def plan(scenario: str | Path | Scenario | Mapping[str, Any], *, seed: int = 0, 
 
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"seed: must be an integer >= 0, not {seed!r}")
-    if isinstance(scenario, Scenario):
-        sc, base = scenario, None
-    elif isinstance(scenario, Mapping):
-        sc, base = parse_scenario(dict(scenario)), None
-    else:
-        sc, base = load_scenario(scenario)
-    problem = sc.compile(Path(base_dir) if base_dir is not None else base)
+    sc, problem = _compiled(scenario, base_dir)
     config = sc.config(preset, **parameters)
     if threads is not None:
         set_threads(threads)
@@ -59,13 +65,7 @@ def trajectory(scenario: str | Path | Scenario | Mapping[str, Any], plan, *, bas
         from cgaplan.planner.timing import time_problem_path
     except ImportError:
         raise ScenarioError("trajectory: timing needs the 'trajectory' extra: pip install 'cgaplan[trajectory]'") from None
-    if isinstance(scenario, Scenario):
-        sc, base = scenario, None
-    elif isinstance(scenario, Mapping):
-        sc, base = parse_scenario(dict(scenario)), None
-    else:
-        sc, base = load_scenario(scenario)
-    problem = sc.compile(Path(base_dir) if base_dir is not None else base)
+    _, problem = _compiled(scenario, base_dir)
     try:
         return time_problem_path(problem, plan.joint_path)
     except ValueError as exc:
