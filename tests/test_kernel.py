@@ -172,10 +172,8 @@ def test_trig_agrees_with_libm():
         np.testing.assert_allclose(out[1, :nt], np.sin(x[i0:i0 + nt]), rtol=0, atol=4e-16)
 
 
-def test_thread_count_does_not_change_results():
-    rng = np.random.default_rng(11)
-    problem, pop = random_case(rng, robot=puma560(0.02), n_obs=3, n_k=150, n_p=101)
-    fe = FastEvaluator(problem)
+def assert_same_on_1_and_2_threads(fe, pop):
+    """Every output of the kernel is the same, bit for bit, on one thread and on two."""
     before = numba.get_num_threads()
     try:
         set_threads(1)
@@ -186,6 +184,12 @@ def test_thread_count_does_not_change_results():
         numba.set_num_threads(before)
     for f in FLOAT_FIELDS + INT_FIELDS:
         assert np.array_equal(getattr(one, f), getattr(two, f)), f
+
+
+def test_thread_count_does_not_change_results():
+    rng = np.random.default_rng(11)
+    problem, pop = random_case(rng, robot=puma560(0.02), n_obs=3, n_k=150, n_p=101)
+    assert_same_on_1_and_2_threads(FastEvaluator(problem), pop)
 
 
 def test_input_layout_and_shape_checks():
@@ -276,16 +280,7 @@ def test_orientation_kernel_on_builtins_and_threads():
         prob = with_orientation(rng, problem, pop, kind)
         fe = FastEvaluator(prob)
         assert_matches(fe(pop), evaluate(prob, pop))
-        before = numba.get_num_threads()
-        try:
-            set_threads(1)
-            one = fe(pop)
-            set_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-            two = fe(pop)
-        finally:
-            numba.set_num_threads(before)
-        for f in FLOAT_FIELDS + INT_FIELDS:
-            assert np.array_equal(getattr(one, f), getattr(two, f)), f
+        assert_same_on_1_and_2_threads(fe, pop)
 
 
 def test_compiled_tool_rotation_is_the_tool_frame():
