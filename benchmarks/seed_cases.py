@@ -80,7 +80,7 @@ def main() -> None:
             res.append({
                 "case": name, "seed": seed, "success": bool(r.success and on_safest),
                 "valid": r.success, "on_safest": on_safest,
-                "cga_within_tolerance": cga.max_deviation_m <= prob.tolerance,
+                "cga_within_tolerance": cga.within_tolerance,
                 "cga_max_deviation_m": cga.max_deviation_m, "max_deviation_m": s.max_deviation_m,
                 "found_generation": r.selected.found_generation, "generations": r.run.generations,
                 "termination": r.run.termination, "wall_time_s": r.run.wall_time_s,
