@@ -134,6 +134,22 @@ def test_objective_criteria_report_the_angle():
     assert not loose.within_orientation_tolerance and not loose.valid
 
 
+def test_the_orientation_between_knots_is_judged_when_asked():
+    prob = two_r_problem("pose")
+    # the planar tool turns linearly with the joints, so its largest error between the knots is the
+    # larger knot's: 0.001 rad at the second (where the tip is 0.5 mm off, within tolerance)
+    q = np.array([[0.0, 0.0], [np.pi / 2, np.pi / 2 + 0.001]])
+    c = Objective(prob, backend="numpy").criteria(q)
+    # a certified bound, within its resolution (1e-5 rad) of the truth
+    assert -1e-9 <= c.max_orientation_error_between_knots_deg - math.degrees(0.001) <= math.degrees(1e-5)
+    assert c.between_knots_orientation_tolerance_deg is None and c.valid
+    strict = Objective(dataclasses.replace(prob, between_knots_orientation_tolerance=0.0008),
+                       backend="numpy").criteria(q)
+    assert strict.between_knots_orientation_tolerance_deg == pytest.approx(math.degrees(0.0008))
+    assert strict.within_orientation_tolerance and not strict.valid
+    assert Criteria.from_json(strict.to_json()) == strict
+
+
 def test_the_stopping_rule_sees_the_angle():
     # the engine's tolerance rule reads the leader's values.  Both elbows put the 2R tip on
     # (0.5, 0.5); elbow down, q = (90, -90) deg, leaves the tool a quarter turn off

@@ -143,6 +143,15 @@ def test_between_knots_tolerance_reaches_the_problem():
     assert scenario(between_knots_tolerance=0.002).compile().between_knots_tolerance == 0.002
 
 
+def test_between_knots_orientation_tolerance_needs_an_orientation_task():
+    pose = {"points": [[0.6, 0.3, 0.0], [0.7, 0.4, 0.0]], "samples": 5, "orientation": {"rpy_deg": [0, 0, 30]}}
+    p = scenario(task="pose", path=pose, between_knots_orientation_tolerance_deg=2.0).compile()
+    assert p.between_knots_orientation_tolerance == pytest.approx(math.radians(2.0))
+    assert scenario(task="pose", path=pose).compile().between_knots_orientation_tolerance is None
+    with pytest.raises(ScenarioError, match=r"^between_knots_orientation_tolerance_deg: needs task pose or axis"):
+        scenario(between_knots_orientation_tolerance_deg=2.0).compile()
+
+
 def test_a_urdf_robot_placed_in_the_cell():
     rtbdata = pytest.importorskip("rtbdata")
     from pathlib import Path

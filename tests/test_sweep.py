@@ -14,9 +14,11 @@ from cgaplan.objective.sweep import (
     chord_bulge,
     cone_lower_bound,
     deviation_rates,
+    desired_turns,
     displacement_bound,
     link_displacement_bound,
     max_deviation_between_knots,
+    max_orientation_error_between_knots,
     point_reach_radii,
     sphere_link_clearance,
     swept_clearance,
@@ -405,3 +407,75 @@ def test_bounds_hold_on_general_chains(rng):
         on_link = (1 - t) * p[:, ends[:, 0]] + t * p[:, ends[:, 1]]
         link_travelled = np.linalg.norm(np.diff(on_link, axis=0), axis=-1).sum(axis=0)
         assert np.all(link_travelled <= link_displacement_bound(point_bound, ends) + 1e-12)
+
+
+# --- orientation between knots -------------------------------------------------
+
+def small_turns(rng, n, angle_rad):
+    """n random rotations of at most ``angle_rad`` about random axes."""
+    from cgaplan.model.task import rotation_from_vector
+    axes = rng.normal(size=(n, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    return rotation_from_vector(axes * rng.uniform(0.0, angle_rad, (n, 1)))
+
+
+def dense_orientation_error(robot, joint_path, task):
+    """The angle error at DENSE evenly spaced parameters of every interval, by hand: the tool frame's
+    rotation from FK, the desired one slerped between the knots' (N_k - 1, DENSE)."""
+    from cgaplan.model.kinematics import tool_frame
+    from cgaplan.model.task import angle_between_axes, rotation_angle, slerp, slerp_axes
+    rot = tool_frame(robot, dense_motion(joint_path))[..., :3, :3]
+    s = np.broadcast_to(np.linspace(0.0, 1.0, DENSE), rot.shape[:2])
+    if task.kind == "pose":
+        want = slerp(task.rotations[:-1, None], task.rotations[1:, None], s)
+        return rotation_angle(want, rot)
+    want = slerp_axes(task.axes[:-1, None], task.axes[1:, None], s)
+    return angle_between_axes(want, rot[..., :, 2])
+
+
+@pytest.mark.parametrize("kind", ["pose", "axis"])
+def test_orientation_error_between_knots_is_never_optimistic_and_within_resolution(rng, kind):
+    from tests.test_kernel import random_chain_robot
+    from cgaplan.model.kinematics import tool_frame
+    from cgaplan.model.problem import OrientationTask
+    resolution = 1e-5
+    for n in range(N_CHAINS):
+        robot = random_robot(rng) if n % 2 else random_chain_robot(rng)
+        joint_path = random_path(rng, robot, step_rad=[0.05, 0.2][n % 2])
+        rot = tool_frame(robot, joint_path.T)[..., :3, :3]
+        # desired = the tool's own at the knots (as from exact IK), or a little off it: the largest
+        # error is then between the knots, or at one
+        rot = rot @ small_turns(rng, len(rot), [0.0, 0.01, 0.1][n % 3])
+        task = (OrientationTask("pose", rotations=rot) if kind == "pose"
+                else OrientationTask("axis", axes=rot[:, :, 2]))
+        result = max_orientation_error_between_knots(robot, joint_path, task, resolution)
+        assert result.within_resolution
+        dense = dense_orientation_error(robot, joint_path, task)
+        assert result.max_error_rad >= dense.max() - 1e-12
+        assert result.max_error_rad - resolution <= result.attained_rad <= result.max_error_rad
+        # the error is Lipschitz with the bound's own slope: the best sample is within half a spacing of it
+        slope = np.abs(np.diff(joint_path, axis=1)).sum(axis=0) + desired_turns(task)
+        assert result.max_error_rad - dense.max() <= resolution + slope.max() / (2 * (DENSE - 1)) + 1e-9
+
+
+def test_tool_frame_turn_rate_bound_is_reached_by_a_single_joint():
+    # one joint turning 0.5 rad while the desired rotation stays put: the error grows linearly,
+    # at exactly the bound's slope, to 0.5 rad at the far knot
+    from cgaplan.model.problem import OrientationTask
+    robot = one_joint_arm()
+    task = OrientationTask("pose", rotations=np.stack([np.eye(3)] * 2))
+    result = max_orientation_error_between_knots(robot, np.array([[0.0, 0.5]]), task, 1e-7)
+    assert result.within_resolution
+    assert result.max_error_rad == pytest.approx(0.5, abs=1e-7)
+    assert (result.interval, result.parameter) == (0, 1.0)
+    # the joint turning with the desired orientation: no error anywhere
+    from cgaplan.model.task import rpy_to_matrix
+    follow = OrientationTask("pose", rotations=rpy_to_matrix([[0.0, 0.0, 0.0], [0.0, 0.0, 0.5]]))
+    still = max_orientation_error_between_knots(robot, np.array([[0.0, 0.5]]), follow, 1e-7)
+    assert still.within_resolution and still.max_error_rad <= 1e-7
+
+
+def test_a_free_orientation_has_no_error_between_knots():
+    from cgaplan.model.problem import OrientationTask
+    result = max_orientation_error_between_knots(planar_2r(), np.zeros((2, 4)), OrientationTask())
+    assert result.max_error_rad == 0.0

@@ -90,11 +90,13 @@ def criteria_from_json(data: JsonDict) -> Criteria:
     where it was not assessed (NaN, which no solution passes)."""
     no_obstacle = data["dmin_all_m"] is None
     swept, between = data["dmin_swept_m"], data["max_deviation_between_knots_m"]
+    turn = data.get("max_orientation_error_between_knots_deg")
     return Criteria.from_json(data).replace(
         dmin_all_m=distance_from_json(data["dmin_all_m"]),
         dmin_all_center_m=distance_from_json(data["dmin_all_center_m"]),
         dmin_swept_m=(math.inf if no_obstacle else math.nan) if swept is None else float(swept),
         max_deviation_between_knots_m=math.nan if between is None else float(between),
+        max_orientation_error_between_knots_deg=math.nan if turn is None else float(turn),
         dmin_mesh_exact_m=distance_from_json(data.get("dmin_mesh_exact_m")))
 
 

@@ -550,6 +550,7 @@ class Scenario(_Strict):
     tolerance: Annotated[Positive, _bounded(MAX_LENGTH_M, "m")] = 0.001
     orientation_tolerance_deg: Annotated[Positive, Field(le=180)] = 0.5
     between_knots_tolerance: Annotated[Positive, _bounded(MAX_LENGTH_M, "m")] | None = None
+    between_knots_orientation_tolerance_deg: Annotated[Positive, Field(le=180)] | None = None  # task pose or axis
     max_joint_step: Annotated[Positive, _bounded(MAX_ANGLE, "rad"),
                               Field(description="radians per knot")] = math.pi / 6
     max_joint_speed: Annotated[Positive, _bounded(1e6, "rad/s")] | None = None  # with knot times
@@ -588,6 +589,18 @@ class Scenario(_Strict):
         if isinstance(self.robot, (RobotSpec, BuiltinRobotSpec)):
             return self.robot.unit
         return 1.0 if isinstance(self.robot, UrdfRobotSpec) else math.pi / 180
+
+    @property
+    def between_knots_orientation_tolerance_rad(self) -> float | None:
+        """``between_knots_orientation_tolerance_deg`` in radians; only a task that tracks the
+        orientation (``pose``, ``axis``) has an orientation to hold between knots."""
+        tol = self.between_knots_orientation_tolerance_deg
+        if tol is None:
+            return None
+        if not isinstance(self.task, str):
+            raise ScenarioError("between_knots_orientation_tolerance_deg: needs task pose or axis "
+                                "(a positions task leaves the orientation free)")
+        return math.radians(tol)
 
     @property
     def task_axes(self) -> tuple[int, ...]:
@@ -779,6 +792,7 @@ class Scenario(_Strict):
             update_rate_hz=rate,
             max_joint_step=step,
             between_knots_tolerance=self.between_knots_tolerance,
+            between_knots_orientation_tolerance=self.between_knots_orientation_tolerance_rad,
             velocity_limits=velocity,
             acceleration_limits=acceleration,
             tool_speed=self.tool_speed,

@@ -193,6 +193,8 @@ class Problem:
     max_joint_step: float = math.pi / 6  # radians per knot; a larger step is a jump
     # the interpolated tool point's largest deviation between knots must stay below this (off: None)
     between_knots_tolerance: float | None = None
+    # the interpolated tool's largest angle error between knots must stay below this, radians (off: None)
+    between_knots_orientation_tolerance: float | None = None
     # time parametrisation (cgaplan.planner.timing): per joint, rad/s and rad/s^2; the tool's
     # speed along the path, m/s (welding: the speed along the seam is what matters)
     velocity_limits: tuple[float, ...] | None = None

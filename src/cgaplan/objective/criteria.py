@@ -21,7 +21,9 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
                require_clearance: bool = True, dmin_swept_m=np.inf,
                max_deviation_between_knots_m=0.0, between_knots_tolerance_m: float | None = None,
                max_orientation_error_rad=0.0, orientation_tolerance_rad: float | None = None,
-               dmin_mesh_exact_m=np.inf, start_error_rad=0.0):
+               dmin_mesh_exact_m=np.inf, start_error_rad=0.0,
+               max_orientation_error_between_knots_rad=0.0,
+               between_knots_orientation_tolerance_rad: float | None = None):
     """A solution: on the path within tolerance, without a jump, within the limits and
     (unless ``require_clearance`` is off, as in the paper's own stopping rule) collision-free,
     at the knots (``collisions``) and over the whole motion between them (``dmin_swept_m``,
@@ -29,7 +31,9 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
     ``between_knots_tolerance_m``, the interpolated tool point must also stay that close
     to the path.  With an ``orientation_tolerance_rad`` (a task that tracks the tool's
     orientation), the largest angle error at a knot must be within it too: position and
-    angle are judged apart, although the fitness adds them.  With mesh obstacles, coal's
+    angle are judged apart, although the fitness adds them; with a
+    ``between_knots_orientation_tolerance_rad``, the interpolated tool's angle error
+    between knots must stay within that as well.  With mesh obstacles, coal's
     exact distance to the triangles at the knots (``dmin_mesh_exact_m``) must be positive
     too.  The engine's stopping rule sees knots only and leaves the swept and mesh figures
     at their defaults; the planner's assessment gives them.
@@ -54,6 +58,8 @@ def acceptable(max_deviation_m, collisions, jumps, tolerance_m: float, within_li
         ok = ok & (np.asarray(max_deviation_between_knots_m) <= between_knots_tolerance_m)
     if orientation_tolerance_rad is not None:
         ok = ok & (np.asarray(max_orientation_error_rad) <= orientation_tolerance_rad)
+    if between_knots_orientation_tolerance_rad is not None:
+        ok = ok & (np.asarray(max_orientation_error_between_knots_rad) <= between_knots_orientation_tolerance_rad)
     # with a start pose, the path starts where the robot stands (to rounding)
     ok = ok & (np.asarray(start_error_rad) <= START_TOLERANCE_RAD)
     return ok
@@ -88,6 +94,10 @@ class Criteria:
     # the tool's largest angle error at a knot and its tolerance; None: the orientation is free
     max_orientation_error_deg: float = 0.0
     orientation_tolerance_deg: float | None = None
+    # the interpolated tool's largest angle error between knots (certified; 0 where the orientation
+    # is free or not assessed) and its tolerance (None: not required)
+    max_orientation_error_between_knots_deg: float = 0.0
+    between_knots_orientation_tolerance_deg: float | None = None
     # least exact (coal) distance of the links to the mesh obstacles' triangles over the knots;
     # inf: no mesh
     dmin_mesh_exact_m: float = math.inf
@@ -122,7 +132,12 @@ class Criteria:
                                orientation_tolerance_rad=(None if self.orientation_tolerance_deg is None
                                                           else math.radians(self.orientation_tolerance_deg)),
                                dmin_mesh_exact_m=self.dmin_mesh_exact_m,
-                               start_error_rad=self.start_error_rad))
+                               start_error_rad=self.start_error_rad,
+                               max_orientation_error_between_knots_rad=math.radians(
+                                   self.max_orientation_error_between_knots_deg),
+                               between_knots_orientation_tolerance_rad=(
+                                   None if self.between_knots_orientation_tolerance_deg is None
+                                   else math.radians(self.between_knots_orientation_tolerance_deg))))
 
     def to_json(self) -> dict[str, Any]:
         """The criteria as written out: point numbers 1-based, verdicts spelled out."""
@@ -149,6 +164,8 @@ class Criteria:
             "between_knots_tolerance_m": self.between_knots_tolerance_m,
             "max_orientation_error_deg": self.max_orientation_error_deg,
             "orientation_tolerance_deg": self.orientation_tolerance_deg,
+            "max_orientation_error_between_knots_deg": self.max_orientation_error_between_knots_deg,
+            "between_knots_orientation_tolerance_deg": self.between_knots_orientation_tolerance_deg,
             "dmin_mesh_exact_m": self.dmin_mesh_exact_m,
             "start_error_rad": self.start_error_rad,
             "valid": self.valid,

@@ -14,7 +14,8 @@ import numpy as np
 
 from cgaplan.model.problem import Problem
 from cgaplan.model.kinematics import chain_points
-from cgaplan.objective.sweep import max_deviation_between_knots, swept_clearance, world_link_clearance
+from cgaplan.objective.sweep import (max_deviation_between_knots, max_orientation_error_between_knots, swept_clearance,
+                                    world_link_clearance)
 from cgaplan.objective.continuity import joint_steps, jump_counts, jump_counts_fused
 from cgaplan.objective.criteria import Criteria
 from cgaplan.objective.reference import Evaluation, evaluate, fitness
@@ -71,8 +72,11 @@ class Objective:
                                 pairs=pr.self_pairs)
         between = max_deviation_between_knots(pr.robot, q, pr.desired_task, pr.task_index,
                                               resolution_m=min(1e-5, pr.tolerance / 10))
-        lim = self.problem.limits
         tracked = pr.orientation.tracked
+        turn = max_orientation_error_between_knots(
+            pr.robot, q, pr.orientation, resolution_rad=min(1e-5, pr.orientation.tolerance_rad / 10))
+        bk_turn = pr.between_knots_orientation_tolerance
+        lim = self.problem.limits
         inside = bool(np.all((q >= lim[:, :1] - 1e-12) & (q <= lim[:, 1:] + 1e-12)))
         steps = joint_steps(q)
         return Criteria(
@@ -95,6 +99,8 @@ class Objective:
             between_knots_tolerance_m=pr.between_knots_tolerance,
             max_orientation_error_deg=math.degrees(float(ev.max_orientation_error[0])),
             orientation_tolerance_deg=math.degrees(pr.orientation.tolerance_rad) if tracked else None,
+            max_orientation_error_between_knots_deg=math.degrees(turn.max_error_rad),
+            between_knots_orientation_tolerance_deg=None if bk_turn is None else math.degrees(bk_turn),
             dmin_mesh_exact_m=exact_mesh_clearance(pr, q),
             start_error_rad=0.0 if pr.start is None else float(np.abs(q[:, 0] - np.asarray(pr.start)).max()),
         )

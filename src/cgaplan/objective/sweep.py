@@ -15,7 +15,12 @@ The checks here are certified by a bound, never by a number of samples:
   interval parameter (:func:`certified_minimum`) brackets the least clearance
   (:func:`swept_clearance`) or the largest deviation
   (:func:`max_deviation_between_knots`) between a value actually attained and
-  a bound at most ``resolution_m`` away.
+  a bound at most ``resolution_m`` away;
+* the tool frame turns at most ``sum_k |dq_k|`` radians along that move (each
+  revolute joint turns everything after it by its own angle), so the tool's
+  orientation error changes by at most that plus the desired orientation's own
+  turn, and the same branch and bound brackets the largest orientation error
+  between knots (:func:`max_orientation_error_between_knots`).
 """
 
 from __future__ import annotations
@@ -27,10 +32,11 @@ import numpy as np
 import numpy.typing as npt
 
 from cgaplan.model.geometry import cylisphere_sphere_distance
-from cgaplan.model.kinematics import chain_points
-from cgaplan.model.problem import Problem
+from cgaplan.model.kinematics import chain_points, tool_frame
+from cgaplan.model.problem import OrientationTask, Problem
 from cgaplan.model.robot import Robot
-from cgaplan.objective.reference import point_deviation, self_clearance_of, shape_clearance
+from cgaplan.model.task import angle_between_axes, rotation_angle, slerp, slerp_axes
+from cgaplan.objective.reference import orientation_error, point_deviation, self_clearance_of, shape_clearance
 
 LinkClearance = Callable[[np.ndarray], np.ndarray]
 """Points ``(..., n_points, 3)`` -> clearance of each link to the static world ``(..., n_links)``,
@@ -585,6 +591,122 @@ def max_deviation_between_knots(
     return SweptDeviation(
         max_deviation_m=-m.lower_bound,
         attained_m=-m.attained,
+        interval=m.interval,
+        parameter=m.parameter,
+        evaluations=m.evaluations,
+        within_resolution=m.within_resolution,
+    )
+
+
+@dataclass(frozen=True)
+class SweptOrientationError:
+    """Largest orientation error over the whole motion: ``max_error_rad`` is a certified upper
+    bound, ``attained_rad`` an error actually reached (interval, parameter as for
+    :class:`SweptClearance`); the truth lies between."""
+
+    max_error_rad: float
+    attained_rad: float
+    interval: int
+    parameter: float
+    evaluations: int  # forward-kinematics evaluations
+    within_resolution: bool
+
+
+def desired_turns(task: OrientationTask) -> np.ndarray:
+    """Per interval ``(N_k - 1,)``: the angle the desired orientation turns through, radians
+    (between consecutive rotations for a pose, consecutive axes for an axis; 0 when free).
+
+    >>> from cgaplan.model.task import rpy_to_matrix
+    >>> pose = OrientationTask("pose", rotations=rpy_to_matrix([[0.0, 0.0, 0.0], [0.0, 0.0, 0.3]]))
+    >>> desired_turns(pose).round(12).tolist()
+    [0.3]
+    """
+    if task.rotations is not None:
+        return rotation_angle(task.rotations[:-1], task.rotations[1:])
+    if task.axes is not None:
+        return angle_between_axes(task.axes[:-1], task.axes[1:])
+    return np.zeros(0)
+
+
+def desired_between(task: OrientationTask, interval: np.ndarray, s: np.ndarray) -> OrientationTask:
+    """The desired orientation at parameters ``s`` of ``interval``: the shortest turn from one
+    knot's to the next at constant speed (:func:`~cgaplan.model.task.slerp`, as the path is
+    resampled), as a task of ``len(s)`` knots."""
+    if task.rotations is not None:
+        return OrientationTask("pose", rotations=slerp(task.rotations[interval], task.rotations[interval + 1], s),
+                               tolerance_rad=task.tolerance_rad)
+    assert task.axes is not None
+    return OrientationTask("axis", axes=slerp_axes(task.axes[interval], task.axes[interval + 1], s),
+                           tolerance_rad=task.tolerance_rad)
+
+
+def turn_chord_bound(error_a: np.ndarray, error_b: np.ndarray, bulge: np.ndarray) -> np.ndarray:
+    """Largest angle error on a sub-interval whose ends have errors ``error_a``, ``error_b``
+    (radians), when the error's chord ``c = 2 sin(angle / 2)`` strays at most ``bulge`` from
+    its linear interpolation.
+
+    The chord is the distance between the tool's and the desired z axes (an axis task), or
+    ``||R - R_d||_F / sqrt(2)`` (a pose): the norm of a smooth vector curve, convex, so it is at
+    most ``max(c_a, c_b)`` on the straight line between its ends and the curve's bulge more off
+    it (:func:`chord_bulge`).  The curvature behind the bulge: the tool frame turns at angular
+    velocity ``w`` with ``|w| <= W`` and ``|w'| <= W^2 / 2`` (each joint axis turns with the joints
+    before it), so ``|R''| <= |w'| + |w|^2 <= 1.5 W^2`` per unit parameter squared (Frobenius
+    ``/ sqrt(2)``, and for the z axis alone); the desired orientation turns at a constant rate
+    ``t``, ``|R_d''| = t^2``.
+
+    >>> turn_chord_bound(np.array([0.0, 0.1]), np.array([0.0, 0.2]), np.array([0.0, 0.0])).round(12).tolist()
+    [0.0, 0.2]
+    >>> float(turn_chord_bound(np.array(0.0), np.array(0.0), np.array(2 * np.sin(0.05))).round(12))
+    0.1
+    """
+    chord = 2.0 * np.sin(0.5 * np.maximum(error_a, error_b)) + bulge
+    return 2.0 * np.arcsin(np.minimum(1.0, 0.5 * chord))
+
+
+def max_orientation_error_between_knots(
+    robot: Robot,
+    joint_path: np.ndarray,
+    task: OrientationTask,
+    resolution_rad: float = 1e-5,
+    max_depth: int = 40,
+    max_evaluations: int = 1_000_000,
+) -> SweptOrientationError:
+    """Certified largest orientation error of the interpolated tool against the interpolated
+    desired orientation (:func:`desired_between`), radians; 0 where the orientation is free.
+
+    The error is the knots' own (:func:`~cgaplan.objective.reference.orientation_error`):
+    the geodesic angle for a pose, the angle between the z axes for an axis; both are
+    distances on a sphere or on SO(3), so by the triangle inequality they change no faster
+    than the tool frame turns plus the desired orientation turns.  Along ``q_i + s dq`` the
+    tool frame's angular velocity is ``sum_k dq_k w_k`` with unit joint axes ``w_k``, at
+    most ``W = sum_k |dq_k|`` per unit ``s``.  That slope gives the cone bound of
+    :func:`cone_lower_bound`; :func:`turn_chord_bound` gives a second one, quadratic in the
+    width, which keeps the bisection short where the tool follows the desired orientation
+    closely.  The result is at most ``resolution_rad`` above an error actually attained.
+    """
+    joint_path = np.asarray(joint_path, dtype=float)
+    n_knots = joint_path.shape[1]
+    if not task.tracked or n_knots < 2:
+        return SweptOrientationError(0.0, 0.0, 0, 0.0, 0, True)
+    tool_turn = np.abs(np.diff(joint_path, axis=1)).sum(axis=0)
+    desired_turn = desired_turns(task)
+    slope = tool_turn + desired_turn
+    curvature = 1.5 * tool_turn ** 2 + desired_turn ** 2
+
+    def bound(interval: np.ndarray, width: np.ndarray, f_a: np.ndarray, f_b: np.ndarray) -> np.ndarray:
+        # f is minus the error: the least -error is minus the largest error
+        cone = cone_lower_bound(f_a, f_b, (slope[interval] * width)[:, None])
+        return np.maximum(cone, -turn_chord_bound(-f_a, -f_b, chord_bulge(curvature[interval], width)[:, None]))
+
+    def values_at(interval: np.ndarray, s: np.ndarray) -> np.ndarray:
+        rotations = tool_frame(robot, _interpolated(joint_path, interval, s))[..., :3, :3]
+        return -orientation_error(desired_between(task, interval, s), rotations)[:, None]
+
+    knot_values = -orientation_error(task, tool_frame(robot, joint_path.T)[..., :3, :3])[:, None]
+    m = certified_minimum(values_at, knot_values, bound, resolution_rad, max_depth, max_evaluations)
+    return SweptOrientationError(
+        max_error_rad=-m.lower_bound,
+        attained_rad=-m.attained,
         interval=m.interval,
         parameter=m.parameter,
         evaluations=m.evaluations,
