@@ -19,6 +19,8 @@ path:
   samples: 60
   axis: [0, 0, -1]                                        # the torch points straight down
 orientation_tolerance_deg: 0.5
+between_knots_tolerance: 0.0005                           # the torch stays on the seam between knots too
+between_knots_orientation_tolerance_deg: 0.5              # and pointing down
 tool_speed: 0.02                                          # m/s along the seam
 obstacles:
   - {box: {center: [0.55, 0.0, -0.10], size: [0.50, 0.90, 0.20]}}       # the table; its top is z = 0
