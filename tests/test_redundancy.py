@@ -50,7 +50,7 @@ def test_a_joint_that_cannot_move_the_tool_is_frozen_and_stays_still(rng):
 def test_projection_lands_on_the_task(rng):
     prob = line_case()
     q0 = rng.uniform(-1, 1, (prob.n_knots, 3))
-    q, err = project_to_task(prob, q0, prob.desired_task, np.ones(3, dtype=bool), iterations=60)
+    q, err = project_to_task(prob, q0, np.arange(prob.n_knots), np.ones(3, dtype=bool), iterations=60)
     assert err.max() < 1e-9
     np.testing.assert_allclose(end_effector(prob.robot, q)[:, :2], prob.desired_task, atol=1e-9)
 

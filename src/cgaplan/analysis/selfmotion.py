@@ -26,7 +26,7 @@ import numpy as np
 
 from cgaplan.analysis.ik import ik_2r
 from cgaplan.model.problem import Problem
-from cgaplan.objective.reference import clearance
+from cgaplan.objective.reference import knot_clearance
 
 
 def into_limits(angle_rad: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -66,14 +66,13 @@ def planar_3r_configurations(problem: Problem, n_phi: int = 720) -> np.ndarray:
 
 
 def configuration_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
-    """Least eq. 10 clearance over links and obstacles of configurations ``(N_k, G, M)`` at their knots: ``(N_k, G)``.
+    """Least clearance over links and obstacles of every kind (and self pairs) of configurations
+    ``(N_k, G, M)`` at their knots, as the objective counts it: ``(N_k, G)``.
 
     ``-inf`` where a configuration is NaN (no configuration there), ``inf`` without obstacles.
     """
-    n_k, g, m = q_rad.shape
     population = np.nan_to_num(np.transpose(q_rad, (1, 2, 0)))  # (G, M, N_k): one "path" per grid column
-    dmin, _, _ = clearance(problem, population)
-    c = dmin.reshape(g, n_k, -1).min(axis=-1, initial=np.inf).T
+    c = knot_clearance(problem, population).T
     return np.where(np.isnan(q_rad).any(axis=-1), -np.inf, c)
 
 

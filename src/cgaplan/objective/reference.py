@@ -198,6 +198,23 @@ def world_knot_clearance(problem: Problem, points: np.ndarray) -> np.ndarray:
     return np.concatenate([shapes, own], axis=-1).min(axis=-1, initial=np.inf)
 
 
+def knot_clearance_of(problem: Problem, dmin: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """D_min at each knot, ``(N_p, N_k)``, from :func:`clearance`'s sphere distances ``dmin`` and chain
+    ``points``: the least over links of the spheres, the other shapes and the self pairs (the
+    clearance D_minAll is the least of); ``inf`` with no obstacle."""
+    n_p, n_k = dmin.shape[:2]
+    spheres = np.full((n_p, n_k), np.inf) if dmin.shape[-1] == 0 or dmin.shape[-2] == 0 \
+        else dmin.reshape(n_p, n_k, -1).min(axis=-1)
+    # the other shapes and the self pairs count in D_minAll; the centre distance stays the spheres'
+    return np.minimum(spheres, world_knot_clearance(problem, points))
+
+
+def knot_clearance(problem: Problem, population: np.ndarray) -> np.ndarray:
+    """D_min at each knot of a population ``(N_p, M, N_k)``: ``(N_p, N_k)``, as :func:`evaluate` reports it."""
+    dmin, _, pts = clearance(problem, np.asarray(population, dtype=float))
+    return knot_clearance_of(problem, dmin, pts)
+
+
 def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:
     """Evaluate a population ``(N_p, M, N_k)``: deviation, clearance, penalty and fitness.
 
@@ -219,13 +236,10 @@ def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:
         e_i = e_pos
     e = total_deviation(e_i)
     if dmin.shape[-1] == 0 or dmin.shape[-2] == 0:
-        dmin_knot = np.full((n_p, n_k), np.inf)
         dm_knot = np.full((n_p, n_k), np.inf)
     else:
-        dmin_knot = dmin.reshape(n_p, n_k, -1).min(axis=-1)
         dm_knot = dm.reshape(n_p, n_k, -1).min(axis=-1)
-    # the other shapes and the self pairs count in D_minAll; the centre distance stays the spheres'
-    dmin_knot = np.minimum(dmin_knot, world_knot_clearance(problem, pts))
+    dmin_knot = knot_clearance_of(problem, dmin, pts)
     dmin_point = np.argmin(dmin_knot, axis=1)
     dmin_all = dmin_knot[np.arange(n_p), dmin_point]
     dc_point = np.argmin(dm_knot, axis=1)

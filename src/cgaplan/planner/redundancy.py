@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cgaplan.model.kinematics import end_effector, jacobian_position
+from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem
-from cgaplan.objective.reference import clearance
-from cgaplan.model.dls import damped_least_squares
+from cgaplan.objective import reference
+from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 
 
 TASK_ORIENTATION_DOF = {"position": 0, "axis": 2, "pose": 3}  # what an orientation task adds to the positions
@@ -46,11 +46,40 @@ def task_dof(problem: Problem) -> int:
     return len(problem.task) + TASK_ORIENTATION_DOF[problem.orientation.kind]
 
 
+REDUNDANT_KINDS = ("position", "axis")  # a pose task's rows work the same way, but no test holds it yet
+
+
 def is_redundant(problem: Problem) -> bool:
     """Whether this stage applies: the task leaves the arm freedom (more joints than the
-    coordinates it fixes) and tracks positions only (the self-motion samples here follow the
-    position Jacobian; an axis task's free spin is left to the CGA)."""
-    return problem.orientation.kind == "position" and problem.n_joints > task_dof(problem)
+    coordinates it fixes: a planar 3R on x-y, a 7-joint arm on a position, a six-joint arm on an
+    axis, whose spin is free).
+
+    >>> from cgaplan.model.problem import OrientationTask
+    >>> from cgaplan.model.robot import puma560_full
+    >>> axis = OrientationTask("axis", axes=np.array([[0.0, 0.0, 1.0]]))
+    >>> is_redundant(Problem("p", puma560_full(), np.zeros((1, 3)), (0, 1, 2), np.zeros((0, 3)), [],
+    ...                      orientation=axis))
+    True
+    """
+    return problem.orientation.kind in REDUNDANT_KINDS and problem.n_joints > task_dof(problem)
+
+
+def task_error(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """E(i) of configurations ``(K, M)``, each at its knot ``knots`` (K,): eq. 13's deviation, plus the
+    orientation term where the task tracks it (the objective's own functions, :mod:`cgaplan.objective.reference`)."""
+    frames = tool_frame(problem.robot, q_rad)
+    e = reference.point_deviation(problem.desired_task[knots], frames[..., list(problem.task), 3])
+    if not problem.orientation.tracked:
+        return e
+    angle = reference.orientation_error(problem.orientation, frames[..., :3, :3], knots)
+    return reference.knot_deviation(e, angle, problem.orientation_scale_m_per_rad)
+
+
+def task_jacobian(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """The task's rows (tracked coordinates, and the orientation rows of an axis or a pose) of
+    configurations ``(..., M)`` at ``knots``, differentiated by FK: ``(..., D, M)``
+    (:func:`cgaplan.model.dls.residual_and_jacobian`, the one definition)."""
+    return residual_and_jacobian(problem, q_rad, knots)[1]
 
 
 def joint_travel(joint_path_rad: np.ndarray) -> float:
@@ -93,27 +122,26 @@ def align_bases(basis: np.ndarray) -> np.ndarray:
     return out
 
 
-def project_to_task(problem: Problem, q_rad: np.ndarray, target: np.ndarray, free: np.ndarray,
+def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free: np.ndarray,
                     iterations: int = 25) -> tuple[np.ndarray, np.ndarray]:
-    """Damped least squares (as the polish does) taking configurations ``(K, M)`` onto task points ``(K, N)``.
+    """Damped least squares (as the polish does) taking configurations ``(K, M)`` onto the task at ``knots`` (K,).
 
     Frozen joints do not move; steps are clipped to the limits.  Returns the
-    configurations and their L1 deviation E(i) (eq. 13).
+    configurations and their E(i) (:func:`task_error`).
     """
-    robot, task = problem.robot, list(problem.task)
+    knots = np.asarray(knots)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     q = np.clip(np.array(q_rad, dtype=float), lo, hi)
-    err = np.abs(target - end_effector(robot, q)[:, task]).sum(axis=1)
+    err = task_error(problem, q, knots)
     lam = np.full(len(q), 1e-2)
     for _ in range(iterations):
         active = np.flatnonzero(err > 1e-10)
         if not active.size:
             break
         qa = q[active]
-        jac = jacobian_position(robot, qa)[:, task, :] * free
-        r = target[active] - end_effector(robot, qa)[:, task]
-        trial = np.clip(qa + damped_least_squares(jac, r, lam[active]), lo, hi)
-        new_err = np.abs(target[active] - end_effector(robot, trial)[:, task]).sum(axis=1)
+        r, jac = residual_and_jacobian(problem, qa, knots[active])
+        trial = np.clip(qa + damped_least_squares(jac * free, r, lam[active]), lo, hi)
+        new_err = task_error(problem, trial, knots[active])
         better = new_err < err[active]
         q[active[better]] = trial[better]
         err[active[better]] = new_err[better]
@@ -122,10 +150,9 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, target: np.ndarray, fre
 
 
 def knot_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
-    """Least eq. 10 clearance of configurations ``(S, N_k, M)``, each at its knot: ``(S, N_k)`` (inf: no obstacle)."""
-    s, n_k, _ = q_rad.shape
-    dmin, _, _ = clearance(problem, np.swapaxes(q_rad, 1, 2))
-    return dmin.reshape(s, n_k, -1).min(axis=-1, initial=np.inf)
+    """Least clearance of configurations ``(S, N_k, M)``, each at its knot, as the objective counts it (every
+    obstacle kind, self pairs): ``(S, N_k)`` (inf: no obstacle)."""
+    return reference.knot_clearance(problem, np.swapaxes(q_rad, 1, 2))
 
 
 def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
@@ -188,9 +215,13 @@ def _trace(back: np.ndarray, end: int) -> np.ndarray:
     return nodes
 
 
-def free_joints(problem: Problem, q_rad: np.ndarray, threshold: float = 1e-9) -> np.ndarray:
-    """Joints whose task-Jacobian column is non-zero somewhere on ``q_rad`` (K, M): the others cannot move the tool."""
-    jac = jacobian_position(problem.robot, q_rad)[:, list(problem.task), :]
+def free_joints(problem: Problem, q_rad: np.ndarray, knots: np.ndarray | None = None,
+                threshold: float = 1e-9) -> np.ndarray:
+    """Joints whose task-Jacobian column is non-zero somewhere on ``q_rad`` (K, M) at ``knots`` (K,; default:
+    knot ``i mod N_k`` for row ``i``): the others cannot move the tool (nor, on an axis task, its axis)."""
+    if knots is None:
+        knots = np.arange(len(q_rad)) % problem.n_knots
+    jac = task_jacobian(problem, q_rad, knots)
     return np.abs(jac).max(axis=(0, 1)) > threshold
 
 
@@ -212,7 +243,7 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
     configurations (one per strand) projected instead.
     """
     n_k, m = problem.n_knots, problem.n_joints
-    target = problem.desired_task
+    knots = np.tile(np.arange(n_k), n_samples)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     pool = [seeds_rad]
     for r in range(rounds):
@@ -221,7 +252,7 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
         # a parent off the task at a knot grows from the first seed there instead
         parents = np.where(np.isnan(parents), seeds_rad[0], parents)
         flat = parents.reshape(-1, m)
-        jac = jacobian_position(problem.robot, flat)[:, list(problem.task), :].reshape(n_samples, n_k, -1, m)
+        jac = task_jacobian(problem, flat, knots).reshape(n_samples, n_k, -1, m)
         basis = np.stack([align_bases(b) for b in null_space_basis(jac, free)])  # (S, N_k, M, D)
         z = rng.normal(size=(n_samples, basis.shape[-1]))
         z /= np.linalg.norm(z, axis=1, keepdims=True)
@@ -230,7 +261,7 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
         if r == rounds - 1:
             fresh = rng.uniform(lo, hi, (n_samples // 4, 1, m)) * free + parents[: n_samples // 4, :1] * ~free
             trial[: n_samples // 4] = fresh
-        q, err = project_to_task(problem, trial.reshape(-1, m), np.tile(target, (n_samples, 1)), free)
+        q, err = project_to_task(problem, trial.reshape(-1, m), knots, free)
         q = q.reshape(n_samples, n_k, m)
         err = err.reshape(n_samples, n_k)
         # a sample off the task at some knot is kept for the others
@@ -261,11 +292,10 @@ def null_space_move(problem: Problem, q_rad: np.ndarray, direction: np.ndarray, 
     A knot keeps its move only where it stays on the task, at or above its ``floor_m``
     clearance, and within the step limit of both neighbours' new and old values.
     """
-    task = list(problem.task)
-    jac = jacobian_position(problem.robot, q_rad)[:, task, :]
-    basis = null_space_basis(jac, free)
+    knots = np.arange(len(q_rad))
+    basis = null_space_basis(task_jacobian(problem, q_rad, knots), free)
     move = np.einsum("knd,kmd,km->kn", basis, basis, direction)
-    trial, err = project_to_task(problem, q_rad + move, problem.desired_task, free, iterations=10)
+    trial, err = project_to_task(problem, q_rad + move, knots, free, iterations=10)
     c = knot_clearance(problem, trial[None])[0]
     keep = (err <= problem.tolerance * 1e-3) & (c >= floor_m)
     out = np.where(keep[:, None], trial, q_rad)
@@ -329,7 +359,7 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
                      ascent_iterations: int = 20, smoothing_iterations: int = 20) -> tuple[FrontPoint, ...]:
     """The safest path found and the least-travel one within ``clearance_slack_m`` of it, from seed paths (P, N_k, M)."""
     seeds = np.asarray(seeds_rad, dtype=float)
-    free = free_joints(problem, seeds.reshape(-1, problem.n_joints))
+    free = free_joints(problem, seeds.reshape(-1, problem.n_joints), np.tile(np.arange(problem.n_knots), len(seeds)))
     # a joint that cannot move the tool stays still, at the first seed's first value
     seeds = np.where(free, seeds, seeds[0, 0])
     samples = sample_self_motion(problem, seeds, free, n_samples, rng)
