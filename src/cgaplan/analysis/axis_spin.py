@@ -34,7 +34,10 @@ import numpy as np
 
 from cgaplan.analysis.ik import fit_limits
 from cgaplan.analysis.selfmotion import configuration_clearance, maxmin_path
-from cgaplan.model.problem import Problem
+from cgaplan.model.kinematics import chain_points, tool_frame
+from cgaplan.model.problem import OrientationTask, Problem
+from cgaplan.model.robot import Robot
+from cgaplan.model.shapes import Box
 from cgaplan.model.task import angle_between_axes, normal_basis, rotation_from_vector
 
 
@@ -100,12 +103,17 @@ class SpinConfigurations:
     shape: tuple[int, int, int]
 
 
+def branch_solutions(problem: Problem, spins_rad: np.ndarray) -> np.ndarray:
+    """Every closed-form branch at every spin of every knot, as the closed form gives them: ``(N_k, B, S, M)``."""
+    _check(problem)
+    raw = problem.robot.analytic_ik(spin_poses(problem, spins_rad))  # (N_k, S, B, M)
+    return np.swapaxes(raw, 1, 2)
+
+
 def axis_configurations(problem: Problem, n_spin: int) -> SpinConfigurations:
     """The closed-form branches at every grid spin of every knot, in every representative the limits allow."""
-    _check(problem)
     spins = spin_grid(n_spin)
-    raw = problem.robot.analytic_ik(spin_poses(problem, spins))  # (N_k, S, B, M)
-    raw = np.swapaxes(raw, 1, 2)  # (N_k, B, S, M)
+    raw = branch_solutions(problem, spins)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     base = lo + np.mod(raw - lo, 2 * np.pi)  # the lowest representative inside [lo, lo + 2 pi)
     # a range wider than a turn (below two) holds a second representative, a turn above the lowest;
@@ -139,13 +147,14 @@ class SpinOptimum:
     fixed_joint_path_rad: np.ndarray | None
     fixed_spin_rad: float | None
     fixed_branch: int | None
+    fixed_resolution_m: float  # the true fixed-spin optimum lies about this far above fixed_dmin_all_m at most
     n_spin: int
 
 
-def fixed_spin_paths(problem: Problem, conf: SpinConfigurations) -> tuple[np.ndarray, np.ndarray]:
-    """Each branch at each grid spin held along the path, fitted to the limits: paths ``(B, S, N_k, M)``
-    (NaN: no fit, or a step above the limit) and their D_minAll ``(B, S)`` (``-inf`` for those)."""
-    raw = conf.raw_rad  # (N_k, B, S, M)
+def fixed_spin_paths(problem: Problem, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each branch at each spin of :func:`branch_solutions` ``raw`` (N_k, B, S, M) held along the path, fitted
+    to the limits: paths ``(B, S, N_k, M)`` (NaN: no fit, or a step above the limit) and their D_minAll
+    ``(B, S)`` (``-inf`` for those)."""
     n_k, n_b, n_s, m = raw.shape
     paths = np.full((n_b, n_s, n_k, m), np.nan)
     for b in range(n_b):
@@ -161,7 +170,7 @@ def fixed_spin_paths(problem: Problem, conf: SpinConfigurations) -> tuple[np.nda
     return paths, c
 
 
-def axis_optimum(problem: Problem, n_spin: int = 180) -> SpinOptimum:
+def axis_optimum(problem: Problem, n_spin: int = 180, refine: int = 6) -> SpinOptimum:
     """The exhaustive optimum of D_minAll over step-limited paths of an axis task, and the fixed-spin optimum."""
     conf = axis_configurations(problem, n_spin)
     c = configuration_clearance(problem, conf.q_rad)
@@ -175,11 +184,67 @@ def axis_optimum(problem: Problem, n_spin: int = 180) -> SpinOptimum:
     with np.errstate(invalid="ignore"):  # a missing neighbour (-inf) bounds nothing
         gap = np.abs(around - c[knots, nodes])
     resolution = float(gap[np.isfinite(gap)].max(initial=0.0))
-    paths, fixed = fixed_spin_paths(problem, conf)
-    fb, fj = np.unravel_index(int(np.argmax(fixed)), fixed.shape)
-    has_fixed = bool(np.isfinite(fixed[fb, fj]))
-    return SpinOptimum(
-        dmin_all_m=value, joint_path_rad=conf.q_rad[knots, nodes], resolution_m=resolution,
-        fixed_dmin_all_m=float(fixed[fb, fj]), fixed_joint_path_rad=paths[fb, fj] if has_fixed else None,
-        fixed_spin_rad=float(conf.spins_rad[fj]) if has_fixed else None, fixed_branch=int(fb) if has_fixed else None,
-        n_spin=n_spin)
+    fixed = refined_fixed_spin(problem, conf, refine)
+    return SpinOptimum(dmin_all_m=value, joint_path_rad=conf.q_rad[knots, nodes], resolution_m=resolution,
+                       n_spin=n_spin, **fixed)
+
+
+def refined_fixed_spin(problem: Problem, conf: SpinConfigurations, refine: int, top: int = 2) -> dict:
+    """The best fixed-spin path: on the grid, then on a ``refine`` times finer grid across the two grid
+    intervals beside each of the ``top`` best grid spins (the fixed-spin family is one curve per branch, so
+    a local refinement is cheap); its resolution is the D_minAll change to the neighbouring fine spins."""
+    paths, fixed = fixed_spin_paths(problem, conf.raw_rad)
+    if not np.isfinite(fixed.max()):
+        return dict(fixed_dmin_all_m=-np.inf, fixed_joint_path_rad=None, fixed_spin_rad=None, fixed_branch=None,
+                    fixed_resolution_m=np.inf)
+    step = 2 * np.pi / len(conf.spins_rad)
+    best_spins = np.unique(np.argsort(fixed.max(axis=0))[::-1][:top])
+    offsets = step * np.arange(-refine, refine + 1) / refine  # each run holds its grid spin in the middle
+    spins = (conf.spins_rad[best_spins][:, None] + offsets[None]).ravel()
+    fine_paths, fine = fixed_spin_paths(problem, branch_solutions(problem, spins))
+    b, j = np.unravel_index(int(np.argmax(fine)), fine.shape)
+    run, i = divmod(int(j), len(offsets))
+    around = fine[b, [run * len(offsets) + ii for ii in (i - 1, i + 1) if 0 <= ii < len(offsets)]]
+    with np.errstate(invalid="ignore"):
+        gap = np.abs(around - fine[b, j])
+    return dict(fixed_dmin_all_m=float(fine[b, j]), fixed_joint_path_rad=fine_paths[b, j], fixed_spin_rad=float(spins[j]),
+                fixed_branch=int(b), fixed_resolution_m=float(gap[np.isfinite(gap)].max(initial=0.0)))
+
+
+def axis_task_case(name: str, robot: Robot, q_ref_rad, move_m, n_knots: int, obstacles, bow_deg: float = 0.0) -> Problem:
+    """A `task: axis` case built around a reference configuration, for tests and benchmarks.
+
+    The path starts at the tool point of ``q_ref_rad`` and runs ``move_m`` (3,) along a line (or,
+    with ``bow_deg``, an arc of that chord whose tangent turns by ``bow_deg``, bowing sideways), the
+    axis held at the reference tool z.  Each obstacle ``(kind, fraction, side_deg, distance_m, size_m)``
+    is a sphere of radius ``size_m`` or a cube of edge ``size_m`` beside the knot at ``fraction`` of the
+    path, level with the reference's wrist (the second-last chain point) along the axis, ``distance_m``
+    from the axis at angle ``side_deg`` about it (from :func:`~cgaplan.model.task.normal_basis`'s first
+    vector): beside the circle the wrist sweeps as the spin turns.
+    """
+    q_ref = np.asarray(q_ref_rad, dtype=float)
+    ref = tool_frame(robot, q_ref)
+    p0, a = ref[:3, 3], ref[:3, 2]
+    move = np.asarray(move_m, dtype=float)
+    t = np.linspace(0.0, 1.0, n_knots)[:, None]
+    points = p0 + t * move
+    if bow_deg:
+        side = np.cross(a, move)
+        side /= np.linalg.norm(side)
+        points = points + side * (np.sin(np.pi * t) * np.linalg.norm(move) * np.tan(np.radians(bow_deg) / 4))
+    b = normal_basis(a)
+    height = float(np.dot(chain_points(robot, q_ref)[-2] - p0, a))
+    centres, radii, shapes = [], [], []
+    for kind, fraction, side_deg, distance_m, size_m in obstacles:
+        k = int(round(fraction * (n_knots - 1)))
+        turn = np.radians(side_deg)
+        c = points[k] + height * a + distance_m * (np.cos(turn) * b[0] + np.sin(turn) * b[1])
+        if kind == "sphere":
+            centres.append(c)
+            radii.append(size_m)
+        elif kind == "box":
+            shapes.append(Box.from_size(c, (size_m,) * 3))
+        else:
+            raise ValueError(f"obstacle: unknown kind {kind!r} (sphere or box)")
+    return Problem(name, robot, points, (0, 1, 2), np.array(centres, dtype=float).reshape(-1, 3), radii,
+                   shapes=tuple(shapes), orientation=OrientationTask("axis", axes=np.repeat(a[None], n_knots, 0)))
