@@ -108,3 +108,42 @@ def test_solve_spends_spare_joints_only_on_redundant_tasks(seed_problems):
     best = max(s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid)
     assert best >= max(cga_valid, default=-np.inf)
     assert res.selected.criteria.dmin_all_m >= best - res.config.redundancy.clearance_slack_m
+
+
+# --- axis tasks: the spin about the tool axis is the spare freedom (issues 9 and 10) ---------------------------
+
+BENT_TORCH = dict(tool=(0.0, 0.08, 0.16), tool_rpy_rad=(0.4, 0.0, 0.0))  # 8 cm off the flange axis
+AXIS_LAYOUTS = {  # reference joints, move (m), bow (deg), obstacles beside the wrist's spin circle
+    "line-2-spheres": ([-0.5, 0.4, -2.6, -0.6, 1.1, 0.5], [0.2, 0.1, 0.0], 0.0,
+                       [("sphere", 0.0, 60, 0.16, 0.05), ("sphere", 1.0, 240, 0.16, 0.05)]),
+    "arc-sphere-box": ([0.9, 0.8, -2.0, 0.9, 0.6, 0.2], [-0.1, 0.2, -0.1], 60.0,
+                       [("sphere", 0.2, 300, 0.18, 0.05), ("box", 0.8, 120, 0.3, 0.1)]),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(AXIS_LAYOUTS))
+def axis_case(request):
+    pytest.importorskip("roboticstoolbox")  # the oracle's closed-form IK
+    from cgaplan.analysis.axis_spin import axis_optimum, axis_task_case
+    from cgaplan.model.robot import puma560_full
+
+    q, move, bow, obstacles = AXIS_LAYOUTS[request.param]
+    prob = axis_task_case(request.param, puma560_full(link_radius=0.03, **BENT_TORCH), q, move, 14, obstacles, bow)
+    return prob, axis_optimum(prob, n_spin=72)
+
+
+def test_axis_task_spends_the_spin_on_clearance_against_the_oracle(axis_case):
+    prob, oracle = axis_case
+    assert is_redundant(prob) and prob.n_joints == 6
+    # the layouts are built so that the spin matters: the oracle's free spin beats any fixed one
+    spin_helps = oracle.dmin_all_m > oracle.fixed_dmin_all_m + oracle.fixed_resolution_m
+    for seed in (0, 1):
+        res = solve(prob, make_config("default"), seed=seed)
+        assert res.success
+        safest = max((s for s in res.solutions if s.criteria.valid), key=lambda s: s.criteria.dmin_all_m)
+        c = safest.criteria
+        assert c.max_orientation_error_deg <= 0.5 and c.max_deviation_m <= prob.tolerance
+        assert c.dmin_all_m >= 0.95 * oracle.dmin_all_m
+        assert c.dmin_all_m <= oracle.dmin_all_m + oracle.resolution_m + 1e-9  # no better than the truth
+        if spin_helps:  # issue 9: it uses the spin to beat the best fixed-spin branch
+            assert c.dmin_all_m > oracle.fixed_dmin_all_m + oracle.fixed_resolution_m

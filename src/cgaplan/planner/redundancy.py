@@ -275,14 +275,9 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
 def clearance_gradient(problem: Problem, q_rad: np.ndarray, step_rad: float = 1e-6) -> np.ndarray:
     """Central-difference gradient of each knot's clearance in its own configuration, path ``(N_k, M)``: ``(N_k, M)``."""
     m = q_rad.shape[1]
-    cols = []
-    for h in range(m):
-        dq = np.zeros(m)
-        dq[h] = step_rad
-        up = knot_clearance(problem, (q_rad + dq)[None])[0]
-        down = knot_clearance(problem, (q_rad - dq)[None])[0]
-        cols.append((up - down) / (2 * step_rad))
-    return np.stack(cols, axis=-1)
+    dq = step_rad * np.eye(m)[:, None, :]
+    c = knot_clearance(problem, np.concatenate([q_rad + dq, q_rad - dq]))  # one call for the 2M shifted paths
+    return ((c[:m] - c[m:]) / (2 * step_rad)).T
 
 
 def null_space_move(problem: Problem, q_rad: np.ndarray, direction: np.ndarray, free: np.ndarray,
