@@ -80,7 +80,10 @@ def axis_cases(n_knots: int = 20) -> dict[str, Problem]:
     spec = {
         "line-1-sphere": (q1, [0.0, 0.25, -0.1], 0.0, [("sphere", 0.5, 0, 0.17, 0.05)]),
         "line-2-spheres": (q2, [0.2, 0.1, 0.0], 0.0, [("sphere", 0.0, 60, 0.16, 0.05), ("sphere", 1.0, 240, 0.16, 0.05)]),
+        "line-2-boxes": (q1, [0.0, 0.25, -0.1], 0.0, [("box", 0.0, 90, 0.2, 0.08), ("box", 1.0, 270, 0.2, 0.08)]),
         "arc-sphere-box": (q3, [-0.1, 0.2, -0.1], 60.0, [("sphere", 0.2, 300, 0.18, 0.05), ("box", 0.8, 120, 0.3, 0.1)]),
+        "arc-sphere-near-box": (q3, [-0.1, 0.2, -0.1], 60.0, [("sphere", 0.2, 300, 0.18, 0.05), ("box", 0.8, 120, 0.2, 0.08)]),
+        "arc-2-spheres": (q3, [-0.1, 0.2, -0.1], 60.0, [("sphere", 0.0, 0, 0.17, 0.05), ("sphere", 1.0, 180, 0.17, 0.05)]),
     }
     return {name: axis_task_case(name, puma, q, move, n_knots, obstacles, bow)
             for name, (q, move, bow, obstacles) in spec.items()}
@@ -143,11 +146,11 @@ def axis_rows(seeds: int, max_generations: int, n_spin: int) -> list[str]:
             res = solve(prob, config, seed=seed)
             wall.append(time.perf_counter() - t0)
             valid += res.success
-            selected.append(res.selected.criteria.dmin_all_m / oracle.dmin_all_m if res.success else float("nan"))
+            selected.append(res.selected.criteria.dmin_all_m / oracle.best_m if res.success else float("nan"))
             safest.append(max((s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid),
-                              default=float("nan")) / oracle.dmin_all_m)
+                              default=float("nan")) / oracle.best_m)
             travel.append(joint_travel(res.selected.joint_path_rad))
-        rows.append(f"| {name} | {oracle.dmin_all_m * 1e3:.1f} ± {oracle.resolution_m * 1e3:.1f} | "
+        rows.append(f"| {name} | {oracle.best_m * 1e3:.1f} (DP {oracle.dmin_all_m * 1e3:.1f} ± {oracle.resolution_m * 1e3:.1f}) | "
                     f"{oracle.fixed_dmin_all_m * 1e3:.1f} ± {oracle.fixed_resolution_m * 1e3:.1f} | {valid}/{seeds} | "
                     f"{' / '.join(f'{r:.1%}' for r in safest)} | {' / '.join(f'{r:.1%}' for r in selected)} | "
                     f"{' / '.join(f'{t:.2f}' for t in travel)} | {joint_travel(oracle.joint_path_rad):.2f} | "
@@ -160,7 +163,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--max-generations", type=int, default=300)
     ap.add_argument("--check-fk", action="store_true", help="only compare FK with rtb on Panda and UR5")
-    ap.add_argument("--n-spin", type=int, default=120, help="the axis oracle's spin grid")
+    ap.add_argument("--n-spin", type=int, default=180, help="the axis oracle's spin grid")
     ap.add_argument("--only", choices=["planar", "axis"], help="one section only")
     args = ap.parse_args()
     if args.check_fk:
@@ -176,7 +179,7 @@ def main() -> None:
             print(r, flush=True)
     if args.only != "planar":
         print(f"\nPUMA 560 axis tasks (bent torch, spin free), oracle spin grid {args.n_spin}:\n")
-        print("| case | oracle D_minAll (mm) ± grid | fixed-spin optimum (mm) ± | valid | safest D_minAll / oracle per seed | "
+        print("| case | oracle best D_minAll (mm) | fixed-spin optimum (mm) ± | valid | safest D_minAll / oracle per seed | "
               "selected D_minAll / oracle per seed | joint travel per seed (rad) | oracle path travel (rad) | "
               "solve s median / worst |\n|---|---|---|---|---|---|---|---|---|")
         for r in axis_rows(args.seeds, args.max_generations, args.n_spin):

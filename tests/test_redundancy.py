@@ -116,8 +116,10 @@ BENT_TORCH = dict(tool=(0.0, 0.08, 0.16), tool_rpy_rad=(0.4, 0.0, 0.0))  # 8 cm 
 AXIS_LAYOUTS = {  # reference joints, move (m), bow (deg), obstacles beside the wrist's spin circle
     "line-2-spheres": ([-0.5, 0.4, -2.6, -0.6, 1.1, 0.5], [0.2, 0.1, 0.0], 0.0,
                        [("sphere", 0.0, 60, 0.16, 0.05), ("sphere", 1.0, 240, 0.16, 0.05)]),
-    "arc-sphere-box": ([0.9, 0.8, -2.0, 0.9, 0.6, 0.2], [-0.1, 0.2, -0.1], 60.0,
-                       [("sphere", 0.2, 300, 0.18, 0.05), ("box", 0.8, 120, 0.3, 0.1)]),
+    "line-2-boxes": ([0.2, 0.6, -2.2, 0.3, 0.8, -0.4], [0.0, 0.25, -0.1], 0.0,
+                     [("box", 0.0, 90, 0.2, 0.08), ("box", 1.0, 270, 0.2, 0.08)]),
+    "arc-sphere-near-box": ([0.9, 0.8, -2.0, 0.9, 0.6, 0.2], [-0.1, 0.2, -0.1], 60.0,
+                            [("sphere", 0.2, 300, 0.18, 0.05), ("box", 0.8, 120, 0.2, 0.08)]),
 }
 
 
@@ -143,7 +145,7 @@ def test_axis_task_spends_the_spin_on_clearance_against_the_oracle(axis_case):
         safest = max((s for s in res.solutions if s.criteria.valid), key=lambda s: s.criteria.dmin_all_m)
         c = safest.criteria
         assert c.max_orientation_error_deg <= 0.5 and c.max_deviation_m <= prob.tolerance
-        assert c.dmin_all_m >= 0.95 * oracle.dmin_all_m
-        assert c.dmin_all_m <= oracle.dmin_all_m + oracle.resolution_m + 1e-9  # no better than the truth
+        assert c.dmin_all_m >= 0.95 * oracle.best_m
+        assert c.dmin_all_m <= oracle.bound_m + 1e-9  # no better than the truth
         if spin_helps:  # issue 9: it uses the spin to beat the best fixed-spin branch
             assert c.dmin_all_m > oracle.fixed_dmin_all_m + oracle.fixed_resolution_m

@@ -75,8 +75,11 @@ def spin_poses(problem: Problem, spins_rad: np.ndarray) -> np.ndarray:
     c, s = np.cos(spins_rad), np.sin(spins_rad)
     rz = np.zeros((len(spins_rad), 3, 3))
     rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1.0
+    axes = problem.orientation.axes
+    if axes is None:
+        raise ValueError("task: spin poses need a 'task: axis'")
     poses = np.zeros((problem.n_knots, len(spins_rad), 4, 4))
-    poses[..., :3, :3] = spin_frames(problem.orientation.axes)[:, None] @ rz[None]
+    poses[..., :3, :3] = spin_frames(axes)[:, None] @ rz[None]
     poses[..., :3, 3] = problem.desired[:, None, :]
     poses[..., 3, 3] = 1.0
     return poses
@@ -106,7 +109,9 @@ class SpinConfigurations:
 def branch_solutions(problem: Problem, spins_rad: np.ndarray) -> np.ndarray:
     """Every closed-form branch at every spin of every knot, as the closed form gives them: ``(N_k, B, S, M)``."""
     _check(problem)
-    raw = problem.robot.analytic_ik(spin_poses(problem, spins_rad))  # (N_k, S, B, M)
+    ik = problem.robot.analytic_ik
+    assert ik is not None  # _check said so
+    raw = ik(spin_poses(problem, spins_rad))  # (N_k, S, B, M)
     return np.swapaxes(raw, 1, 2)
 
 
@@ -150,6 +155,17 @@ class SpinOptimum:
     fixed_resolution_m: float  # the true fixed-spin optimum lies about this far above fixed_dmin_all_m at most
     n_spin: int
 
+    @property
+    def best_m(self) -> float:
+        """The best D_minAll of any path the oracle holds: the programme's, or the refined fixed-spin path's
+        where its finer spins beat the grid (every fixed-spin path is a free-spin path too)."""
+        return max(self.dmin_all_m, self.fixed_dmin_all_m)
+
+    @property
+    def bound_m(self) -> float:
+        """About how high the true optimum may lie: the better of the two, plus its grid's resolution."""
+        return max(self.dmin_all_m + self.resolution_m, self.fixed_dmin_all_m + self.fixed_resolution_m)
+
 
 def fixed_spin_paths(problem: Problem, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each branch at each spin of :func:`branch_solutions` ``raw`` (N_k, B, S, M) held along the path, fitted
@@ -160,9 +176,10 @@ def fixed_spin_paths(problem: Problem, raw: np.ndarray) -> tuple[np.ndarray, np.
     for b in range(n_b):
         for j in range(n_s):
             fitted = [fit_limits(raw[:, b, j, h], *problem.limits[h]) for h in range(m)]
-            if any(f is None for f in fitted):
+            curves = [f for f in fitted if f is not None]
+            if len(curves) < m:
                 continue
-            path = np.stack(fitted, axis=-1)
+            path = np.stack(curves, axis=-1)
             if np.abs(np.diff(path, axis=0)).max(initial=0.0) <= problem.max_joint_step:
                 paths[b, j] = path
     flat = paths.reshape(n_b * n_s, n_k, m).swapaxes(0, 1)  # (N_k, B S, M): one grid column per path
@@ -246,5 +263,5 @@ def axis_task_case(name: str, robot: Robot, q_ref_rad, move_m, n_knots: int, obs
             shapes.append(Box.from_size(c, (size_m,) * 3))
         else:
             raise ValueError(f"obstacle: unknown kind {kind!r} (sphere or box)")
-    return Problem(name, robot, points, (0, 1, 2), np.array(centres, dtype=float).reshape(-1, 3), radii,
+    return Problem(name, robot, points, (0, 1, 2), np.array(centres, dtype=float).reshape(-1, 3), np.array(radii),
                    shapes=tuple(shapes), orientation=OrientationTask("axis", axes=np.repeat(a[None], n_knots, 0)))
