@@ -3,7 +3,10 @@
 Eq. 15 stops rewarding clearance beyond the safety distance, so among the
 continuum of paths that track the task the CGA's are only a few.  This stage,
 FK only (Jacobians by central differences, projections by the polish's damped
-least squares), works on that continuum directly:
+least squares), works on that continuum directly.  "The task" is its rows in
+:mod:`cgaplan.model.dls`: the tracked coordinates, and for an axis task the two
+directions normal to the tool axis, so an axis task's self-motion (the null
+space of those five rows on a six-joint arm) is the spin about the axis:
 
 1. sample each knot's self-motion from the CGA's solutions: null-space steps of
    many sizes and directions, re-projected onto the task, and re-projected
@@ -245,7 +248,13 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
     n_k, m = problem.n_knots, problem.n_joints
     knots = np.tile(np.arange(n_k), n_samples)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
-    pool = [seeds_rad]
+    # the seeds are nodes too, so on the task first: a CGA path may lie off it (a clearance below the safety
+    # distance is penalised, so its best paths may trade deviation for clearance), and an off-task node would
+    # carry a clearance no path on the task has
+    on, err = project_to_task(problem, seeds_rad.reshape(-1, m), np.tile(np.arange(n_k), len(seeds_rad)), free)
+    on = on.reshape(seeds_rad.shape)
+    on[err.reshape(seeds_rad.shape[:2]) > problem.tolerance * 1e-3] = np.nan
+    pool = [on]
     for r in range(rounds):
         have = np.concatenate(pool)
         parents = have[rng.integers(len(have), size=n_samples)]
@@ -267,9 +276,51 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
         # a sample off the task at some knot is kept for the others
         q[err > problem.tolerance * 1e-3] = np.nan
         pool.append(q)
+    if int(free.sum()) - task_dof(problem) == 1:  # a one-dimensional self-motion: walk it, both ways
+        # from the first seeds, and from the random strands of the last round, which may have landed on
+        # families of the self-motion (other branches) that no seed is on
+        starts = np.concatenate([on[:WALK_SEEDS], pool[-1][: min(WALK_RANDOM, n_samples // 4)]])
+        pool.append(walk_self_motion(problem, starts, free))
     q = np.concatenate(pool)
     c = np.where(np.isnan(q).any(axis=-1), -np.inf, knot_clearance(problem, np.nan_to_num(q)))
     return SelfMotionSamples(q_rad=q, clearance_m=c)
+
+
+# A walk of 18 steps of 0.25 rad each way covers 4.5 rad of self-motion from each start, three times the
+# random sampler's largest step, enough to go round a wrist's spin circle; the steps stay below the
+# default step limit (pi / 6), so a walk's consecutive nodes can follow one another
+WALK_STEP_RAD = 0.25
+WALK_STEPS = 18
+WALK_SEEDS = 4
+WALK_RANDOM = 12
+
+
+def walk_self_motion(problem: Problem, start_rad: np.ndarray, free: np.ndarray, step_rad: float = WALK_STEP_RAD,
+                     n_steps: int = WALK_STEPS) -> np.ndarray:
+    """Strands that walk a one-dimensional self-motion from paths on the task ``(P, N_k, M)`` (NaN: a knot
+    off it): ``(2 P n_steps, N_k, M)``, NaN where a knot left the task (it stops there).
+
+    Random steps from random parents (step 1) stay near the CGA's paths; an axis task's spin, or a planar
+    3R's end-link angle, is a closed curve whose far side may be the safest.  Each step moves every knot
+    ``step_rad`` along its null-space direction, signed to continue the previous step (the first one
+    signed alike along each path's knots by :func:`align_bases`), and projects it back onto the task.
+    """
+    p, n_k, m = start_rad.shape
+    knots = np.tile(np.arange(n_k), p)
+    tol = problem.tolerance * 1e-3
+    out = []
+    for sign in (1.0, -1.0):
+        q = start_rad.reshape(-1, m).copy()
+        first = null_space_basis(task_jacobian(problem, np.nan_to_num(q), knots), free).reshape(p, n_k, m, -1)
+        prev = sign * np.stack([align_bases(b) for b in first])[..., 0].reshape(-1, m)
+        for _ in range(n_steps):
+            d = null_space_basis(task_jacobian(problem, np.nan_to_num(q), knots), free)[..., 0]
+            d *= np.where(np.sum(d * prev, axis=-1) < 0.0, -1.0, 1.0)[:, None]
+            trial, err = project_to_task(problem, q + step_rad * d, knots, free, iterations=10)
+            trial[(err > tol) | np.isnan(q).any(axis=-1)] = np.nan
+            q, prev = trial, d
+            out.append(q.reshape(p, n_k, m))
+    return np.concatenate(out)
 
 
 def clearance_gradient(problem: Problem, q_rad: np.ndarray, step_rad: float = 1e-6) -> np.ndarray:
@@ -354,7 +405,8 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
                      ascent_iterations: int = 20, smoothing_iterations: int = 20) -> tuple[FrontPoint, ...]:
     """The safest path found and the least-travel one within ``clearance_slack_m`` of it, from seed paths (P, N_k, M)."""
     seeds = np.asarray(seeds_rad, dtype=float)
-    free = free_joints(problem, seeds.reshape(-1, problem.n_joints), np.tile(np.arange(problem.n_knots), len(seeds)))
+    knots = np.tile(np.arange(problem.n_knots), len(seeds))
+    free = free_joints(problem, seeds.reshape(-1, problem.n_joints), knots)
     # a joint that cannot move the tool stays still, at the first seed's first value
     seeds = np.where(free, seeds, seeds[0, 0])
     samples = sample_self_motion(problem, seeds, free, n_samples, rng)
