@@ -11,7 +11,10 @@ space of those five rows on a six-joint arm) is the spin about the axis:
 1. sample each knot's self-motion from the CGA's solutions: null-space steps of
    many sizes and directions, re-projected onto the task, and re-projected
    random configurations; one step (one direction, one size) is shared by all
-   knots of a sample, so samples form near-continuous strands;
+   knots of a sample, so samples form near-continuous strands; a one-dimensional
+   self-motion (the spin, a planar 3R's end-link angle) is also walked both ways
+   from the seeds and from the random strands, so its far side and other
+   families of it are sampled too (:func:`walk_self_motion`);
 2. a max-min dynamic programme over the knots on those samples, under the step
    limit (:func:`cgaplan.analysis.selfmotion.maxmin_path` is the same
    programme on the oracle's grid), lifts D_minAll to the best the samples hold;
