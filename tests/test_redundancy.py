@@ -12,8 +12,7 @@ from cgaplan.model.problem import Problem
 from cgaplan.model.robot import DHRow, Robot
 from cgaplan.planner.plan import solve
 from cgaplan.planner.redundancy import (free_joints, is_redundant, joint_travel, least_travel_nodes, maxmin_nodes,
-                                        null_space_basis, project_to_task, redundancy_front, steps_within,
-                                        walk_self_motion, WALK_STEP_RAD, WALK_STEPS)
+                                        null_space_basis, project_to_task, redundancy_front, steps_within)
 
 
 def planar(lengths, radius=0.02):
@@ -54,27 +53,6 @@ def test_projection_lands_on_the_task(rng):
     q, err = project_to_task(prob, q0, np.arange(prob.n_knots), np.ones(3, dtype=bool), iterations=60)
     assert err.max() < 1e-9
     np.testing.assert_allclose(end_effector(prob.robot, q)[:, :2], prob.desired_task, atol=1e-9)
-
-
-def test_a_walk_follows_the_self_motion_far_and_stays_on_the_task():
-    prob = line_case()
-    start = planar_3r_optimum(prob, n_phi=24).joint_path_rad[None]
-    walk = walk_self_motion(prob, start, np.ones(3, dtype=bool))
-    assert walk.shape == (2 * WALK_STEPS, prob.n_knots, 3)
-    on = ~np.isnan(walk).any(axis=-1)
-    assert on.mean() > 0.5
-    err = np.abs(end_effector(prob.robot, walk[on])[:, :2] - np.broadcast_to(prob.desired_task, walk.shape[:2] + (2,))[on])
-    assert err.sum(axis=1).max() <= prob.tolerance * 1e-3
-    # each way, every knot's nodes step about step_rad along the self-motion and never turn back on it
-    for way in (walk[:WALK_STEPS], walk[WALK_STEPS:]):
-        path = np.concatenate([start, way])  # (1 + steps, N_k, 3)
-        d = np.diff(path, axis=0)
-        length = np.linalg.norm(d, axis=-1)
-        ok = ~np.isnan(length)
-        assert np.all((length[ok] > 0.5 * WALK_STEP_RAD) & (length[ok] < 1.5 * WALK_STEP_RAD))
-        turn = np.sum(d[1:] * d[:-1], axis=-1)
-        assert np.all(turn[~np.isnan(turn)] > 0)
-        assert np.nanmax(np.linalg.norm(way - start, axis=-1), axis=0).min() > 1.0  # far from the seed
 
 
 def test_dynamic_programmes_against_brute_force():

@@ -11,10 +11,7 @@ space of those five rows on a six-joint arm) is the spin about the axis:
 1. sample each knot's self-motion from the CGA's solutions: null-space steps of
    many sizes and directions, re-projected onto the task, and re-projected
    random configurations; one step (one direction, one size) is shared by all
-   knots of a sample, so samples form near-continuous strands; a one-dimensional
-   self-motion (the spin, a planar 3R's end-link angle) is also walked both ways
-   from the seeds and from the random strands, so its far side and other
-   families of it are sampled too (:func:`walk_self_motion`);
+   knots of a sample, so samples form near-continuous strands;
 2. a max-min dynamic programme over the knots on those samples, under the step
    limit (:func:`cgaplan.analysis.selfmotion.maxmin_path` is the same
    programme on the oracle's grid), lifts D_minAll to the best the samples hold;
@@ -279,51 +276,9 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
         # a sample off the task at some knot is kept for the others
         q[err > problem.tolerance * 1e-3] = np.nan
         pool.append(q)
-    if int(free.sum()) - task_dof(problem) == 1:  # a one-dimensional self-motion: walk it, both ways
-        # from the first seeds, and from the random strands of the last round, which may have landed on
-        # families of the self-motion (other branches) that no seed is on
-        starts = np.concatenate([on[:WALK_SEEDS], pool[-1][: min(WALK_RANDOM, n_samples // 4)]])
-        pool.append(walk_self_motion(problem, starts, free))
     q = np.concatenate(pool)
     c = np.where(np.isnan(q).any(axis=-1), -np.inf, knot_clearance(problem, np.nan_to_num(q)))
     return SelfMotionSamples(q_rad=q, clearance_m=c)
-
-
-# A walk of 18 steps of 0.25 rad each way covers 4.5 rad of self-motion from each start, three times the
-# random sampler's largest step, enough to go round a wrist's spin circle; the steps stay below the
-# default step limit (pi / 6), so a walk's consecutive nodes can follow one another
-WALK_STEP_RAD = 0.25
-WALK_STEPS = 18
-WALK_SEEDS = 4
-WALK_RANDOM = 12
-
-
-def walk_self_motion(problem: Problem, start_rad: np.ndarray, free: np.ndarray, step_rad: float = WALK_STEP_RAD,
-                     n_steps: int = WALK_STEPS) -> np.ndarray:
-    """Strands that walk a one-dimensional self-motion from paths on the task ``(P, N_k, M)`` (NaN: a knot
-    off it): ``(2 P n_steps, N_k, M)``, NaN where a knot left the task (it stops there).
-
-    Random steps from random parents (step 1) stay near the CGA's paths; an axis task's spin, or a planar
-    3R's end-link angle, is a closed curve whose far side may be the safest.  Each step moves every knot
-    ``step_rad`` along its null-space direction, signed to continue the previous step (the first one
-    signed alike along each path's knots by :func:`align_bases`), and projects it back onto the task.
-    """
-    p, n_k, m = start_rad.shape
-    knots = np.tile(np.arange(n_k), p)
-    tol = problem.tolerance * 1e-3
-    out = []
-    for sign in (1.0, -1.0):
-        q = start_rad.reshape(-1, m).copy()
-        first = null_space_basis(task_jacobian(problem, np.nan_to_num(q), knots), free).reshape(p, n_k, m, -1)
-        prev = sign * np.stack([align_bases(b) for b in first])[..., 0].reshape(-1, m)
-        for _ in range(n_steps):
-            d = null_space_basis(task_jacobian(problem, np.nan_to_num(q), knots), free)[..., 0]
-            d *= np.where(np.sum(d * prev, axis=-1) < 0.0, -1.0, 1.0)[:, None]
-            trial, err = project_to_task(problem, q + step_rad * d, knots, free, iterations=10)
-            trial[(err > tol) | np.isnan(q).any(axis=-1)] = np.nan
-            q, prev = trial, d
-            out.append(q.reshape(p, n_k, m))
-    return np.concatenate(out)
 
 
 def clearance_gradient(problem: Problem, q_rad: np.ndarray, step_rad: float = 1e-6) -> np.ndarray:
