@@ -254,7 +254,7 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
     on, err = project_to_task(problem, seeds_rad.reshape(-1, m), np.tile(np.arange(n_k), len(seeds_rad)), free)
     on = on.reshape(seeds_rad.shape)
     on[err.reshape(seeds_rad.shape[:2]) > problem.tolerance * 1e-3] = np.nan
-    pool = [on]
+    pool: list[np.ndarray] = [on]
     for r in range(rounds):
         have = np.concatenate(pool)
         parents = have[rng.integers(len(have), size=n_samples)]
