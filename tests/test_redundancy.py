@@ -50,7 +50,7 @@ def test_a_joint_that_cannot_move_the_tool_is_frozen_and_stays_still(rng):
 def test_projection_lands_on_the_task(rng):
     prob = line_case()
     q0 = rng.uniform(-1, 1, (prob.n_knots, 3))
-    q, err = project_to_task(prob, q0, prob.desired_task, np.ones(3, dtype=bool), iterations=60)
+    q, err = project_to_task(prob, q0, np.arange(prob.n_knots), np.ones(3, dtype=bool), iterations=60)
     assert err.max() < 1e-9
     np.testing.assert_allclose(end_effector(prob.robot, q)[:, :2], prob.desired_task, atol=1e-9)
 
@@ -108,3 +108,44 @@ def test_solve_spends_spare_joints_only_on_redundant_tasks(seed_problems):
     best = max(s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid)
     assert best >= max(cga_valid, default=-np.inf)
     assert res.selected.criteria.dmin_all_m >= best - res.config.redundancy.clearance_slack_m
+
+
+# --- axis tasks: the spin about the tool axis is the spare freedom (issues 9 and 10) ---------------------------
+
+BENT_TORCH = dict(tool=(0.0, 0.08, 0.16), tool_rpy_rad=(0.4, 0.0, 0.0))  # 8 cm off the flange axis
+AXIS_LAYOUTS = {  # reference joints, move (m), bow (deg), obstacles beside the wrist's spin circle
+    "line-2-spheres": ([-0.5, 0.4, -2.6, -0.6, 1.1, 0.5], [0.2, 0.1, 0.0], 0.0,
+                       [("sphere", 0.0, 60, 0.16, 0.05), ("sphere", 1.0, 240, 0.16, 0.05)]),
+    "line-2-boxes": ([0.2, 0.6, -2.2, 0.3, 0.8, -0.4], [0.0, 0.25, -0.1], 0.0,
+                     [("box", 0.0, 90, 0.2, 0.08), ("box", 1.0, 270, 0.2, 0.08)]),
+    "arc-2-spheres": ([0.9, 0.8, -2.0, 0.9, 0.6, 0.2], [-0.1, 0.2, -0.1], 60.0,
+                      [("sphere", 0.0, 0, 0.17, 0.05), ("sphere", 1.0, 180, 0.17, 0.05)]),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(AXIS_LAYOUTS))
+def axis_case(request):
+    pytest.importorskip("roboticstoolbox")  # the oracle's closed-form IK
+    from cgaplan.analysis.axis_spin import axis_optimum, axis_task_case
+    from cgaplan.model.robot import puma560_full
+
+    q, move, bow, obstacles = AXIS_LAYOUTS[request.param]
+    prob = axis_task_case(request.param, puma560_full(link_radius=0.03, **BENT_TORCH), q, move, 14, obstacles, bow)
+    return prob, axis_optimum(prob, n_spin=72)
+
+
+def test_axis_task_spends_the_spin_on_clearance_against_the_oracle(axis_case):
+    prob, oracle = axis_case
+    assert is_redundant(prob) and prob.n_joints == 6
+    # the layouts are built so that the spin matters: the oracle's free spin beats any fixed one
+    spin_helps = oracle.dmin_all_m > oracle.fixed_dmin_all_m + oracle.fixed_resolution_m
+    for seed in (0, 1):
+        res = solve(prob, make_config("default"), seed=seed)
+        assert res.success
+        safest = max((s for s in res.solutions if s.criteria.valid), key=lambda s: s.criteria.dmin_all_m)
+        c = safest.criteria
+        assert c.max_orientation_error_deg <= 0.5 and c.max_deviation_m <= prob.tolerance
+        assert c.dmin_all_m >= 0.95 * oracle.best_m
+        assert c.dmin_all_m <= oracle.bound_m + 1e-9  # no better than the truth
+        if spin_helps:  # issue 9: it uses the spin to beat the best fixed-spin branch
+            assert c.dmin_all_m > oracle.fixed_dmin_all_m + oracle.fixed_resolution_m
