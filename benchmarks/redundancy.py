@@ -21,6 +21,7 @@ import numpy as np
 
 from cgaplan.analysis.selfmotion import planar_3r_optimum
 from cgaplan.cga import make_config
+from cgaplan.model.dh_models import robot_from_rtb
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import DHRow, Robot
 from cgaplan.planner.plan import solve
@@ -59,14 +60,6 @@ def cases() -> dict[str, Problem]:
                             obstacle_centres=np.column_stack([s[:, :2], np.zeros(len(s))]),
                             obstacle_radii=s[:, 2])
     return out
-
-
-def robot_from_rtb(model) -> Robot:
-    """A cgaplan Robot from a roboticstoolbox D-H model's rows (its ``tool`` translation as the tracked point)."""
-    rows = tuple(DHRow(alpha=lk.alpha, a=lk.a, d=lk.d, offset=lk.offset,
-                       limits=tuple(lk.qlim) if lk.qlim is not None else (-np.pi, np.pi)) for lk in model.links)
-    return Robot(name=model.name, rows=rows, convention="modified" if model.mdh else "standard",
-                 tool=tuple(float(t) for t in model.tool.t))
 
 
 def fk_agreement_rows(n_configs: int = 50) -> list[str]:
