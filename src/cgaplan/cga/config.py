@@ -109,12 +109,22 @@ class PolishConfig(_Section):
 
 class RedundancyConfig(_Section):
     """Spare joints spent on clearance, when the arm has more joints than the task has coordinates
-    (:mod:`cgaplan.planner.redundancy`)."""
+    (:mod:`cgaplan.planner.redundancy`).
+
+    On a redundant task the selected solution is, in this order: (1) valid (the one definition,
+    :mod:`cgaplan.objective.criteria`); (2) within the slack of the best D_minAll among the valid,
+    the slack being the smaller of ``clearance_slack_m`` and ``clearance_slack_fraction`` times that
+    best; (3) the least joint travel; (4) the smoothest (least sum of squared second differences).
+    """
 
     use_spare_joints: bool = Field(True, description="run the stage on redundant tasks (others never)")
     self_motion_samples: int = Field(128, ge=1, description="self-motion samples per round, each a whole path")
     clearance_slack_m: float = Field(0.005, ge=0, description=(
-        "within this of the best D_minAll, the least joint travel is chosen"))
+        "metres: the most D_minAll the selected path may give up, below the best found, for less joint "
+        "travel (the slack is the smaller of this and clearance_slack_fraction of the best)"))
+    clearance_slack_fraction: float = Field(0.02, ge=0, le=1, description=(
+        "share of the best D_minAll the selected path may give up for less joint travel: with a small "
+        "clearance, 5 mm would be most of it (the slack is the smaller of this share and clearance_slack_m)"))
     ascent_iterations: int = Field(20, ge=0, description="null-space clearance ascent steps on the safest path")
     smoothing_iterations: int = Field(20, ge=0, description="null-space smoothing steps on the smoothest path")
 

@@ -27,9 +27,11 @@ def robot_from_rtb(model, link_radius_m: float = 0.0, tool_m: tuple[float, float
     >>> end_effector(robot_from_rtb(Model()), np.array([[0.0, np.pi / 2]])).round(12).tolist()
     [[1.0, 0.5, 0.0]]
     """
+    def limits(qlim) -> tuple[float, float]:
+        return (-np.pi, np.pi) if qlim is None else (float(qlim[0]), float(qlim[1]))
+
     rows = tuple(DHRow(alpha=float(lk.alpha), a=float(lk.a), d=float(lk.d), offset=float(lk.offset),
-                       limits=(tuple(float(x) for x in lk.qlim) if lk.qlim is not None else (-np.pi, np.pi)))
-                 for lk in model.links)
+                       limits=limits(lk.qlim)) for lk in model.links)
     tool = tuple(float(t) for t in (model.tool.t if tool_m is None else tool_m))
     return Robot(name=str(model.name), rows=rows, convention="modified" if model.mdh else "standard",
                  tool=(tool[0], tool[1], tool[2]), link_radius=(float(link_radius_m),))

@@ -15,11 +15,12 @@ from typing import Callable
 import numpy as np
 
 from cgaplan.cga import CGA, PlannerConfig
+from cgaplan.cga.config import RedundancyConfig
 from cgaplan.cga.engine import History as EngineHistory
 from cgaplan.cga.operators import curve_distance
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
-from cgaplan.planner.redundancy import is_redundant, joint_travel, redundancy_front
+from cgaplan.planner.redundancy import clearance_slack, is_redundant, joint_travel, redundancy_front, roughness
 from cgaplan.model.problem import Problem
 from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution
 
@@ -78,20 +79,27 @@ def spare_joint_solutions(problem: Problem, sols: list[Solution], config: Planne
         return []
     rc = config.redundancy
     front = redundancy_front(problem, np.stack(seeds), rng, n_samples=rc.self_motion_samples,
-                             clearance_slack_m=rc.clearance_slack_m, ascent_iterations=rc.ascent_iterations,
+                             clearance_slack_m=rc.clearance_slack_m,
+                             clearance_slack_fraction=rc.clearance_slack_fraction, ascent_iterations=rc.ascent_iterations,
                              smoothing_iterations=rc.smoothing_iterations)
     out = [replace(assess(problem, f.joint_path_rad, 0, config.objective.jump_penalty), label=f.label)
            for f in front]
     return [s for s in out if s.criteria.valid]
 
 
-def choose(valid: list[Solution], slack_m: float | None) -> Solution:
-    """The safest valid solution; with a slack (redundant tasks), the least joint travel within it of the safest."""
+def choose(valid: list[Solution], redundancy: RedundancyConfig | None = None) -> Solution:
+    """The safest valid solution; on a redundant task (``redundancy`` given), the order of
+    :class:`~cgaplan.cga.config.RedundancyConfig`: within the slack (:func:`clearance_slack`) of
+    the best D_minAll, the least joint travel, then the smoothest (:func:`roughness`).
+
+    Ties keep the first (the safest first, as the solutions come)."""
     best = max(valid, key=lambda s: s.criteria.dmin_all_m)
-    if slack_m is None:
+    if redundancy is None:
         return best
-    near = [s for s in valid if s.criteria.dmin_all_m >= best.criteria.dmin_all_m - slack_m]
-    return min(near, key=lambda s: joint_travel(s.joint_path_rad))
+    top = best.criteria.dmin_all_m
+    floor = top - clearance_slack(top, redundancy.clearance_slack_m, redundancy.clearance_slack_fraction)
+    near = [s for s in valid if s.criteria.dmin_all_m >= floor]
+    return min(near, key=lambda s: (joint_travel(s.joint_path_rad), roughness(s.joint_path_rad)))
 
 
 def history_record(h: EngineHistory, n_joints: int) -> History:
@@ -129,7 +137,7 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
     sols = near or [max(sols, key=lambda s: s.criteria.fitness)]
     valid = [s for s in sols if s.criteria.valid]
     if valid:
-        chosen = choose(valid, config.redundancy.clearance_slack_m if spare else None)
+        chosen = choose(valid, config.redundancy if spare else None)
     else:
         chosen = max(sols, key=lambda s: s.criteria.fitness)
     # most useful first: valid ones by clearance, then the rest by fitness

@@ -62,6 +62,27 @@ def joint_travel(joint_path_rad: np.ndarray) -> float:
     return float(np.abs(np.diff(np.asarray(joint_path_rad, dtype=float), axis=0)).sum())
 
 
+def roughness(joint_path_rad: np.ndarray) -> float:
+    """Sum of squared second differences of a path ``(N_k, M)``, rad^2: what "smoothest" ranks by
+    once the joint travel is equal (accelerations, for knots at equal times).
+
+    >>> roughness(np.array([[0.0], [0.1], [0.2]])), roughness(np.array([[0.0], [0.2], [0.2]]))
+    (0.0, 0.04000000000000001)
+    """
+    return float((np.diff(np.asarray(joint_path_rad, dtype=float), n=2, axis=0) ** 2).sum())
+
+
+def clearance_slack(best_m: float, slack_m: float, slack_fraction: float) -> float:
+    """How much D_minAll a path may give up below the best found, ``best_m``, for less joint travel:
+    the smaller of ``slack_m`` and ``slack_fraction`` of the best (the one rule; the selection and
+    the front's smoothest path both use it).
+
+    >>> clearance_slack(0.3, 0.005, 0.02), clearance_slack(0.1, 0.005, 0.02), clearance_slack(0.02, 0.005, 0.02)
+    (0.005, 0.002, 0.0004)
+    """
+    return min(slack_m, slack_fraction * max(best_m, 0.0))
+
+
 def null_space_basis(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
     """Orthonormal basis of the task Jacobian's null space within the ``free`` joints: ``(..., M, M_free - N)``.
 
@@ -325,9 +346,10 @@ class FrontPoint:
 
 
 def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Generator, *,
-                     n_samples: int = 128, clearance_slack_m: float = 0.005,
+                     n_samples: int = 128, clearance_slack_m: float = 0.005, clearance_slack_fraction: float = 0.02,
                      ascent_iterations: int = 20, smoothing_iterations: int = 20) -> tuple[FrontPoint, ...]:
-    """The safest path found and the least-travel one within ``clearance_slack_m`` of it, from seed paths (P, N_k, M)."""
+    """The safest path found and the least-travel one within the slack of it (:func:`clearance_slack`),
+    from seed paths (P, N_k, M)."""
     seeds = np.asarray(seeds_rad, dtype=float)
     free = free_joints(problem, seeds.reshape(-1, problem.n_joints))
     # a joint that cannot move the tool stays still, at the first seed's first value
@@ -341,7 +363,8 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     safest = samples.q_rad[safe_nodes if safe_nodes is not None else nodes, knots]
     safest = ascend_clearance(problem, safest, free, ascent_iterations)
     safest_m = float(knot_clearance(problem, safest[None])[0].min())
-    floor_m = max(safest_m, best_m) - clearance_slack_m
+    top_m = max(safest_m, best_m)
+    floor_m = top_m - clearance_slack(top_m, clearance_slack_m, clearance_slack_fraction)
     light = least_travel_nodes(samples.q_rad, samples.clearance_m >= floor_m, ok)
     # the refined safest path may itself travel less than the samples' lightest: smooth both, keep the lighter
     starts = [safest] + ([samples.q_rad[light, knots]] if light is not None else [])
