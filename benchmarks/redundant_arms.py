@@ -240,7 +240,8 @@ def main() -> None:
         return
     targets = {
         "every run valid": all(r.valid for r in runs),
-        "D_minAll >= chained-IK best - 2 mm": all(r.dmin_gap_mm >= -2.0 for r in runs),
+        # to a nanometre: a path on the slack's floor is exactly 2 mm below a best of 100 mm
+        "D_minAll >= chained-IK best - 2 mm": all(r.dmin_gap_mm >= -2.0 - 1e-6 for r in runs),
         "travel <= 2 x least chained travel + 0.5 rad": all(r.travel_ratio <= 1.0 for r in runs),
         "no step above max_joint_step": all(r.step_ratio <= 1.0 for r in runs),
         "median solve <= 3 s": statistics.median(r.wall_s for r in runs) <= 3.0,

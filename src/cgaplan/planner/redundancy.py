@@ -189,14 +189,20 @@ def least_travel_nodes(q_rad: np.ndarray, allowed: np.ndarray, ok: np.ndarray) -
     >>> least_travel_nodes(q, np.ones((2, 2), dtype=bool), np.ones((1, 2, 2), dtype=bool)).tolist()
     [0, 0]
     """
-    n_k = q_rad.shape[1]
+    s, n_k = allowed.shape
     cost = np.where(allowed[:, 0], 0.0, np.inf)
-    back = np.zeros((n_k, q_rad.shape[0]), dtype=np.int64)
+    back = np.zeros((n_k, s), dtype=np.int64)
     for k in range(1, n_k):
-        move = np.abs(q_rad[:, k][:, None, :] - q_rad[:, k - 1][None, :, :]).sum(axis=-1)
-        total = np.where(ok[k - 1] & allowed[:, k][:, None], cost[None, :] + move, np.inf)
-        back[k] = np.argmin(total, axis=1)
-        cost = total[np.arange(len(cost)), back[k]]
+        # only allowed nodes already reached carry a path on: a (rows x cols) block, not (S x S)
+        rows, cols = np.flatnonzero(allowed[:, k]), np.flatnonzero(np.isfinite(cost))
+        reached = np.full(s, np.inf)
+        if rows.size and cols.size:
+            move = np.abs(q_rad[rows, k][:, None, :] - q_rad[cols, k - 1][None, :, :]).sum(axis=-1)
+            total = np.where(ok[k - 1][np.ix_(rows, cols)], cost[cols][None, :] + move, np.inf)
+            best = np.argmin(total, axis=1)
+            reached[rows] = total[np.arange(rows.size), best]
+            back[k, rows] = cols[best]
+        cost = reached
     end = int(np.argmin(cost))
     return None if not np.isfinite(cost[end]) else _trace(back, end)
 
