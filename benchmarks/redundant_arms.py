@@ -10,13 +10,14 @@ the base, a seam with a sine wave in height) scaled by the arm's reach, and 1-3 
 placed by fixed rules near the arm, never moved to suit a case:
 
 * ``under``: below the path's middle point, ``PATH_GAP_M`` clear of the tool's capsule (a fixture under the seam);
-* ``elbow``: beside the elbow (the chain point nearest the middle of the chain) of a reference
-  chained-IK path at its middle knot, ``GAP_M`` off its links, across the plane of base, elbow
-  and tool (the pose an arm would take without obstacles is where one stands);
-* ``over``: above the path's quarter points, the same gap (an overhanging part).
+* ``elbow``, ``elbow-other``: beside the elbow (the chain point nearest the middle of the chain) of a
+  reference path at its middle knot, ``GAP_M`` off its links, on either side of the plane of base,
+  elbow and tool; the reference is the least-travel chained-IK path without obstacles (the pose an
+  arm would take without them is where one stands);
+* ``upper-arm``: beside the middle of the reference's link into the elbow at its quarter knot, the same way.
 
-A sphere near the path bounds D_minAll by the tool's own distance to it, which no joint can
-change: ``PATH_GAP_M`` keeps that bound above what the arm's posture decides.
+A sphere near the path bounds D_minAll by the tool point's own distance to it, which no joint
+can change (reported as "tool cap"); the spheres near the arm's body are what its posture decides.
 
 Baseline, "many chained-IK paths": ``--starts`` random knot-0 configurations in the limits,
 each followed along the path by chained damped least squares on FK
@@ -53,7 +54,7 @@ N_KNOTS = 30
 LINK_RADIUS_M = 0.04
 SPHERE_RADIUS_M = 0.06
 GAP_M = 0.03  # between the elbow sphere and the reference path's links (capsules)
-PATH_GAP_M = 0.1  # between the path spheres and the tool's capsule: the tool's fixed clearance is not what is measured
+PATH_GAP_M = 0.15  # the under sphere to the tool's capsule: above what the posture decides, mostly
 CHAIN_SLACK_M = 0.002  # the target's "reaches that clearance": within 2 mm of the best chained-IK path
 TRAVEL_FACTOR, TRAVEL_ALLOWANCE_RAD = 2.0, 0.5  # the target: travel <= 2 x least + 0.5 rad
 MAX_JOINT_STEP_RAD = 0.2  # per knot, on 30 knots: 6 rad over the path; chained IK steps 0.02-0.1
@@ -69,11 +70,11 @@ ARMS = {
 # case -> (arm, path shape, obstacle rules)
 CASES = {
     "panda-seam": ("panda", "seam", ("under", "elbow")),
-    "panda-arc": ("panda", "arc", ("elbow", "over")),
-    "lwr4-sine": ("lwr4", "sine", ("under", "elbow", "over")),
-    "ur5-arc": ("ur5", "arc", ("under", "elbow")),
-    "ur10-torch-seam": ("ur10-torch", "seam", ("elbow", "over")),
-    "puma-torch-sine": ("puma-torch", "sine", ("under", "elbow")),
+    "panda-arc": ("panda", "arc", ("elbow", "elbow-other")),
+    "lwr4-sine": ("lwr4", "sine", ("under", "elbow", "upper-arm")),
+    "ur5-arc": ("ur5", "arc", ("elbow", "upper-arm")),
+    "ur10-torch-seam": ("ur10-torch", "seam", ("elbow", "elbow-other")),
+    "puma-torch-sine": ("puma-torch", "sine", ("under", "upper-arm")),
 }
 
 
@@ -121,27 +122,33 @@ def reference_path(problem: Problem, rng: np.random.Generator, n_starts: int = 6
 def spheres_for(problem: Problem, rules: tuple[str, ...], rng: np.random.Generator) -> np.ndarray:
     """Sphere centres ``(O, 3)`` by the module docstring's rules."""
     path = problem.desired
-    mid = path[len(path) // 2]
-    off = SPHERE_RADIUS_M + LINK_RADIUS_M + PATH_GAP_M  # centre to the path
+    body = SPHERE_RADIUS_M + LINK_RADIUS_M + GAP_M  # centre to a link's axis
+    ref = reference_path(problem, rng)
+    if ref is None:
+        raise RuntimeError(f"{problem.name}: no chained-IK path to place the spheres by")
+
+    def beside(knot: int, point_of, side: float) -> np.ndarray:
+        pts = chain_points(problem.robot, ref[knot])
+        across = np.cross(pts[len(pts) // 2] - pts[0], pts[-1] - pts[0])
+        return point_of(pts) + side * body * across / max(float(np.linalg.norm(across)), 1e-12)
+
     out = []
     for rule in rules:
         if rule == "under":
-            out.append(mid - [0.0, 0.0, off])
-        elif rule == "over":
-            for k in (len(path) // 4, 3 * len(path) // 4):
-                out.append(path[k] + [0.0, 0.0, off])
-        elif rule == "elbow":
-            ref = reference_path(problem, rng)
-            if ref is None:
-                raise RuntimeError(f"{problem.name}: no chained-IK path to place the elbow sphere by")
-            pts = chain_points(problem.robot, ref[len(ref) // 2])
-            elbow = pts[len(pts) // 2]
-            across = np.cross(elbow - pts[0], pts[-1] - pts[0])
-            across /= max(np.linalg.norm(across), 1e-12)
-            out.append(elbow + across * (SPHERE_RADIUS_M + LINK_RADIUS_M + GAP_M))
+            out.append(path[len(path) // 2] - [0.0, 0.0, SPHERE_RADIUS_M + LINK_RADIUS_M + PATH_GAP_M])
+        elif rule in ("elbow", "elbow-other"):
+            out.append(beside(len(path) // 2, lambda p: p[len(p) // 2], 1.0 if rule == "elbow" else -1.0))
+        elif rule == "upper-arm":
+            out.append(beside(len(path) // 4, lambda p: 0.5 * (p[len(p) // 2 - 1] + p[len(p) // 2]), 1.0))
         else:
             raise ValueError(rule)
     return np.array(out)
+
+
+def tool_cap_m(problem: Problem) -> float:
+    """The clearance no posture can beat: the tool point's capsule end to the spheres, over the path."""
+    d = np.linalg.norm(problem.desired[:, None] - problem.obstacle_centres[None], axis=-1)
+    return float((d - problem.obstacle_radii[None] - LINK_RADIUS_M).min())
 
 
 def case(name: str) -> Problem:
@@ -215,23 +222,25 @@ def main() -> None:
     print(f"preset default, max_generations {args.max_generations}, seeds 0-{args.seeds - 1}, "
           f"{args.starts} chained-IK starts, max_joint_step {MAX_JOINT_STEP_RAD} rad; "
           f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
-    print("| case | joints | chained IK valid / starts | chained best D_minAll (mm) | least chained travel (rad) | "
+    print("| case | joints | tool cap (mm) | chained IK valid / starts | chained best D_minAll (mm) | least chained travel (rad) | "
           "valid | D_minAll - chained best (mm) per seed | safest - chained best (mm) | travel (rad) | "
           "travel / (2 x least + 0.5) | max step / max_joint_step | solve s |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     runs: list[Run] = []
     for name in names:
         prob = case(name)
         base = chained_ik(prob, args.starts, np.random.default_rng(1))
         if not base.valid:
-            print(f"| {name} | {prob.n_joints} | 0/{base.starts} | - | - | (no valid chained-IK path: skipped) |")
+            print(f"| {name} | {prob.n_joints} | {tool_cap_m(prob) * 1e3:.1f} | 0/{base.starts} | - | - | (no valid chained-IK path: skipped) |")
             continue
         rs = [run_case(prob, base, seed, args.max_generations) for seed in range(args.seeds)]
+        # at the tool cap, no posture does better: the case tests the travel, not the search for clearance
+        capped = " (cap)" if base.best_dmin_all_m >= tool_cap_m(prob) - 1e-4 else ""
         runs += rs
 
         def per(f, fmt):
             return " / ".join(format(f(r), fmt) for r in rs)
-        print(f"| {name} | {prob.n_joints} | {base.valid}/{base.starts} | {base.best_dmin_all_m * 1e3:.1f} | "
+        print(f"| {name} | {prob.n_joints} | {tool_cap_m(prob) * 1e3:.1f} | {base.valid}/{base.starts} | {base.best_dmin_all_m * 1e3:.1f}{capped} | "
               f"{base.least_travel_rad:.2f} | {sum(r.valid for r in rs)}/{len(rs)} | {per(lambda r: r.dmin_gap_mm, '+.1f')} | "
               f"{per(lambda r: r.safest_gap_mm, '+.1f')} | {per(lambda r: r.travel_rad, '.2f')} | "
               f"{per(lambda r: r.travel_ratio, '.2f')} | {per(lambda r: r.step_ratio, '.2f')} | "
