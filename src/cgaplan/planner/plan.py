@@ -3,7 +3,9 @@
 The safest solution (digest item 9) is the one with the largest D_minAll among
 those within tolerance, collision-free, within the joint limits and without
 jumps; eq. 15's fitness alone cannot tell two branches apart once both clear
-the safety distance.
+the safety distance.  On a redundant task, a path may give up a little of that
+clearance for less joint travel (:func:`choose`, in the order that
+:class:`~cgaplan.cga.config.RedundancyConfig` documents).
 """
 
 from __future__ import annotations
