@@ -28,7 +28,8 @@ Its best D_minAll, and the least joint travel among the kept paths within ``CHAI
 Reported per case and seed (issue 10's targets): D_minAll of cgaplan's selected path less the
 chained-IK best (mm; target >= -2), joint travel / (2 x least chained travel + 0.5 rad)
 (target <= 1), the largest joint step / ``max_joint_step`` (target <= 1), solve wall time
-(target: median <= 3 s).  Prints a Markdown table and PASS/FAIL per target.
+(target: median <= 3 s; and the CPU time of all its threads, which other work on the cores does not inflate).
+Prints a Markdown table and PASS/FAIL per target.
 """
 
 from __future__ import annotations
@@ -195,20 +196,21 @@ class Run:
     travel_rad: float
     safest_gap_mm: float  # the safest valid solution's D_minAll - chained-IK best
     wall_s: float
+    cpu_s: float  # this process's CPU time: what the solve costs whatever else shares the cores
 
 
 def run_case(problem: Problem, base: ChainedIK, seed: int, max_generations: int) -> Run:
     config = make_config("default", max_generations=max_generations)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = solve(problem, config, seed=seed)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     q = res.selected.joint_path_rad
     travel = joint_travel(q)
     safest = max((s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid), default=-np.inf)
     return Run(valid=res.success, dmin_gap_mm=(res.selected.criteria.dmin_all_m - base.best_dmin_all_m) * 1e3,
                travel_ratio=travel / (TRAVEL_FACTOR * base.least_travel_rad + TRAVEL_ALLOWANCE_RAD),
                step_ratio=float(np.abs(np.diff(q, axis=0)).max()) / problem.max_joint_step,
-               travel_rad=travel, safest_gap_mm=(safest - base.best_dmin_all_m) * 1e3, wall_s=wall)
+               travel_rad=travel, safest_gap_mm=(safest - base.best_dmin_all_m) * 1e3, wall_s=wall, cpu_s=cpu)
 
 
 def main() -> None:
@@ -224,8 +226,8 @@ def main() -> None:
           f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
     print("| case | joints | tool cap (mm) | chained IK valid / starts | chained best D_minAll (mm) | least chained travel (rad) | "
           "valid | D_minAll - chained best (mm) per seed | safest - chained best (mm) | travel (rad) | "
-          "travel / (2 x least + 0.5) | max step / max_joint_step | solve s |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "travel / (2 x least + 0.5) | max step / max_joint_step | solve s | solve CPU s |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     runs: list[Run] = []
     for name in names:
         prob = case(name)
@@ -244,7 +246,7 @@ def main() -> None:
               f"{base.least_travel_rad:.2f} | {sum(r.valid for r in rs)}/{len(rs)} | {per(lambda r: r.dmin_gap_mm, '+.1f')} | "
               f"{per(lambda r: r.safest_gap_mm, '+.1f')} | {per(lambda r: r.travel_rad, '.2f')} | "
               f"{per(lambda r: r.travel_ratio, '.2f')} | {per(lambda r: r.step_ratio, '.2f')} | "
-              f"{per(lambda r: r.wall_s, '.1f')} |", flush=True)
+              f"{per(lambda r: r.wall_s, '.1f')} | {per(lambda r: r.cpu_s, '.1f')} |", flush=True)
     if not runs:
         return
     targets = {
@@ -255,7 +257,8 @@ def main() -> None:
         "no step above max_joint_step": all(r.step_ratio <= 1.0 for r in runs),
         "median solve <= 3 s": statistics.median(r.wall_s for r in runs) <= 3.0,
     }
-    print(f"\nmedian solve {statistics.median(r.wall_s for r in runs):.2f} s over {len(runs)} runs")
+    print(f"\nmedian solve {statistics.median(r.wall_s for r in runs):.2f} s wall, "
+          f"{statistics.median(r.cpu_s for r in runs):.2f} s CPU over {len(runs)} runs")
     for label, ok in targets.items():
         print(f"{'PASS' if ok else 'FAIL'}  {label}")
 

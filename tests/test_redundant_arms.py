@@ -186,6 +186,12 @@ def test_arm_meets_the_chained_ik_targets(model_name, path):
     # the clearance reported is the one densely sampled (to the sampling's resolution)
     assert res.selected.criteria.dmin_all_m == pytest.approx(sampled_clearance(model, q, prob.obstacle_centres),
                                                              abs=2e-4)
+    # a joint that cannot move the tool (by rtb's FK: turning it leaves the tool point) stays still
+    for h in range(model.n):
+        turned = q.copy()
+        turned[:, h] += 0.5
+        if np.abs(np.array([model.fkine(qq).t for qq in turned]) - tool).max() < 1e-9:
+            assert np.ptp(q[:, h]) == 0.0, f"joint {h + 1} moves but cannot move the tool"
     # issue 10's targets
     assert res.selected.criteria.dmin_all_m >= best_m - 0.002
     assert joint_travel(q) <= 2.0 * least_rad + 0.5
