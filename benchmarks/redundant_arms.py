@@ -102,7 +102,8 @@ def path_of(shape: str, robot: Robot, n_knots: int = N_KNOTS) -> np.ndarray:
         a = 0.8 * (2 * t - 1)
         return np.column_stack([0.5 * r * np.cos(a), 0.5 * r * np.sin(a), h + 0.05 * r + 0 * t])
     if shape == "sine":  # a seam across the front, waving in height
-        return np.column_stack([0.4 * r + 0 * t, 0.3 * r * (2 * t - 1), h + 0.15 * r + 0.05 * r * np.sin(4 * np.pi * t)])
+        z = h + 0.15 * r + 0.05 * r * np.sin(4 * np.pi * t)
+        return np.column_stack([0.4 * r + 0 * t, 0.3 * r * (2 * t - 1), z])
     raise ValueError(shape)
 
 
@@ -224,8 +225,8 @@ def main() -> None:
     print(f"preset default, max_generations {args.max_generations}, seeds 0-{args.seeds - 1}, "
           f"{args.starts} chained-IK starts, max_joint_step {MAX_JOINT_STEP_RAD} rad; "
           f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
-    print("| case | joints | tool cap (mm) | chained IK valid / starts | chained best D_minAll (mm) | least chained travel (rad) | "
-          "valid | D_minAll - chained best (mm) per seed | safest - chained best (mm) | travel (rad) | "
+    print("| case | joints | tool cap (mm) | chained IK valid / starts | chained best D_minAll (mm) | "
+          "least chained travel (rad) | valid | D_minAll - chained best (mm) per seed | safest - chained best (mm) | travel (rad) | "
           "travel / (2 x least + 0.5) | max step / max_joint_step | solve s | solve CPU s |\n"
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     runs: list[Run] = []
@@ -233,7 +234,8 @@ def main() -> None:
         prob = case(name)
         base = chained_ik(prob, args.starts, np.random.default_rng(1))
         if not base.valid:
-            print(f"| {name} | {prob.n_joints} | {tool_cap_m(prob) * 1e3:.1f} | 0/{base.starts} | - | - | (no valid chained-IK path: skipped) |")
+            print(f"| {name} | {prob.n_joints} | {tool_cap_m(prob) * 1e3:.1f} | 0/{base.starts} | - | - | "
+                  "(no valid chained-IK path: skipped) |")
             continue
         rs = [run_case(prob, base, seed, args.max_generations) for seed in range(args.seeds)]
         # at the tool cap, no posture does better: the case tests the travel, not the search for clearance
@@ -242,8 +244,9 @@ def main() -> None:
 
         def per(f, fmt):
             return " / ".join(format(f(r), fmt) for r in rs)
-        print(f"| {name} | {prob.n_joints} | {tool_cap_m(prob) * 1e3:.1f} | {base.valid}/{base.starts} | {base.best_dmin_all_m * 1e3:.1f}{capped} | "
-              f"{base.least_travel_rad:.2f} | {sum(r.valid for r in rs)}/{len(rs)} | {per(lambda r: r.dmin_gap_mm, '+.1f')} | "
+        print(f"| {name} | {prob.n_joints} | {tool_cap_m(prob) * 1e3:.1f} | {base.valid}/{base.starts} | "
+              f"{base.best_dmin_all_m * 1e3:.1f}{capped} | {base.least_travel_rad:.2f} | "
+              f"{sum(r.valid for r in rs)}/{len(rs)} | {per(lambda r: r.dmin_gap_mm, '+.1f')} | "
               f"{per(lambda r: r.safest_gap_mm, '+.1f')} | {per(lambda r: r.travel_rad, '.2f')} | "
               f"{per(lambda r: r.travel_ratio, '.2f')} | {per(lambda r: r.step_ratio, '.2f')} | "
               f"{per(lambda r: r.wall_s, '.1f')} | {per(lambda r: r.cpu_s, '.1f')} |", flush=True)

@@ -82,8 +82,8 @@ def spare_joint_solutions(problem: Problem, sols: list[Solution], config: Planne
     rc = config.redundancy
     front = redundancy_front(problem, np.stack(seeds), rng, n_samples=rc.self_motion_samples,
                              clearance_slack_m=rc.clearance_slack_m,
-                             clearance_slack_fraction=rc.clearance_slack_fraction, ascent_iterations=rc.ascent_iterations,
-                             smoothing_iterations=rc.smoothing_iterations)
+                             clearance_slack_fraction=rc.clearance_slack_fraction,
+                             ascent_iterations=rc.ascent_iterations, smoothing_iterations=rc.smoothing_iterations)
     out = [replace(assess(problem, f.joint_path_rad, 0, config.objective.jump_penalty), label=f.label)
            for f in front]
     return [s for s in out if s.criteria.valid]
@@ -94,7 +94,7 @@ def choose(valid: list[Solution], redundancy: RedundancyConfig | None = None) ->
     :class:`~cgaplan.cga.config.RedundancyConfig`: within the slack (:func:`clearance_slack`) of
     the best D_minAll, the least joint travel, then the smoothest (:func:`roughness`).
 
-    Ties keep the first (the safest first, as the solutions come)."""
+    Exact ties keep the first in ``valid``'s order."""
     best = max(valid, key=lambda s: s.criteria.dmin_all_m)
     if redundancy is None:
         return best

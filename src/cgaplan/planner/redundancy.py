@@ -352,7 +352,8 @@ class FrontPoint:
 
 
 def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Generator, *,
-                     n_samples: int = 128, clearance_slack_m: float = 0.005, clearance_slack_fraction: float = 0.02,
+                     n_samples: int = 128, clearance_slack_m: float = 0.005,
+                     clearance_slack_fraction: float = 0.02,
                      ascent_iterations: int = 20, smoothing_iterations: int = 20) -> tuple[FrontPoint, ...]:
     """The safest path found and the least-travel one within the slack of it (:func:`clearance_slack`),
     from seed paths (P, N_k, M)."""
@@ -374,7 +375,8 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     light = least_travel_nodes(samples.q_rad, samples.clearance_m >= floor_m, ok)
     # the refined safest path may itself travel less than the samples' lightest: smooth both, keep the lighter
     starts = [safest] + ([samples.q_rad[light, knots]] if light is not None else [])
-    smoothest = min((smooth(problem, q, free, floor_m, smoothing_iterations) for q in starts), key=joint_travel)
+    smoothest = min((smooth(problem, q, free, floor_m, smoothing_iterations) for q in starts),
+                    key=lambda q: (joint_travel(q), roughness(q)))  # the selection's order (3), (4)
     out = []
     for label, q in (("safest", safest), ("smoothest", smoothest)):
         out.append(FrontPoint(label, q, float(knot_clearance(problem, q[None])[0].min()), joint_travel(q)))
