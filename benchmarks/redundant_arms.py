@@ -226,8 +226,8 @@ def main() -> None:
           f"{args.starts} chained-IK starts, max_joint_step {MAX_JOINT_STEP_RAD} rad; "
           f"{platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}\n")
     print("| case | joints | tool cap (mm) | chained IK valid / starts | chained best D_minAll (mm) | "
-          "least chained travel (rad) | valid | D_minAll - chained best (mm) per seed | safest - chained best (mm) | travel (rad) | "
-          "travel / (2 x least + 0.5) | max step / max_joint_step | solve s | solve CPU s |\n"
+          "least chained travel (rad) | valid | D_minAll - chained best (mm) per seed | safest - chained best (mm) | "
+          "travel (rad) | travel / (2 x least + 0.5) | max step / max_joint_step | solve s | solve CPU s |\n"
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     runs: list[Run] = []
     for name in names:
