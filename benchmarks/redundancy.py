@@ -30,6 +30,7 @@ import numpy as np
 from cgaplan.analysis.axis_spin import axis_optimum, axis_task_case
 from cgaplan.analysis.selfmotion import planar_3r_optimum
 from cgaplan.cga import make_config
+from cgaplan.model.dh_models import robot_from_rtb
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import DHRow, Robot, puma560_full
 from cgaplan.planner.plan import solve
@@ -87,14 +88,6 @@ def axis_cases(n_knots: int = 20) -> dict[str, Problem]:
     }
     return {name: axis_task_case(name, puma, q, move, n_knots, obstacles, bow)
             for name, (q, move, bow, obstacles) in spec.items()}
-
-
-def robot_from_rtb(model) -> Robot:
-    """A cgaplan Robot from a roboticstoolbox D-H model's rows (its ``tool`` translation as the tracked point)."""
-    rows = tuple(DHRow(alpha=lk.alpha, a=lk.a, d=lk.d, offset=lk.offset,
-                       limits=tuple(lk.qlim) if lk.qlim is not None else (-np.pi, np.pi)) for lk in model.links)
-    return Robot(name=model.name, rows=rows, convention="modified" if model.mdh else "standard",
-                 tool=tuple(float(t) for t in model.tool.t))
 
 
 def fk_agreement_rows(n_configs: int = 50) -> list[str]:

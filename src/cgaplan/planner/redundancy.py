@@ -94,6 +94,27 @@ def joint_travel(joint_path_rad: np.ndarray) -> float:
     return float(np.abs(np.diff(np.asarray(joint_path_rad, dtype=float), axis=0)).sum())
 
 
+def roughness(joint_path_rad: np.ndarray) -> float:
+    """Sum of squared second differences of a path ``(N_k, M)``, rad^2: what "smoothest" ranks by
+    once the joint travel is equal (accelerations, for knots at equal times).
+
+    >>> roughness(np.array([[0.0], [0.1], [0.2]])), roughness(np.array([[0.0], [0.2], [0.2]]))
+    (0.0, 0.04000000000000001)
+    """
+    return float((np.diff(np.asarray(joint_path_rad, dtype=float), n=2, axis=0) ** 2).sum())
+
+
+def clearance_slack(best_m: float, slack_m: float, slack_fraction: float) -> float:
+    """How much D_minAll a path may give up below the best found, ``best_m``, for less joint travel:
+    the smaller of ``slack_m`` and ``slack_fraction`` of the best (the one rule; the selection and
+    the front's smoothest path both use it).
+
+    >>> clearance_slack(0.3, 0.005, 0.02), clearance_slack(0.1, 0.005, 0.02), clearance_slack(0.02, 0.005, 0.02)
+    (0.005, 0.002, 0.0004)
+    """
+    return min(slack_m, slack_fraction * max(best_m, 0.0))
+
+
 def null_space_basis(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
     """Orthonormal basis of the task Jacobian's null space within the ``free`` joints: ``(..., M, M_free - N)``.
 
@@ -198,14 +219,20 @@ def least_travel_nodes(q_rad: np.ndarray, allowed: np.ndarray, ok: np.ndarray) -
     >>> least_travel_nodes(q, np.ones((2, 2), dtype=bool), np.ones((1, 2, 2), dtype=bool)).tolist()
     [0, 0]
     """
-    n_k = q_rad.shape[1]
+    s, n_k = allowed.shape
     cost = np.where(allowed[:, 0], 0.0, np.inf)
-    back = np.zeros((n_k, q_rad.shape[0]), dtype=np.int64)
+    back = np.zeros((n_k, s), dtype=np.int64)
     for k in range(1, n_k):
-        move = np.abs(q_rad[:, k][:, None, :] - q_rad[:, k - 1][None, :, :]).sum(axis=-1)
-        total = np.where(ok[k - 1] & allowed[:, k][:, None], cost[None, :] + move, np.inf)
-        back[k] = np.argmin(total, axis=1)
-        cost = total[np.arange(len(cost)), back[k]]
+        # only allowed nodes already reached carry a path on: a (rows x cols) block, not (S x S)
+        rows, cols = np.flatnonzero(allowed[:, k]), np.flatnonzero(np.isfinite(cost))
+        reached = np.full(s, np.inf)
+        if rows.size and cols.size:
+            move = np.abs(q_rad[rows, k][:, None, :] - q_rad[cols, k - 1][None, :, :]).sum(axis=-1)
+            total = np.where(ok[k - 1][np.ix_(rows, cols)], cost[cols][None, :] + move, np.inf)
+            best = np.argmin(total, axis=1)
+            reached[rows] = total[np.arange(rows.size), best]
+            back[k, rows] = cols[best]
+        cost = reached
     end = int(np.argmin(cost))
     return None if not np.isfinite(cost[end]) else _trace(back, end)
 
@@ -360,8 +387,10 @@ class FrontPoint:
 
 def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Generator, *,
                      n_samples: int = 128, clearance_slack_m: float = 0.005,
+                     clearance_slack_fraction: float = 0.02,
                      ascent_iterations: int = 20, smoothing_iterations: int = 20) -> tuple[FrontPoint, ...]:
-    """The safest path found and the least-travel one within ``clearance_slack_m`` of it, from seed paths (P, N_k, M)."""
+    """The safest path found and the least-travel one within the slack of it (:func:`clearance_slack`),
+    from seed paths (P, N_k, M)."""
     seeds = np.asarray(seeds_rad, dtype=float)
     knots = np.tile(np.arange(problem.n_knots), len(seeds))
     free = free_joints(problem, seeds.reshape(-1, problem.n_joints), knots)
@@ -376,11 +405,13 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     safest = samples.q_rad[safe_nodes if safe_nodes is not None else nodes, knots]
     safest = ascend_clearance(problem, safest, free, ascent_iterations)
     safest_m = float(knot_clearance(problem, safest[None])[0].min())
-    floor_m = max(safest_m, best_m) - clearance_slack_m
+    top_m = max(safest_m, best_m)
+    floor_m = top_m - clearance_slack(top_m, clearance_slack_m, clearance_slack_fraction)
     light = least_travel_nodes(samples.q_rad, samples.clearance_m >= floor_m, ok)
     # the refined safest path may itself travel less than the samples' lightest: smooth both, keep the lighter
     starts = [safest] + ([samples.q_rad[light, knots]] if light is not None else [])
-    smoothest = min((smooth(problem, q, free, floor_m, smoothing_iterations) for q in starts), key=joint_travel)
+    smoothest = min((smooth(problem, q, free, floor_m, smoothing_iterations) for q in starts),
+                    key=lambda q: (joint_travel(q), roughness(q)))  # the selection's order (3), (4)
     out = []
     for label, q in (("safest", safest), ("smoothest", smoothest)):
         out.append(FrontPoint(label, q, float(knot_clearance(problem, q[None])[0].min()), joint_travel(q)))
