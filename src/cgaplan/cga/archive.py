@@ -81,6 +81,20 @@ class Archive:
         added = Candidate(path, dict(values), generation, "solution")
         return replace(self, solutions=self.solutions + (added,), last_new=generation), len(self.solutions)
 
+    def add_distinct(self, joint_paths: Sequence[np.ndarray], values: Sequence[dict], generation: int) -> "Archive":
+        """The archive with each of ``joint_paths`` (solutions no island owns) added, in order,
+        where it is farther than ``radius_rad`` from every solution so far.
+
+        >>> a = Archive(0.3, np.arange(3)).add_distinct([np.zeros((2, 3)), np.full((2, 3), 0.1), np.ones((2, 3))],
+        ...                                           [{"fitness": 0.9}] * 3, 4)
+        >>> len(a.solutions), a.last_new, a.solutions[1].joint_path[0, 0]
+        (2, 4, 1.0)
+        """
+        archive = self
+        for path, v in zip(joint_paths, values):
+            archive, _ = archive.offer(path, v, generation, None)
+        return archive
+
     def retire(self, joint_path: np.ndarray, values: dict, generation: int) -> "Archive":
         """The archive with the leader of an island given up without a solution."""
         gave_up = Candidate(joint_path.copy(), dict(values), generation, "archive")

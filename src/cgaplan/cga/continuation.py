@@ -189,14 +189,18 @@ class Continuation:
     problem: Problem
     share: float  # of each block seeded, in [0, 1]
 
-    def seed(self, pop: np.ndarray, blocks: Sequence[tuple[int, int]]) -> None:
+    def seed(self, pop: np.ndarray, blocks: Sequence[tuple[int, int]]) -> np.ndarray:
         """Write into ``pop`` (N_p, M, N_k), in place of the first ``round(share * size)`` individuals
         of each block ``[start, stop)``, the paths followed from their own knot 0 (an anchor draw),
-        where knot 0 converged; all blocks in one batch."""
+        where knot 0 converged; all blocks in one batch.
+
+        Returns the rows followed to the last knot: each lies on one whole branch, whichever
+        its start fell into, and several of one block may lie on different branches (the
+        islands offer every one that is a solution, not only the block's leader)."""
         rows = np.concatenate([np.arange(a, a + int(round(self.share * (b - a)))) for a, b in blocks]
                               + [np.zeros(0, dtype=int)])
         if not rows.size:
-            return
+            return rows
         f = follow(self.problem, pop[rows, :, 0], self.problem.max_joint_step, precision_m=self.precision_m)
         took = f.knots_followed > 0
         paths = f.joint_path_rad[took]
@@ -205,6 +209,7 @@ class Continuation:
             # pulled back to it as every other individual is (a start off the path stays off it)
             paths = restore_start(paths, np.asarray(self.problem.start), self.problem.limits, START_WIDTH_KNOTS)
         pop[rows[took]] = paths
+        return rows[f.knots_followed == self.problem.n_knots]
 
     @property
     def precision_m(self) -> float:

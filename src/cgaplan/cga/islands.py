@@ -25,7 +25,7 @@ from cgaplan.cga import operators as op
 from cgaplan.cga.archive import Archive, near
 from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
-from cgaplan.cga.state import Island, SearchState, settle
+from cgaplan.cga.state import Island, SearchState, settle, values, within_tolerance
 from cgaplan.objective.reference import Evaluation
 
 ANCHOR_CANDIDATES = 16  # random end-point pairs an anchor is picked from
@@ -162,8 +162,8 @@ class Islands:
         for isl in self.layout:
             known = [pop[o.start] for o in self.layout if o.stop <= isl.start]
             pop[isl.start:isl.stop] = anchored(self.breeder, self.rng, isl.size, known, self.archive.knots)
-        self._seed(pop, self.layout)
-        return self._settle(0, pop, self.layout, self.archive, None, 0)
+        census = self._seed(pop, self.layout)
+        return self._census(self._settle(0, pop, self.layout, self.archive, None, 0), census)
 
     def step(self, state: SearchState) -> SearchState:
         """One generation: kept islands breed, retired ones are re-seeded away from all known."""
@@ -182,13 +182,37 @@ class Islands:
             new[isl.start:isl.stop] = anchored(self.breeder, self.rng, isl.size, known, self.archive.knots)
             known.append(new[isl.start])
             islands[i] = Island(isl.start, isl.stop, gen + 1, last_progress=gen + 1)
-        self._seed(new, [islands[i] for i in rev.retired])
-        return self._settle(gen + 1, new, tuple(islands), rev.archive, state, fresh)
+        census = self._seed(new, [islands[i] for i in rev.retired])
+        return self._census(self._settle(gen + 1, new, tuple(islands), rev.archive, state, fresh), census)
 
-    def _seed(self, pop: np.ndarray, fresh: Sequence[Island]) -> None:
-        """The continuation's share of each ``fresh`` island of ``pop`` seeded on the task, in place."""
+    def _seed(self, pop: np.ndarray, fresh: Sequence[Island]) -> np.ndarray:
+        """The continuation's share of each ``fresh`` island of ``pop`` seeded on the task, in place;
+        the rows followed along the whole task."""
         if self.continuation is not None and fresh:
-            self.continuation.seed(pop, [(isl.start, isl.stop) for isl in fresh])
+            return self.continuation.seed(pop, [(isl.start, isl.stop) for isl in fresh])
+        return np.zeros(0, dtype=int)
+
+    def _census(self, state: SearchState, rows: np.ndarray) -> SearchState:
+        """The state with every seeded row that is a solution offered to the archive, fittest first.
+
+        One island's seeds fall into several branches, but it breeds towards its leader and
+        the others are lost within a few generations: offered here, every branch a seed
+        followed is kept, not only the leader's (an island later bred onto one of them is
+        merged, as onto any solution, and sent elsewhere).  A new one restarts the count of
+        fresh islands retired, as a leader's would: exploring goes on while seeds find more.
+        """
+        if not rows.size:
+            return state
+        ev, gen = state.evaluation, state.generation
+        found = [(int(k), values(ev, int(k))) for k in rows]
+        found = [(k, v) for k, v in found if within_tolerance(v, self.tolerance_m, self.needs_clearance)]
+        if not found:
+            return state
+        found.sort(key=lambda kv: -kv[1]["fitness"])  # stable: equals keep their row order
+        archive = state.archive.add_distinct([state.population[k] for k, _ in found], [v for _, v in found], gen)
+        if archive is state.archive or len(archive.solutions) == len(state.archive.solutions):
+            return state
+        return replace(state, archive=archive, fresh_retired=0 if archive.last_new == gen else state.fresh_retired)
 
     def _settle(self, generation: int, pop: np.ndarray, islands: tuple[Island, ...], archive: Archive,
                 before: SearchState | None, fresh_retired: int) -> SearchState:
