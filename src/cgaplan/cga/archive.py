@@ -67,11 +67,14 @@ class Archive:
 
         ``finder`` is the index of the solution this island found before, if any:
         the new copy replaces it (keeping when it was found), because elitism makes
-        an island's leader only ever better.  Otherwise the copy is added if it is
-        farther than ``radius_rad`` from every solution, and ignored if not.
+        an island's leader only ever better, but only while the copy is within
+        ``radius_rad`` of it: a leader that changed branch (an island seeded onto
+        several, whose fittest changed) would otherwise overwrite a branch found.
+        Otherwise the copy is added if it is farther than ``radius_rad`` from every
+        solution, and ignored if not.
         """
         path = joint_path.copy()
-        if finder is not None:
+        if finder is not None and near(joint_path, [self.solutions[finder].joint_path], self.radius_rad, self.knots):
             kept = self.solutions[finder]
             solutions = list(self.solutions)
             solutions[finder] = Candidate(path, dict(values), kept.found_generation, "solution")
@@ -87,7 +90,7 @@ class Archive:
 
         >>> a = Archive(0.3, np.arange(3)).add_distinct([np.zeros((2, 3)), np.full((2, 3), 0.1), np.ones((2, 3))],
         ...                                           [{"fitness": 0.9}] * 3, 4)
-        >>> len(a.solutions), a.last_new, a.solutions[1].joint_path[0, 0]
+        >>> len(a.solutions), a.last_new, float(a.solutions[1].joint_path[0, 0])
         (2, 4, 1.0)
         """
         archive = self

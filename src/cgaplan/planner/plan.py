@@ -17,6 +17,7 @@ import numpy as np
 from cgaplan.cga import CGA, PlannerConfig
 from cgaplan.cga.engine import History as EngineHistory
 from cgaplan.cga.operators import curve_distance
+from cgaplan.cga.state import within_tolerance
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
 from cgaplan.planner.redundancy import is_redundant, joint_travel, redundancy_front
@@ -111,7 +112,11 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
     polish = config.polish.enabled
     rng = np.random.default_rng(seed)
     run = CGA(problem, config, rng, evaluate=evaluator, progress=progress).run()
-    cands = sorted(run.candidates, key=lambda c: -c.values["fitness"])
+    # solutions before the rest, each by fitness: an island leader off the path but fitter (clearer)
+    # must not shadow, as its near duplicate, a solution on the same branch
+    needs_clearance = config.termination.stop_needs_clearance
+    cands = sorted(run.candidates, key=lambda c: (not within_tolerance(c.values, problem.tolerance, needs_clearance),
+                                                  -c.values["fitness"]))
     keep = distinct([c.joint_path for c in cands], config.islands.niche_radius)
     # the engine's (M, N_k) curves become (N_k, M) joint paths here, once
     sols = [assess(problem, cands[k].joint_path.T, cands[k].found_generation, config.objective.jump_penalty)
