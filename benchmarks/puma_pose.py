@@ -1,64 +1,65 @@
-"""The six-joint PUMA 560 holding a constant tool orientation along a straight line (a pose task).
+"""The six-joint PUMA 560 on pose tasks: does each seed alone find every valid branch (the census)?
 
     python benchmarks/puma_pose.py --seeds 3
+    python benchmarks/puma_pose.py --seeds 3 --drawn 15
     python benchmarks/puma_pose.py --seeds 3 --cga '{"continuation_share": 0}'
 
-For each seed: whether the selected solution is valid (max deviation <= 1 mm, orientation
-error <= 0.5 deg, no collision, within limits, no jumps), its errors, the wall time, and
-which of the eight closed-form branches (``robot.analytic_ik``) the valid solutions follow.
+The cases are those of ``tests/test_pose_task.py`` (one source for their construction and their
+ground truth): the line holding a constant orientation past a sphere, and with ``--drawn N`` the
+first N tasks drawn by its ``random_case`` (seeds 1000, 1001, ...: lines and arcs that turn the
+tool, 1-3 spheres, at least 2 valid branches).  The truth is the closed-form IK
+(``robot.analytic_ik``): each branch continuous inside the limits and valid (no collision).  For
+each seed: whether the plan succeeded, the valid branches it found against the truth, whether it
+selected the safest (a branch of the largest closed-form D_minAll, and as clear), generations and
+wall time.  The last line sums up: census complete k/n, safest k/n, median wall time.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
+import sys
+from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from cgaplan.cga.config import make_config
-from cgaplan.model.kinematics import tool_frame
-from cgaplan.model.problem import OrientationTask, Problem
-from cgaplan.model.robot import PUMA560_BRANCHES, puma560_full
-from cgaplan.planner.plan import solve
+from test_pose_task import branch_of, pose_line, random_case, valid_branches  # noqa: E402
 
-
-def pose_line(n_knots: int = 100) -> Problem:
-    """The tool frame at a comfortable joint vector, moved 0.27 m along a straight line, turning not."""
-    robot = puma560_full()
-    ref = tool_frame(robot, np.array([0.2, 0.6, -2.2, 0.3, 0.8, -0.4]))
-    points = ref[:3, 3] + np.linspace(0.0, 1.0, n_knots)[:, None] * np.array([0.0, 0.25, -0.1])
-    rotations = np.repeat(ref[None, :3, :3], n_knots, axis=0)
-    return Problem("puma6-pose-line", robot, points, (0, 1, 2), np.zeros((0, 3)), [],
-                   orientation=OrientationTask("pose", rotations=rotations))
-
-
-def branch_of(problem: Problem, joint_path_rad: np.ndarray) -> str | None:
-    """The closed-form branch a path (N_k, 6) is on at every knot (to 1e-3 rad), if one."""
-    poses = np.repeat(np.eye(4)[None], problem.n_knots, axis=0)
-    poses[:, :3, :3], poses[:, :3, 3] = problem.orientation.rotations, problem.desired
-    branches = problem.robot.analytic_ik(poses)  # (N_k, 8, 6)
-    gap = np.abs(np.angle(np.exp(1j * (branches - joint_path_rad[:, None])))).max(axis=-1).max(axis=0)
-    return PUMA560_BRANCHES[int(np.nanargmin(gap))] if np.nanmin(gap) < 1e-3 else None
+from cgaplan.cga.config import make_config  # noqa: E402
+from cgaplan.planner.plan import solve  # noqa: E402
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--drawn", type=int, default=0, help="also this many drawn cases (lines and arcs)")
     ap.add_argument("--cga", default="{}", help="CGA overrides as JSON")
     args = ap.parse_args()
-    prob = pose_line()
     cfg = make_config("default", **json.loads(args.cga))
     print(f"default preset, continuation_share {cfg.islands.continuation_share}")
-    for seed in range(args.seeds):
-        r = solve(prob, cfg, seed=seed)
-        sel = next(s for s in r.solutions if s.selected)
-        c = sel.criteria
-        found = sorted({b for s in r.solutions if s.criteria.valid
-                        for b in [branch_of(prob, np.asarray(s.joint_path_rad))] if b})
-        print(f"seed {seed}: valid {c.valid}, max dev {c.max_deviation_m * 1e3:.3g} mm, "
-              f"orientation {c.max_orientation_error_deg:.3g} deg, generations {r.run.generations}, "
-              f"wall {r.run.wall_time_s:.2f} s, valid solutions {sum(s.criteria.valid for s in r.solutions)}, "
-              f"branches {len(found)}/8 {found}")
+    line = pose_line([[0.1, 0.45, 0.75]], [0.08])
+    cases = [("line", line, valid_branches(line))]
+    cases += [(f"drawn {k}", *random_case(1000 + k, 2)) for k in range(args.drawn)]
+    complete = safe = runs = 0
+    walls = []
+    for name, problem, truth in cases:
+        best = max(d for _, d in truth.values())
+        for seed in range(args.seeds):
+            r = solve(problem, cfg, seed=seed)
+            found = {branch_of(s.joint_path_rad, truth) for s in r.solutions if s.criteria.valid}
+            sel = branch_of(r.selected.joint_path_rad, truth)
+            on_safest = r.success and sel is not None and truth[sel][1] >= best - 1e-3 \
+                and r.selected.criteria.dmin_all_m >= best - 1e-3
+            runs += 1
+            complete += set(truth) <= found
+            safe += on_safest
+            walls.append(r.run.wall_time_s)
+            print(f"{name} seed {seed}: success {r.success}, valid branches {sorted(truth)}, "
+                  f"found {sorted(str(b) for b in found)}, census {'complete' if set(truth) <= found else 'MISSING'}, "
+                  f"safest {on_safest}, generations {r.run.generations}, wall {r.run.wall_time_s:.2f} s", flush=True)
+    print(f"census complete {complete}/{runs}, safest selected {safe}/{runs}, "
+          f"median wall {statistics.median(walls):.2f} s")
 
 
 if __name__ == "__main__":
