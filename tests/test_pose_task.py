@@ -161,3 +161,34 @@ def test_a_start_pose_allows_one_branch_and_the_plan_keeps_to_it():
     assert plan.selected.criteria.start_error_rad <= 1e-9
     valid = [s for s in plan.solutions if s.criteria.valid]
     assert {branch_of(s.joint_path_rad, truth) for s in valid} == {label}
+
+
+def axis_task(problem: Problem) -> Problem:
+    """The same points and obstacles, the tool's z axis as the pose task turns it, its spin free."""
+    axes = problem.orientation.rotations[:, :, 2]
+    return dataclasses.replace(problem, name="puma6-axis", orientation=OrientationTask("axis", axes=axes))
+
+
+def branches_along(joint_path_rad: np.ndarray) -> set[str | None]:
+    """At each knot, the closed-form branch of the path's own tool pose that its joints are on."""
+    q = np.asarray(joint_path_rad)
+    raw = ROBOT.analytic_ik(tool_frame(ROBOT, q))  # (N_k, 8, 6)
+    gap = np.abs(pose_difference(raw, q[:, None])).max(axis=-1)
+    return {PUMA560_BRANCHES[b] if gap[k, b] < 1e-6 else None for k, b in enumerate(np.nanargmin(gap, axis=1))}
+
+
+@pytest.mark.parametrize("case, seed", [("line", 0), ((103, 4), 1)])
+def test_on_an_axis_task_each_seed_finds_every_branch_valid_at_some_spin(case, seed):
+    pose = pose_line([[0.1, 0.45, 0.75]], [0.08]) if case == "line" else random_case(*case)[0]
+    problem = axis_task(pose)
+    # the truth, a lower bound: the branches valid with the spin held at one of 24 angles
+    truth: set[str] = set()
+    for spin in np.linspace(-np.pi, np.pi, 24, endpoint=False):
+        turned = pose.orientation.rotations @ Rotation.from_rotvec([0.0, 0.0, spin]).as_matrix()
+        truth |= set(valid_branches(dataclasses.replace(pose, orientation=OrientationTask("pose", rotations=turned))))
+    assert len(truth) >= 2
+    plan = solve(problem, make_config("default"), seed=seed)
+    assert plan.success
+    along = [branches_along(s.joint_path_rad) for s in plan.solutions if s.criteria.valid]
+    assert all(len(b) == 1 and None not in b for b in along)  # each on one closed-form branch throughout
+    assert truth <= set().union(*along), (sorted(truth), along)
