@@ -91,3 +91,12 @@ def test_retired_leaders_are_kept_apart_from_solutions(empty):
 def test_an_empty_archive(empty):
     assert empty.best_fitness() == 0.0 and empty.safest_clearance_m() == -np.inf
     assert empty.paths() == [] and empty.last_new is None
+
+
+def test_a_finder_that_changed_branch_does_not_overwrite_its_solution(empty):
+    arch, _ = empty.offer(curve(0.0, 0.0), vals(0.9), 3, finder=None)
+    moved, idx = arch.offer(curve(2.0, 2.0), vals(0.95), 8, finder=0)  # its leader is now elsewhere
+    assert idx == 1 and [s.joint_path[0, 0] for s in moved.solutions] == [0.0, 2.0] and moved.last_new == 8
+    arch2, _ = arch.offer(curve(2.0, 2.0), vals(0.7), 4, finder=None)
+    onto, idx = arch2.offer(curve(2.1, 2.0), vals(0.95), 9, finder=0)  # onto another's solution: not its own
+    assert idx is None and onto is arch2

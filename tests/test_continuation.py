@@ -166,3 +166,38 @@ def test_the_share_is_configured_and_seeds_the_engine(seed_problems):
         state = CGA(prob, cfg, np.random.default_rng(0)).strategy.start()
         # some first individuals are on the path throughout (it is reachable along a branch)
         assert state.evaluation.max_deviation.min() <= 1e-6
+
+
+def test_seeding_returns_the_rows_followed_to_the_last_knot():
+    # with the pose, only the elbow-up branch is on the task (see the test above)
+    prob = arc_problem(np.linspace(0.1, 1.4, 10), pose=True)
+    up = np.stack(ik_2r(prob.desired[:, 0], prob.desired[:, 1], 0.5, 0.5, +1))
+    down = np.stack(ik_2r(prob.desired[:, 0], prob.desired[:, 1], 0.5, 0.5, -1))
+    pop = np.zeros((4, 2, 10))
+    pop[0, :, 0], pop[1, :, 0], pop[2, :, 0] = up[:, 0] + 0.1, down[:, 0], up[:, 0] - 0.2
+    pop[3, :, 0] = up[:, 0]
+    rows = Continuation(prob, 0.75).seed(pop, [(0, 4)])
+    assert rows.tolist() == [0, 2]  # row 1 does not converge, row 3 is not in the share
+    for k in rows:
+        np.testing.assert_allclose(wrapped(pop[k] - up), 0.0, rtol=0, atol=1e-5)
+
+
+def test_fresh_islands_keep_every_branch_their_seeds_followed_not_only_the_leaders():
+    # one island, every individual seeded: its leader is one branch, the census keeps the others
+    from cgaplan.cga.archive import Archive, comparison_knots
+    from cgaplan.cga.islands import Islands
+    from cgaplan.cga.offspring import make_breeder
+    from cgaplan.cga.state import Island
+    from cgaplan.objective.objective import Objective
+
+    prob = arc_problem(np.linspace(0.1, 1.4, 20))
+    cfg = make_config("default", population=40, continuation_share=1.0)
+    strategy = Islands(make_breeder(prob, cfg), np.random.default_rng(3), Objective(prob, 0.5, "numpy"), 40,
+                       (Island(0, 40, 0),), Archive(0.3, comparison_knots(prob.n_knots)), 40, prob.tolerance,
+                       True, Continuation(prob, 1.0))
+    state = strategy.start()
+    elbow = lambda path: int(np.sign(wrapped(path[1]).mean()))  # noqa: E731  q2's sign: the 2R's two branches
+    followed = {elbow(p) for p, ev in zip(state.population, state.evaluation.max_deviation) if ev <= 1e-6}
+    assert followed == {-1, 1}  # the seeds fell into both
+    assert {elbow(s.joint_path) for s in state.archive.solutions} == followed
+    assert len(state.archive.solutions) == 2 and state.archive.last_new == 0
