@@ -9,6 +9,9 @@
 - An island that makes no progress for ``niche_patience`` generations is
   archived (its leader is reported) and recycled; so is one that has been
   within tolerance that long (its solution is kept).
+- Each fresh island's continuation seeds (:mod:`.continuation`) land on several branches;
+  every one followed along the whole task that is a solution is offered to the archive
+  (the branch census), not only the island's leader, which alone would keep one of them.
 - The run ends, once it has a solution, when a full round of fresh islands
   (``niches`` of them) has found nothing new and no island close to the path
   could still turn out safer (:class:`.termination.ToleranceExplored`).
