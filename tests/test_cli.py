@@ -317,7 +317,9 @@ def test_times_from_update_rate(tmp_path, capsys):
     rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
     np.testing.assert_allclose(rows[:, 0], np.arange(18) / 36, rtol=0, atol=1e-15)
     np.testing.assert_allclose(rows[:, 1:3], d["joint_path_rad"], rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(rows[[0, -1], 3:5], 0.0)  # the duration timing starts and ends at rest
+    # the duration timing starts and ends at rest (to the round-off of the clamped spline's derivative
+    # evaluated at its last knot, which moves with the last bits of the path)
+    np.testing.assert_allclose(rows[[0, -1], 3:5], 0.0, rtol=0, atol=1e-12)
     # the summary: 17 intervals of 1/36 s, given times, no limits to break
     t = d["trajectory"]
     assert t["method"] == "duration" and t["duration_s"] == pytest.approx(17 / 36)
