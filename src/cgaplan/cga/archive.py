@@ -67,11 +67,14 @@ class Archive:
 
         ``finder`` is the index of the solution this island found before, if any:
         the new copy replaces it (keeping when it was found), because elitism makes
-        an island's leader only ever better.  Otherwise the copy is added if it is
-        farther than ``radius_rad`` from every solution, and ignored if not.
+        an island's leader only ever better, but only while the copy is within
+        ``radius_rad`` of it: a leader that changed branch (an island seeded onto
+        several, whose fittest changed) would otherwise overwrite a branch found.
+        Otherwise the copy is added if it is farther than ``radius_rad`` from every
+        solution, and ignored if not.
         """
         path = joint_path.copy()
-        if finder is not None:
+        if finder is not None and near(joint_path, [self.solutions[finder].joint_path], self.radius_rad, self.knots):
             kept = self.solutions[finder]
             solutions = list(self.solutions)
             solutions[finder] = Candidate(path, dict(values), kept.found_generation, "solution")
@@ -80,6 +83,20 @@ class Archive:
             return self, None
         added = Candidate(path, dict(values), generation, "solution")
         return replace(self, solutions=self.solutions + (added,), last_new=generation), len(self.solutions)
+
+    def add_distinct(self, joint_paths: Sequence[np.ndarray], values: Sequence[dict], generation: int) -> "Archive":
+        """The archive with each of ``joint_paths`` (solutions no island owns) added, in order,
+        where it is farther than ``radius_rad`` from every solution so far.
+
+        >>> a = Archive(0.3, np.arange(3)).add_distinct([np.zeros((2, 3)), np.full((2, 3), 0.1), np.ones((2, 3))],
+        ...                                           [{"fitness": 0.9}] * 3, 4)
+        >>> len(a.solutions), a.last_new, float(a.solutions[1].joint_path[0, 0])
+        (2, 4, 1.0)
+        """
+        archive = self
+        for path, v in zip(joint_paths, values):
+            archive, _ = archive.offer(path, v, generation, None)
+        return archive
 
     def retire(self, joint_path: np.ndarray, values: dict, generation: int) -> "Archive":
         """The archive with the leader of an island given up without a solution."""
