@@ -13,10 +13,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from cgaplan.cga import operators as op
 from cgaplan.cga.config import OperatorsConfig
+from cgaplan.objective.threads import run_chunks
 
 AMPLITUDES = {"range": 0, "log-uniform": 1, "deviation": 2}
 REPAIR_CODES = {"none": 0, "clip": 1, "rescale": 2}
@@ -113,9 +114,9 @@ def breed_reference(pop, dev, err, pa, pb, take, draws: BreedDraws, params: Bree
 def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits):
     """The same children as :func:`breed_reference`, from one numba kernel."""
     out = np.empty((len(take), pop.shape[1], pop.shape[2]))
-    _breed(np.ascontiguousarray(pop), np.ascontiguousarray(dev), np.ascontiguousarray(err),
-           pa.astype(np.int64), pb.astype(np.int64), take.astype(np.int64), draws, params,
-           np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
+    run_chunks(_breed, len(take), np.ascontiguousarray(pop), np.ascontiguousarray(dev),
+               np.ascontiguousarray(err), pa.astype(np.int64), pb.astype(np.int64), take.astype(np.int64),
+               draws, params, np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
     return out
 
 
@@ -198,8 +199,10 @@ def _extent(curve):
     return lo, hi
 
 
-@njit(cache=True, parallel=True)
-def _breed(pop, dev, err, pa, pb, take, draws, params, lo, hi, out):
+@njit(cache=True, nogil=True)
+def _breed(c0, c1, pop, dev, err, pa, pb, take, draws, params, lo, hi, out):
+    """Children ``c0 .. c1 - 1``: each one's crossover, mutation and repair, into ``out[c]``
+    (one kernel thread's share, :func:`cgaplan.objective.threads.run_chunks`)."""
     kw, c_mu, c_sigma, crossed = draws.knotwise, draws.c_mu, draws.c_sigma, draws.crossed
     u_centre, jitter, u_sigma, u_mag = draws.u_centre, draws.jitter, draws.u_sigma, draws.u_mag
     u_dir, u_child, u_joint = draws.u_dir, draws.u_child, draws.u_joint
@@ -207,10 +210,9 @@ def _breed(pop, dev, err, pa, pb, take, draws, params, lo, hi, out):
     s_min, s_max, s_log = params.sigma_min, params.sigma_max, params.sigma_log
     amp_mode, min_amp, weighted, coupled = params.amplitude, params.min_amplitude, params.weighted, params.coupled
     reach, dec_lo, dec_hi, repair = params.reach, params.decade_lo, params.decade_hi, params.repair
-    n_c = take.shape[0]
     m = pop.shape[1]
     n_k = pop.shape[2]
-    for c in prange(n_c):
+    for c in range(c0, c1):
         t = take[c]
         second = t < 0
         j = -1 - t if second else t
@@ -255,7 +257,9 @@ def _breed(pop, dev, err, pa, pb, take, draws, params, lo, hi, out):
             lo_h, hi_h = _extent(x[h])
             rng_h[h] = hi_h - lo_h
         if coupled:
-            top = rng_h.max()
+            top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
+            for h in range(1, m):
+                top = rng_h[h] if rng_h[h] > top else top
             for h in range(m):
                 rng_h[h] = top
         cdf = np.empty(n_k)

@@ -10,7 +10,7 @@ shifted by 2 pi k to fit the limits (:func:`cgaplan.analysis.ik.fit_limits`).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 
 def joint_steps(pop: np.ndarray) -> np.ndarray:
@@ -33,12 +33,14 @@ def jump_counts(pop: np.ndarray, max_step: float) -> np.ndarray:
     return (joint_steps(pop) > max_step).sum(axis=-1)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def jump_counts_fused(pop, max_step):
-    """:func:`jump_counts`, compiled (it runs on every evaluation)."""
+    """:func:`jump_counts`, compiled (it runs on every evaluation).  One thread: it reads each
+    angle once, far less work than a thread costs to start, and ``parallel=True`` would cost
+    seconds of compile on a cold cache."""
     n_p, m, n_k = pop.shape
     out = np.zeros(n_p, dtype=np.int64)
-    for p in prange(n_p):
+    for p in range(n_p):
         cnt = 0
         for i in range(n_k - 1):
             big = False

@@ -28,34 +28,30 @@ against, to 1e-12), laid out for speed:
   that would stop vectorisation.
 
 Each individual is computed by one thread in a fixed order, so results do not
-depend on the thread count.
+depend on the thread count (the threads: :mod:`cgaplan.objective.threads`).
+* A world without boxes (capsules, cylinders, planes, self pairs, an orientation
+  task) passes ``None`` for them, and numba prunes their code before typing it: a
+  scenario compiles only what it uses, the paper's spheres none of the rest.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
-import os
 
-# GNU OpenMP's default is to spin after a parallel region.  Between two evaluations
-# the CGA spends milliseconds in numpy operators, so the spin buys nothing, and on a
-# loaded machine it turned a 1.2 ms evaluation into 8 ms (measured on 2 cores, see
-# benchmarks/README.md).  Set before numba loads its OpenMP pool; a user's own
-# setting wins.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import numpy as np
+from numba import njit
 
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-from numba import njit, prange  # noqa: E402
-
-from cgaplan.objective.reference import Evaluation  # noqa: E402
-from cgaplan.model.problem import Problem  # noqa: E402
-from cgaplan.model.robot import Robot  # noqa: E402
-from cgaplan.model.shapes import (capsule_box_distance_nb, capsule_capsule_distance_nb,  # noqa: E402
+from cgaplan.objective.reference import Evaluation
+from cgaplan.objective.threads import run_chunks, set_threads
+from cgaplan.model.problem import Problem
+from cgaplan.model.robot import Robot
+from cgaplan.model.shapes import (capsule_box_distance_nb, capsule_capsule_distance_nb,
                                   capsule_cylinder_distance_nb, capsule_plane_distance_nb)
 
+__all__ = ["FastEvaluator", "TILE", "compile_chain", "compile_orientation", "compile_tool_rotation",
+           "set_threads"]
+
 TILE = 128  # knots per scratch row: keeps a tile's working set in L1
-BLOCK = 8  # individuals per parallel work item (one scratch allocation each)
 
 # Cody–Waite split of pi/2 (fdlibm's pio2_1, pio2_1t): n * _PIO2_HI is exact for |n| < 2**20
 _TWO_OVER_PI = 6.36619772367581382433e-01
@@ -71,7 +67,7 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 _JIT: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _trig(curve, off, nt, trig, row):
     """cos and sin of one joint's angles ``curve + off`` on one tile, into ``trig`` rows ``row``, ``row + 1``.
 
@@ -109,7 +105,7 @@ def _trig(curve, off, nt, trig, row):
 
 # The running frame G lives in one flat scratch array with compile-time row offsets,
 # which is what lets LLVM prove its in-place update free of overlap and vectorise it.
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _first_joint(nt, trig, g, K):
     """G_1 = K Rz(q_1), K = base C_0 constant."""
     for i in range(nt):
@@ -129,7 +125,7 @@ def _first_joint(nt, trig, g, K):
         g[11 * TILE + i] = K[11]
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _next_joint(nt, trig, row, g, C):
     """G_k = G_{k-1} C_{k-1} Rz(q_k), in place; ``g`` rows: R row-major, then p."""
     for i in range(nt):
@@ -158,7 +154,7 @@ def _next_joint(nt, trig, row, g, C):
         g[7 * TILE + i] = h21 * c - h20 * s
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _point(nt, g, v0, v1, v2, pts, n):
     """Chain point ``n`` = G_k v on one tile, into ``pts`` rows ``3n .. 3n + 2``."""
     a = 3 * n
@@ -168,7 +164,7 @@ def _point(nt, g, v0, v1, v2, pts, n):
         pts[a + 2, i] = g[6 * TILE + i] * v0 + g[7 * TILE + i] * v1 + g[8 * TILE + i] * v2 + g[11 * TILE + i]
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _deviation(nt, d, pts, row, e):
     """Add one tracked coordinate's share of E(i) (eq. 13) on one tile: ``e += |d - pts[row]|``."""
     for i in range(nt):
@@ -176,30 +172,39 @@ def _deviation(nt, d, pts, row, e):
 
 
 @njit(**_JIT)
-def _orientation(nt, g, T, d, kind, ang):
-    """The tool's angle error on one tile into ``ang``: ``R = G_M T`` against the desired ``d``.
+def _tool_z(g, T, i):
+    """The tool's z axis ``G_M T e_z`` at knot ``i`` of the tile."""
+    z0 = g[0 * TILE + i] * T[2] + g[1 * TILE + i] * T[5] + g[2 * TILE + i] * T[8]
+    z1 = g[3 * TILE + i] * T[2] + g[4 * TILE + i] * T[5] + g[5 * TILE + i] * T[8]
+    z2 = g[6 * TILE + i] * T[2] + g[7 * TILE + i] * T[5] + g[8 * TILE + i] * T[8]
+    return z0, z1, z2
 
-    ``kind`` 1 (pose): ``d`` rows are the desired rotations ``R_d`` row-major and the
-    error is the geodesic angle of ``M = R_d^T R``, ``atan2(|vee(M - M^T)| / 2,
-    (trace M - 1) / 2)``.  ``kind`` 2 (axis): ``d`` rows are the desired unit axis and
-    the error is ``atan2(|z x d|, z . d)`` for the tool's z axis ``z = G_M T e_z``.
-    """
+
+@njit(**_JIT)
+def _axis_error(nt, g, T, d, ang):
+    """The tool's axis error on one tile into ``ang``: ``atan2(|z x d|, z . d)`` for the tool's
+    z axis ``z = G_M T e_z`` against the desired unit axis ``d`` (3 rows)."""
+    for i in range(nt):
+        z0, z1, z2 = _tool_z(g, T, i)
+        d0 = d[0, i]
+        d1 = d[1, i]
+        d2 = d[2, i]
+        cx = z1 * d2 - z2 * d1
+        cy = z2 * d0 - z0 * d2
+        cz = z0 * d1 - z1 * d0
+        ang[i] = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), z0 * d0 + z1 * d1 + z2 * d2)
+
+
+@njit(**_JIT)
+def _pose_error(nt, g, T, d, ang):
+    """The tool's rotation error on one tile into ``ang``: ``R = G_M T`` against the desired ``R_d``
+    (``d``: 9 rows, row-major), the geodesic angle of ``M = R_d^T R``,
+    ``atan2(|vee(M - M^T)| / 2, (trace M - 1) / 2)``."""
     for i in range(nt):
         g00 = g[0 * TILE + i]; g01 = g[1 * TILE + i]; g02 = g[2 * TILE + i]
         g10 = g[3 * TILE + i]; g11 = g[4 * TILE + i]; g12 = g[5 * TILE + i]
         g20 = g[6 * TILE + i]; g21 = g[7 * TILE + i]; g22 = g[8 * TILE + i]
-        z0 = g00 * T[2] + g01 * T[5] + g02 * T[8]
-        z1 = g10 * T[2] + g11 * T[5] + g12 * T[8]
-        z2 = g20 * T[2] + g21 * T[5] + g22 * T[8]
-        if kind == 2:
-            d0 = d[0, i]
-            d1 = d[1, i]
-            d2 = d[2, i]
-            cx = z1 * d2 - z2 * d1
-            cy = z2 * d0 - z0 * d2
-            cz = z0 * d1 - z1 * d0
-            ang[i] = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), z0 * d0 + z1 * d1 + z2 * d2)
-            continue
+        z0, z1, z2 = _tool_z(g, T, i)
         x0 = g00 * T[0] + g01 * T[3] + g02 * T[6]
         x1 = g10 * T[0] + g11 * T[3] + g12 * T[6]
         x2 = g20 * T[0] + g21 * T[3] + g22 * T[6]
@@ -222,7 +227,7 @@ def _orientation(nt, g, T, d, kind, ang):
         ang[i] = math.atan2(0.5 * math.sqrt(wx * wx + wy * wy + wz * wz), 0.5 * (m00 + m11 + m22 - 1.0))
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _link(nt, pts, p1, p2, lk):
     """The direction P2 - P1 of the link from chain point ``p1`` to ``p2`` and 1 / |P2 - P1|^2 (eq. 5),
     shared by every obstacle."""
@@ -239,7 +244,7 @@ def _link(nt, pts, p1, p2, lk):
         lk[3, i] = 1.0 / den if den > 0.0 else 0.0  # degenerate link: t = 0, as the reference
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _clearance(nt, pts, p1, lk, cx, cy, cz, rad, km, kd):
     """Eq. 5–10 for the link from chain point ``p1`` (direction in ``lk``) and one obstacle:
     fold D_min and D_m into ``km``, ``kd``."""
@@ -263,10 +268,12 @@ def _clearance(nt, pts, p1, lk, cx, cy, cz, rad, km, kd):
         kd[i] = dm if dm < kd[i] else kd[i]
 
 
+# One function per shape kind, each called only when the world holds that kind (see
+# _evaluate_block): a kind's distance code is compiled only for the scenarios that use it.
 @njit(**_JIT)
-def _shapes(nt, pts, p1, p2, r, boxes, capsules, cylinders, planes, km):
-    """The link from chain point ``p1`` to ``p2`` (radius ``r``) against every box, capsule,
-    cylinder and plane (rows of :meth:`packed` floats): fold the signed distances into ``km``."""
+def _boxes(nt, pts, p1, p2, r, boxes, km):
+    """The link from chain point ``p1`` to ``p2`` (radius ``r``) against every box (rows of
+    :meth:`packed` floats): fold the signed distances into ``km``."""
     a = 3 * p1
     b = 3 * p2
     for o in range(boxes.shape[0]):
@@ -277,6 +284,13 @@ def _shapes(nt, pts, p1, p2, r, boxes, capsules, cylinders, planes, km):
                                         w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8],
                                         w[9], w[10], w[11], w[12], w[13], w[14])
             km[i] = d if d < km[i] else km[i]
+
+
+@njit(**_JIT)
+def _capsules(nt, pts, p1, p2, r, capsules, km):
+    """As :func:`_boxes`, for the capsules."""
+    a = 3 * p1
+    b = 3 * p2
     for o in range(capsules.shape[0]):
         w = capsules[o]
         for i in range(nt):
@@ -284,6 +298,13 @@ def _shapes(nt, pts, p1, p2, r, boxes, capsules, cylinders, planes, km):
                                             pts[b, i], pts[b + 1, i], pts[b + 2, i], r,
                                             w[0], w[1], w[2], w[3], w[4], w[5], w[6])
             km[i] = d if d < km[i] else km[i]
+
+
+@njit(**_JIT)
+def _cylinders(nt, pts, p1, p2, r, cylinders, km):
+    """As :func:`_boxes`, for the cylinders."""
+    a = 3 * p1
+    b = 3 * p2
     for o in range(cylinders.shape[0]):
         w = cylinders[o]
         for i in range(nt):
@@ -291,6 +312,13 @@ def _shapes(nt, pts, p1, p2, r, boxes, capsules, cylinders, planes, km):
                                              pts[b, i], pts[b + 1, i], pts[b + 2, i], r,
                                              w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7])
             km[i] = d if d < km[i] else km[i]
+
+
+@njit(**_JIT)
+def _planes(nt, pts, p1, p2, r, planes, km):
+    """As :func:`_boxes`, for the planes."""
+    a = 3 * p1
+    b = 3 * p2
     for o in range(planes.shape[0]):
         w = planes[o]
         for i in range(nt):
@@ -316,121 +344,140 @@ def _self_pair(nt, pts, a1, a2, b1, b2, radii, km):
         km[i] = d if d < km[i] else km[i]
 
 
-@njit(parallel=True, **_JIT)
-def _evaluate(pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, centres, obs_r, link_r,
-              boxes, capsules, cylinders, planes, pairs,
-              eps, p_min, w_d, w_nc, kind, T, odes, o_scale,
-              fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt, o_pt, o_max):
+@njit(**_JIT)
+def _evaluate(lo, hi, pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, centres, obs_r, link_r,
+                    boxes, capsules, cylinders, planes, pairs,
+                    eps, p_min, w_d, w_nc, rot_des, axis_des, T, o_scale,
+                    fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt, o_pt, o_max):
+    """Individuals ``lo .. hi - 1`` of the population, one after the other (one kernel thread's
+    share, :func:`cgaplan.objective.threads.run_chunks`).
+
+    A world without boxes (capsules, cylinders, planes, self pairs) passes ``None`` for
+    them, and an untracked orientation ``None`` for ``rot_des`` and ``axis_des``: numba
+    prunes the branches on ``is not None`` before typing, so a scenario compiles (and
+    caches) only the code its features need, and a position task with spheres, the
+    paper's, compiles none of the rest.
+    """
     n_p, n_j, n_k = pop.shape
     n_pts = pt_joint.shape[0]
     n_obs = centres.shape[0]
     n_links = link_ends.shape[0]
     n_task = task_idx.shape[0]
     last = n_pts - 1
-    n_blocks = (n_p + BLOCK - 1) // BLOCK
-    for blk in prange(n_blocks):
-        trig = np.empty((2 * n_j, TILE))
-        g = np.empty(12 * TILE)
-        pts = np.empty((3 * n_pts, TILE))
-        lk = np.empty((4, TILE))
-        kd = np.empty(TILE)
-        ang = np.empty(TILE)
-        # points before the first joint do not move: written once per block
-        for n in range(n_pts):
-            if pt_joint[n] == 0:
-                for ax in range(3):
-                    for i in range(TILE):
-                        pts[3 * n + ax, i] = pt_v[n, ax]
-        for p in range(blk * BLOCK, min(n_p, (blk + 1) * BLOCK)):
-            e_sum = 0.0
-            e_max = 0.0
-            dmin_best = np.inf
-            dmin_best_i = 0
-            dc_best = np.inf
-            dc_best_i = 0
-            n_col = 0
-            pos_max = 0.0
-            o_best = 0.0
-            for i0 in range(0, n_k, TILE):
-                nt = min(TILE, n_k - i0)
-                for k in range(n_j):
-                    _trig(pop[p, k, i0:i0 + nt], offsets[k], nt, trig, 2 * k)
-                # FK (eq. 12) joint by joint, each chain point as soon as its frame is known
-                _first_joint(nt, trig, g, K)
-                n = 0
-                while n < n_pts and pt_joint[n] <= 1:
-                    if pt_joint[n] == 1:
-                        _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
+    oriented = rot_des is not None or axis_des is not None
+    trig = np.empty((2 * n_j, TILE))
+    g = np.empty(12 * TILE)
+    pts = np.empty((3 * n_pts, TILE))
+    lk = np.empty((4, TILE))
+    kd = np.empty(TILE)
+    ang = np.empty(TILE)
+    # points before the first joint do not move: written once per call
+    for n in range(n_pts):
+        if pt_joint[n] == 0:
+            for ax in range(3):
+                for i in range(TILE):
+                    pts[3 * n + ax, i] = pt_v[n, ax]
+    for p in range(lo, hi):
+        e_sum = 0.0
+        e_max = 0.0
+        dmin_best = np.inf
+        dmin_best_i = 0
+        dc_best = np.inf
+        dc_best_i = 0
+        n_col = 0
+        pos_max = 0.0
+        o_best = 0.0
+        for i0 in range(0, n_k, TILE):
+            nt = min(TILE, n_k - i0)
+            for k in range(n_j):
+                _trig(pop[p, k, i0:i0 + nt], offsets[k], nt, trig, 2 * k)
+            # FK (eq. 12) joint by joint, each chain point as soon as its frame is known
+            _first_joint(nt, trig, g, K)
+            n = 0
+            while n < n_pts and pt_joint[n] <= 1:
+                if pt_joint[n] == 1:
+                    _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
+                n += 1
+            for k in range(1, n_j):
+                _next_joint(nt, trig, 2 * k, g, C[k])
+                while n < n_pts and pt_joint[n] == k + 1:
+                    _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
                     n += 1
-                for k in range(1, n_j):
-                    _next_joint(nt, trig, 2 * k, g, C[k])
-                    while n < n_pts and pt_joint[n] == k + 1:
-                        _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
-                        n += 1
-                # E(i) and the per-knot clearance go straight into the output rows
-                e = e_pt[p, i0:i0 + nt]
-                km = c_pt[p, i0:i0 + nt]
+            # E(i) and the per-knot clearance go straight into the output rows
+            e = e_pt[p, i0:i0 + nt]
+            km = c_pt[p, i0:i0 + nt]
+            for i in range(nt):
+                e[i] = 0.0
+                km[i] = np.inf
+                kd[i] = np.inf
+            for t in range(n_task):
+                _deviation(nt, des[t, i0:i0 + nt], pts, 3 * last + task_idx[t], e)
+            if oriented:
+                # E(i) = position deviation + scale * angle; the position part's largest is
+                # max_deviation, as the reference reports it
+                if rot_des is not None:
+                    _pose_error(nt, g, T, rot_des[:, i0:i0 + nt], ang)
+                if axis_des is not None:
+                    _axis_error(nt, g, T, axis_des[:, i0:i0 + nt], ang)
+                o = o_pt[p, i0:i0 + nt]
                 for i in range(nt):
-                    e[i] = 0.0
-                    km[i] = np.inf
-                    kd[i] = np.inf
-                for t in range(n_task):
-                    _deviation(nt, des[t, i0:i0 + nt], pts, 3 * last + task_idx[t], e)
-                if kind != 0:
-                    # E(i) = position deviation + scale * angle; the position part's largest is
-                    # max_deviation, as the reference reports it
-                    _orientation(nt, g, T, odes[:, i0:i0 + nt], kind, ang)
-                    o = o_pt[p, i0:i0 + nt]
-                    for i in range(nt):
-                        if e[i] > pos_max:
-                            pos_max = e[i]
-                        if ang[i] > o_best:
-                            o_best = ang[i]
-                        o[i] = ang[i]
-                        e[i] += o_scale * ang[i]
-                for l in range(n_links):
-                    p1 = link_ends[l, 0]
-                    _link(nt, pts, p1, link_ends[l, 1], lk)
-                    for o in range(n_obs):
-                        _clearance(nt, pts, p1, lk, centres[o, 0], centres[o, 1], centres[o, 2],
-                                   link_r[l] + obs_r[o], km, kd)
-                    _shapes(nt, pts, p1, link_ends[l, 1], link_r[l], boxes, capsules, cylinders, planes, km)
+                    if e[i] > pos_max:
+                        pos_max = e[i]
+                    if ang[i] > o_best:
+                        o_best = ang[i]
+                    o[i] = ang[i]
+                    e[i] += o_scale * ang[i]
+            for l in range(n_links):
+                p1 = link_ends[l, 0]
+                _link(nt, pts, p1, link_ends[l, 1], lk)
+                for o in range(n_obs):
+                    _clearance(nt, pts, p1, lk, centres[o, 0], centres[o, 1], centres[o, 2],
+                               link_r[l] + obs_r[o], km, kd)
+                p2 = link_ends[l, 1]
+                if boxes is not None:
+                    _boxes(nt, pts, p1, p2, link_r[l], boxes, km)
+                if capsules is not None:
+                    _capsules(nt, pts, p1, p2, link_r[l], capsules, km)
+                if cylinders is not None:
+                    _cylinders(nt, pts, p1, p2, link_r[l], cylinders, km)
+                if planes is not None:
+                    _planes(nt, pts, p1, p2, link_r[l], planes, km)
+            if pairs is not None:
                 for s in range(pairs.shape[0]):
                     la = pairs[s, 0]
                     lb = pairs[s, 1]
                     _self_pair(nt, pts, link_ends[la, 0], link_ends[la, 1], link_ends[lb, 0],
                                link_ends[lb, 1], link_r[la] + link_r[lb], km)
-                # eq. 14 and the D_minAll / N_col statistics of eq. 16-18
-                for i in range(nt):
-                    ei = e[i]
-                    e_sum += ei
-                    if ei > e_max:
-                        e_max = ei
-                    m = km[i]
-                    if m < dmin_best:
-                        dmin_best = m
-                        dmin_best_i = i0 + i
-                    if kd[i] < dc_best:
-                        dc_best = kd[i]
-                        dc_best_i = i0 + i
-                    if m <= 0.0:
-                        n_col += 1
-            # eq. 15-19
-            if dmin_best >= eps:
-                pp = 0.0
-            else:
-                pp = p_min + w_d * (eps - dmin_best) / eps + w_nc * n_col / n_k
-            tot[p] = e_sum
-            maxdev[p] = e_max if kind == 0 else pos_max
-            o_max[p] = o_best
-            pen[p] = pp
-            fit[p] = 1.0 / (1.0 + e_sum + pp)
-            dmin_all[p] = dmin_best
-            dmin_pt[p] = dmin_best_i
-            ncol[p] = n_col
-            dc_all[p] = dc_best
-            dc_pt[p] = dc_best_i
-
+            # eq. 14 and the D_minAll / N_col statistics of eq. 16-18
+            for i in range(nt):
+                ei = e[i]
+                e_sum += ei
+                if ei > e_max:
+                    e_max = ei
+                m = km[i]
+                if m < dmin_best:
+                    dmin_best = m
+                    dmin_best_i = i0 + i
+                if kd[i] < dc_best:
+                    dc_best = kd[i]
+                    dc_best_i = i0 + i
+                if m <= 0.0:
+                    n_col += 1
+        # eq. 15-19
+        if dmin_best >= eps:
+            pp = 0.0
+        else:
+            pp = p_min + w_d * (eps - dmin_best) / eps + w_nc * n_col / n_k
+        tot[p] = e_sum
+        maxdev[p] = pos_max if oriented else e_max
+        o_max[p] = o_best
+        pen[p] = pp
+        fit[p] = 1.0 / (1.0 + e_sum + pp)
+        dmin_all[p] = dmin_best
+        dmin_pt[p] = dmin_best_i
+        ncol[p] = n_col
+        dc_all[p] = dc_best
+        dc_pt[p] = dc_best_i
 
 def compile_chain(robot: Robot):
     """The robot's chain as joint steps: ``(K, C, pt_joint, pt_v, link_ends)``.
@@ -471,6 +518,11 @@ def compile_orientation(problem: Problem) -> tuple[int, np.ndarray]:
     return 0, np.zeros((0, problem.n_knots))
 
 
+def _present(rows: np.ndarray) -> np.ndarray | None:
+    """``rows`` in kernel layout, or None when there are none (the kernel then compiles without them)."""
+    return np.ascontiguousarray(rows) if rows.shape[0] else None
+
+
 class FastEvaluator:
     """Holds a problem's arrays in kernel layout; call it on a population ``(N_p, M, N_k)``."""
 
@@ -486,12 +538,13 @@ class FastEvaluator:
         self.link_r = np.ascontiguousarray(problem.link_radii, dtype=float)
         if self.link_r.shape[0] != self.link_ends.shape[0]:
             raise ValueError("link_radius: one radius per link is needed")
-        # the world beyond the spheres, one packed row per shape (the meshes' cover boxes with the boxes)
-        self.boxes = problem.box_params
-        self.capsules = problem.capsule_params
-        self.cylinders = problem.cylinder_params
-        self.planes = problem.plane_params
-        self.pairs = np.ascontiguousarray(problem.self_pairs)
+        # the world beyond the spheres, one packed row per shape (the meshes' cover boxes with the
+        # boxes); a kind the world lacks is None, which compiles the kernel without its code
+        self.boxes = _present(problem.box_params)
+        self.capsules = _present(problem.capsule_params)
+        self.cylinders = _present(problem.cylinder_params)
+        self.planes = _present(problem.plane_params)
+        self.pairs = _present(np.ascontiguousarray(problem.self_pairs))
         self.w = problem.penalty
         self.n_joints = robot.n_joints
         self.kind, self.odes = compile_orientation(problem)
@@ -512,27 +565,16 @@ class FastEvaluator:
         o_pt = np.zeros((n_p, n_k))
         o_max = np.zeros(n_p)
         pr, w = self.problem, self.w
-        _evaluate(pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v, self.link_ends, self.des,
-                  self.task_idx, self.centres, self.obs_r, self.link_r,
-                  self.boxes, self.capsules, self.cylinders, self.planes, self.pairs,
-                  float(pr.safety_distance), float(w.p_min), float(w.w_dmin), float(w.w_nc),
-                  self.kind, self.tool_rot, self.odes, self.o_scale,
-                  f[0], f[1], f[2], f[3], f[4], ints[0], ints[1], f[5], ints[2], e_pt, c_pt, o_pt, o_max)
+        run_chunks(_evaluate, n_p, pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v,
+                   self.link_ends, self.des, self.task_idx, self.centres, self.obs_r, self.link_r,
+                   self.boxes, self.capsules, self.cylinders, self.planes, self.pairs,
+                   float(pr.safety_distance), float(w.p_min), float(w.w_dmin), float(w.w_nc),
+                   self.odes if self.kind == 1 else None, self.odes if self.kind == 2 else None,
+                   self.tool_rot, self.o_scale,
+                   f[0], f[1], f[2], f[3], f[4], ints[0], ints[1], f[5], ints[2], e_pt, c_pt, o_pt, o_max)
         tracked = pr.orientation.tracked
         return Evaluation(fitness=f[0], total_deviation=f[1], max_deviation=f[2], penalty=f[3],
                           dmin_all=f[4], dmin_point=ints[0], n_col=ints[1], dcentre_all=f[5],
                           dcentre_point=ints[2], point_deviation=e_pt, knot_clearance=c_pt,
                           orientation_error=o_pt, max_orientation_error=o_max,
                           orientation_tolerance_rad=pr.orientation.tolerance_rad if tracked else None)
-
-
-def set_threads(n: int | None) -> int:
-    """Use ``n`` threads (default: NUMBA_NUM_THREADS if set, else every core); returns the count."""
-    # numba.config sets its attributes at import from the environment, out of mypy's sight
-    max_threads: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
-    if n is None:
-        env = os.environ.get("NUMBA_NUM_THREADS")
-        n = int(env) if env else max_threads
-    n = max(1, min(int(n), max_threads))
-    numba.set_num_threads(n)
-    return n
