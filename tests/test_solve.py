@@ -49,7 +49,7 @@ def test_same_seed_same_json(seed_problems):
 
     def run():
         d = solve(prob, cfg, seed=11).to_json()
-        for k in ("wall_time_s", "cga_wall_time_s"):
+        for k in ("wall_time_s", "cga_wall_time_s", "compile_time_s", "kernels_compiled"):
             d.pop(k)
         d["polish"].pop("wall_time_s", None)
         for s in d["solutions"]:

@@ -29,7 +29,8 @@ def _compiled(scenario: str | Path | Scenario | Mapping[str, Any], base_dir: str
 
 def plan(scenario: str | Path | Scenario | Mapping[str, Any], *, seed: int = 0, preset: str = "default",
          threads: int | None = None, progress: Callable[[int, dict], None] | None = None,
-         base_dir: str | Path | None = None, **parameters: Any):
+         base_dir: str | Path | None = None, on_compile: Callable[[float | None], None] | None = None,
+         **parameters: Any):
     """Plan one scenario and return the plan record (see :mod:`cgaplan.records`).
 
     ``scenario`` is a built-in name (``cgaplan scenarios`` lists them), a scenario file
@@ -39,6 +40,10 @@ def plan(scenario: str | Path | Scenario | Mapping[str, Any], *, seed: int = 0, 
     (``termination={"max_generations": 500}``), exactly as a scenario's ``cga:`` key does.
     The plan's ``preset`` and ``config`` report what ran.  Bad input raises
     :class:`~cgaplan.scenario.ScenarioError` with a one-line message naming the field.
+
+    The first plan after an install compiles the numba kernels (seconds; cached for later
+    processes): ``on_compile(None)`` is called when that starts and ``on_compile(seconds)``
+    when it ends.  The plan's ``wall_time_s`` excludes it; its ``compile_time_s`` is that time.
     """
     from cgaplan.objective.kernel import set_threads
     from cgaplan.planner.plan import solve
@@ -49,7 +54,7 @@ def plan(scenario: str | Path | Scenario | Mapping[str, Any], *, seed: int = 0, 
     config = sc.config(preset, **parameters)
     if threads is not None:
         set_threads(threads)
-    return solve(problem, config, seed=seed, progress=progress)
+    return solve(problem, config, seed=seed, progress=progress, on_compile=on_compile)
 
 
 def trajectory(scenario: str | Path | Scenario | Mapping[str, Any], plan, *, base_dir: str | Path | None = None):

@@ -184,9 +184,13 @@ class RunSummary:
 
     termination: str  # tolerance | target-fitness | stall | max-generations | interrupted
     generations: int
-    wall_time_s: float  # the whole plan: the CGA, polish and selection
+    wall_time_s: float  # the whole plan: the CGA, polish and selection; no compiling
     cga_wall_time_s: float
     candidates_discarded: int  # islands abandoned far from the path: search history, not branches
+    # preparing the numba kernels before the plan (cga/warmup.py): compiling them on a cold
+    # cache (the first run after an install), else loading them from numba's cache
+    compile_time_s: float = 0.0
+    kernels_compiled: bool = False
 
     def to_json(self) -> JsonDict:
         return asdict(self)
@@ -195,7 +199,9 @@ class RunSummary:
     def from_json(cls, data: JsonDict) -> RunSummary:
         return cls(termination=str(data["termination"]), generations=int(data["generations"]),
                    wall_time_s=float(data["wall_time_s"]), cga_wall_time_s=float(data["cga_wall_time_s"]),
-                   candidates_discarded=int(data["candidates_discarded"]))
+                   candidates_discarded=int(data["candidates_discarded"]),
+                   compile_time_s=float(data.get("compile_time_s", 0.0)),
+                   kernels_compiled=bool(data.get("kernels_compiled", False)))
 
 
 @dataclass(frozen=True, eq=False)

@@ -85,6 +85,16 @@ class _Progress(TerminalBar):
         from rich.progress import TextColumn
         super().__init__(label, total, TextColumn("gen {task.completed}/{task.total}"), console=console)
         self.best = BestSoFar()
+        self.console = console
+
+    def compiling(self, seconds: float | None) -> None:
+        """Say so on stderr when the kernels compile (a cold numba cache), terminal or not."""
+        if seconds is None:
+            self.console.print("compiling kernels (first run only) ...", highlight=False)
+            self.update(status="compiling kernels (first run only)")
+        else:
+            self.console.print(f"compiled kernels in {seconds:.1f} s (cached for later runs)", highlight=False)
+            self.update(status="")
 
     def __call__(self, gen: int, live_best: dict) -> None:
         best = self.best.update(live_best)
@@ -119,8 +129,9 @@ def summary(result: PlanResult, traj: Trajectory | None, console: Console) -> No
     verdict = "success" if result.success else "FAILED: no solution within tolerance, collision-free and within limits"
     branch = f" ({result.selected_branch})" if result.selected_branch else ""
     console.print(f"[bold]{result.scenario}[/bold] seed {result.seed} preset {result.preset}: {verdict}{branch}")
+    compiled = f" (+ {result.run.compile_time_s:.2f} s compiling kernels)" if result.run.kernels_compiled else ""
     console.print(f"  termination {result.run.termination} after {result.run.generations} generations, "
-                  f"{result.run.wall_time_s:.2f} s")
+                  f"{result.run.wall_time_s:.2f} s{compiled}")
     console.print(f"  fitness {j.fitness:.6f}  max deviation {j.max_deviation_m * 1e3:.6f} mm  "
                   f"D_minAll {j.dmin_all_m:.4f} m at point {j.dmin_all_knot + 1} "
                   f"(to centres {j.dmin_all_center_m:.4f} m)  collisions {j.collisions}")
@@ -190,7 +201,8 @@ def solve(
     set_threads(threads)
     err = err_console()
     with _Progress(config.termination.max_generations, problem.name, err) as progress:
-        result = labelled(problem, plan(problem, config, seed=seed, progress=progress))
+        result = labelled(problem, plan(problem, config, seed=seed, progress=progress,
+                                        on_compile=progress.compiling))
     names = list(problem.robot.joint_names)
     traj = time_path(problem, result.selected.joint_path_rad) if method else None
     data = result.to_json()

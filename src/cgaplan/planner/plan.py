@@ -17,6 +17,7 @@ import numpy as np
 from cgaplan.cga import CGA, PlannerConfig
 from cgaplan.cga.engine import History as EngineHistory
 from cgaplan.cga.operators import curve_distance
+from cgaplan.cga.warmup import CompileNotice, warm_up
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
 from cgaplan.planner.redundancy import is_redundant, joint_travel, redundancy_front
@@ -105,8 +106,13 @@ def history_record(h: EngineHistory, n_joints: int) -> History:
 
 def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
           progress: Callable[[int, dict], None] | None = None,
-          evaluator=None) -> PlanResult:
-    """Plan one scenario: the whole pipeline behind ``cgaplan solve``."""
+          evaluator=None, on_compile: CompileNotice | None = None) -> PlanResult:
+    """Plan one scenario: the whole pipeline behind ``cgaplan solve``.
+
+    ``on_compile(None)`` is called if the kernels must be compiled (a cold numba cache),
+    ``on_compile(seconds)`` once they are."""
+    # before the timer: wall_time_s is the planning, compile_time_s the kernels' preparation
+    warm = warm_up(problem, config, on_compile)
     t0 = time.perf_counter()
     polish = config.polish.enabled
     rng = np.random.default_rng(seed)
@@ -140,7 +146,8 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
         solutions=tuple(replace(s, selected=s is chosen) for s in sols),
         run=RunSummary(termination=run.termination, generations=run.generations,
                        wall_time_s=time.perf_counter() - t0, cga_wall_time_s=run.wall_time_s,
-                       candidates_discarded=discarded),
+                       candidates_discarded=discarded, compile_time_s=warm.seconds,
+                       kernels_compiled=warm.compiled),
         history=history_record(run.history, problem.n_joints), n_knots=problem.n_knots,
         n_joints=problem.n_joints, tolerance_m=problem.tolerance, safety_distance_m=problem.safety_distance,
         knot_times_s=problem.times(),
