@@ -114,8 +114,13 @@ def breed_reference(pop, dev, err, pa, pb, take, draws: BreedDraws, params: Bree
 def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits):
     """The same children as :func:`breed_reference`, from one numba kernel."""
     out = np.empty((len(take), pop.shape[1], pop.shape[2]))
-    run_chunks(_breed, len(take), np.ascontiguousarray(pop), np.ascontiguousarray(dev),
-               np.ascontiguousarray(err), pa.astype(np.int64), pb.astype(np.int64), take.astype(np.int64),
+    take = take.astype(np.int64)
+    # each pair's child slots, pair by pair (CSR): the kernel works pair by pair
+    pair = np.where(take >= 0, take, -1 - take)
+    slots = np.argsort(pair, kind="stable").astype(np.int64)
+    slot_ptr = np.searchsorted(pair[slots], np.arange(len(pa) + 1)).astype(np.int64)
+    run_chunks(_breed, len(pa), np.ascontiguousarray(pop), np.ascontiguousarray(dev),
+               np.ascontiguousarray(err), pa.astype(np.int64), pb.astype(np.int64), take, slots, slot_ptr,
                draws, params, np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
     return out
 
@@ -200,29 +205,31 @@ def _extent(curve):
 
 
 @njit(cache=True, nogil=True)
-def _breed(c0, c1, pop, dev, err, pa, pb, take, draws, params, lo, hi, out):
-    """Children ``c0 .. c1 - 1``: each one's crossover, mutation and repair, into ``out[c]``
-    (one kernel thread's share, :func:`cgaplan.objective.threads.run_chunks`)."""
+def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, draws, params, lo, hi, out):
+    """The children of pairs ``j0 .. j1 - 1`` (one kernel thread's share,
+    :func:`cgaplan.objective.threads.run_chunks`): pair ``j``'s children are the slots
+    ``slots[slot_ptr[j]:slot_ptr[j + 1]]`` of ``out``.
+
+    A pair's crossover weights W (eq. 24, or the knot-wise ones) serve both its children,
+    and a coupled mutation's bump all the joints it moves: each is computed once, with the
+    same operations as :func:`breed_reference`, so the children are the same to the bit.
+    """
     kw, c_mu, c_sigma, crossed = draws.knotwise, draws.c_mu, draws.c_sigma, draws.crossed
-    u_centre, jitter, u_sigma, u_mag = draws.u_centre, draws.jitter, draws.u_sigma, draws.u_mag
-    u_dir, u_child, u_joint = draws.u_dir, draws.u_child, draws.u_joint
-    radius, p_mi, p_mj = params.knotwise_radius, params.p_mi, params.p_mj
-    s_min, s_max, s_log = params.sigma_min, params.sigma_max, params.sigma_log
-    amp_mode, min_amp, weighted, coupled = params.amplitude, params.min_amplitude, params.weighted, params.coupled
-    reach, dec_lo, dec_hi, repair = params.reach, params.decade_lo, params.decade_hi, params.repair
+    radius = params.knotwise_radius
     m = pop.shape[1]
     n_k = pop.shape[2]
-    for c in range(c0, c1):
-        t = take[c]
-        second = t < 0
-        j = -1 - t if second else t
+    wts = np.empty((m, n_k))
+    raw = np.empty(n_k)
+    rng_h = np.empty(m)
+    cdf = np.empty(n_k)
+    bump = np.empty(n_k)
+    for j in range(j0, j1):
+        if slot_ptr[j] == slot_ptr[j + 1]:
+            continue
         ia = pa[j]
         ib = pb[j]
-        first = ib if second else ia
-        x = out[c]
-        # --- crossover: eq. 22-24, or knot by knot on E(i) ---
+        # --- crossover weights: eq. 24, or knot by knot on E(i) ---
         if kw[j]:
-            raw = np.empty(n_k)
             for i in range(n_k):
                 gap = 0.0
                 for h in range(m):
@@ -235,7 +242,7 @@ def _breed(c0, c1, pop, dev, err, pa, pb, take, draws, params, lo, hi, out):
                 right = raw[i + 1] if i < n_k - 1 else raw[n_k - 1]
                 w = 0.25 * left + 0.5 * raw[i] + 0.25 * right
                 for h in range(m):
-                    x[h, i] = _blend(w, pop[ia, h, i], pop[ib, h, i], second)
+                    wts[h, i] = w
         else:
             for h in range(m):
                 for i in range(n_k):
@@ -249,81 +256,106 @@ def _breed(c0, c1, pop, dev, err, pa, pb, take, draws, params, lo, hi, out):
                             w = 0.0
                         else:
                             w = 0.5 * (1.0 + math.tanh(z))
-                    x[h, i] = _blend(w, pop[ia, h, i], pop[ib, h, i], second)
-        # --- mutation: eq. 25-26 ---
-        k_n = 1 if coupled else m
-        rng_h = np.empty(m)
+                    wts[h, i] = w
+        for s in range(slot_ptr[j], slot_ptr[j + 1]):
+            c = slots[s]
+            second = take[c] < 0
+            x = out[c]
+            # eq. 22 (first child) or 23 (second)
+            for h in range(m):
+                for i in range(n_k):
+                    x[h, i] = _blend(wts[h, i], pop[ia, h, i], pop[ib, h, i], second)
+            _mutate_repair(x, c, ib if second else ia, err, draws, params, lo, hi, rng_h, cdf, bump)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _mutate_repair(x, c, first, err, draws, params, lo, hi, rng_h, cdf, bump):
+    """Eq. 25-26 on child ``c`` (``x``, in place; ``first`` its first parent), then the repair."""
+    u_centre, jitter, u_sigma, u_mag = draws.u_centre, draws.jitter, draws.u_sigma, draws.u_mag
+    u_dir, u_child, u_joint = draws.u_dir, draws.u_child, draws.u_joint
+    p_mi, p_mj = params.p_mi, params.p_mj
+    s_min, s_max, s_log = params.sigma_min, params.sigma_max, params.sigma_log
+    amp_mode, min_amp, weighted, coupled = params.amplitude, params.min_amplitude, params.weighted, params.coupled
+    reach, dec_lo, dec_hi, repair = params.reach, params.decade_lo, params.decade_hi, params.repair
+    m = x.shape[0]
+    n_k = x.shape[1]
+    # --- mutation: eq. 25-26 ---
+    k_n = 1 if coupled else m
+    for h in range(m):
+        lo_h, hi_h = _extent(x[h])
+        rng_h[h] = hi_h - lo_h
+    if coupled:
+        top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
+        for h in range(1, m):
+            top = rng_h[h] if rng_h[h] > top else top
         for h in range(m):
-            lo_h, hi_h = _extent(x[h])
-            rng_h[h] = hi_h - lo_h
-        if coupled:
-            top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
-            for h in range(1, m):
-                top = rng_h[h] if rng_h[h] > top else top
-            for h in range(m):
-                rng_h[h] = top
-        cdf = np.empty(n_k)
+            rng_h[h] = top
+    if weighted:
+        acc = 0.0
+        for i in range(n_k):
+            acc += err[first, i] + 1e-300
+            cdf[i] = acc
+        for i in range(n_k):
+            cdf[i] /= acc
+    for q in range(k_n):
+        hq = q  # the joint whose range sets the step (coupled: all share it)
         if weighted:
-            acc = 0.0
+            cnt = 0
             for i in range(n_k):
-                acc += err[first, i] + 1e-300
-                cdf[i] = acc
-            for i in range(n_k):
-                cdf[i] /= acc
-        for q in range(k_n):
-            hq = q  # the joint whose range sets the step (coupled: all share it)
-            if weighted:
-                cnt = 0
-                for i in range(n_k):
-                    if cdf[i] < u_centre[c, q]:
-                        cnt += 1
-                knot = min(cnt, n_k - 1)
-                mu = min(max(knot + (jitter[c, q] - 0.5), 0.0), n_k - 1.0)
+                if cdf[i] < u_centre[c, q]:
+                    cnt += 1
+            knot = min(cnt, n_k - 1)
+            mu = min(max(knot + (jitter[c, q] - 0.5), 0.0), n_k - 1.0)
+        else:
+            mu = u_centre[c, q] * (n_k - 1)
+        if s_log and s_max > s_min:
+            sigma = math.exp(math.log(s_min) + u_sigma[c, q] * (math.log(s_max) - math.log(s_min)))
+        else:
+            sigma = s_min + u_sigma[c, q] * (max(s_min, s_max) - s_min)
+        u = u_mag[c, q]
+        if amp_mode == 0:
+            mag = u * rng_h[hq]
+        elif amp_mode == 1:
+            tp = max(rng_h[hq], min_amp)
+            mag = math.exp(math.log(min_amp) + u * (math.log(tp) - math.log(min_amp)))
+        else:
+            e_mu = err[first, int(np.rint(mu))]
+            mag = max(e_mu / reach, min_amp) * 10.0 ** (dec_lo + (dec_hi - dec_lo) * u)
+        # beyond 9 sigma the bump is below 3e-18 of d: leave those knots alone
+        i0 = max(0, int(math.floor(mu - 9.0 * sigma)))
+        i1 = min(n_k, int(math.ceil(mu + 9.0 * sigma)) + 1)
+        shaped = False  # the bump's shape, computed for the first joint it moves
+        for h in range(m):
+            if coupled:
+                if q != 0:
+                    break
+            elif h != q:
+                continue
+            if not (u_child[c] < p_mi and u_joint[c, h] < p_mj):
+                continue
+            if coupled:
+                d = mag * (2.0 * u_dir[c, h] - 1.0)
             else:
-                mu = u_centre[c, q] * (n_k - 1)
-            if s_log and s_max > s_min:
-                sigma = math.exp(math.log(s_min) + u_sigma[c, q] * (math.log(s_max) - math.log(s_min)))
-            else:
-                sigma = s_min + u_sigma[c, q] * (max(s_min, s_max) - s_min)
-            u = u_mag[c, q]
-            if amp_mode == 0:
-                mag = u * rng_h[hq]
-            elif amp_mode == 1:
-                tp = max(rng_h[hq], min_amp)
-                mag = math.exp(math.log(min_amp) + u * (math.log(tp) - math.log(min_amp)))
-            else:
-                e_mu = err[first, int(np.rint(mu))]
-                mag = max(e_mu / reach, min_amp) * 10.0 ** (dec_lo + (dec_hi - dec_lo) * u)
-            for h in range(m):
-                if coupled:
-                    if q != 0:
-                        break
-                elif h != q:
-                    continue
-                if not (u_child[c] < p_mi and u_joint[c, h] < p_mj):
-                    continue
-                if coupled:
-                    d = mag * (2.0 * u_dir[c, h] - 1.0)
-                else:
-                    d = -mag if u_dir[c, h] < 0.5 else mag
-                # beyond 9 sigma the bump is below 3e-18 of d: leave those knots alone
-                i0 = max(0, int(math.floor(mu - 9.0 * sigma)))
-                i1 = min(n_k, int(math.ceil(mu + 9.0 * sigma)) + 1)
+                d = -mag if u_dir[c, h] < 0.5 else mag
+            if not shaped:
                 for i in range(i0, i1):
-                    x[h, i] += d * math.exp(-((i - mu) ** 2) / (2.0 * sigma * sigma))
-        # --- keep the joints inside their limits ---
-        if repair == 1:
-            for h in range(m):
+                    bump[i] = math.exp(-((i - mu) ** 2) / (2.0 * sigma * sigma))
+                shaped = True
+            for i in range(i0, i1):
+                x[h, i] += d * bump[i]
+    # --- keep the joints inside their limits ---
+    if repair == 1:
+        for h in range(m):
+            for i in range(n_k):
+                x[h, i] = min(max(x[h, i], lo[h]), hi[h])
+    elif repair == 2:
+        for h in range(m):
+            cmin, cmax = _extent(x[h])
+            if cmin < lo[h] or cmax > hi[h]:
+                new_lo = min(max(cmin, lo[h]), hi[h])
+                new_hi = max(min(cmax, hi[h]), lo[h])
+                span = cmax - cmin
+                scale = (new_hi - new_lo) / span if span > 0 else 0.0
                 for i in range(n_k):
-                    x[h, i] = min(max(x[h, i], lo[h]), hi[h])
-        elif repair == 2:
-            for h in range(m):
-                cmin, cmax = _extent(x[h])
-                if cmin < lo[h] or cmax > hi[h]:
-                    new_lo = min(max(cmin, lo[h]), hi[h])
-                    new_hi = max(min(cmax, hi[h]), lo[h])
-                    span = cmax - cmin
-                    scale = (new_hi - new_lo) / span if span > 0 else 0.0
-                    for i in range(n_k):
-                        v = new_lo + (x[h, i] - cmin) * scale
-                        x[h, i] = min(max(v, lo[h]), hi[h])
+                    v = new_lo + (x[h, i] - cmin) * scale
+                    x[h, i] = min(max(v, lo[h]), hi[h])
