@@ -48,12 +48,27 @@ def test_extra_obstacles_keep_the_scenario_ones(seed_problems):
 def test_time_generations_counts_generations(seed_problems):
     r = bench.time_generations(seed_problems["2r-path2"], 20, 2)
     assert r["generations"] == 2 and r["ms_per_generation"] > 0 and 0 < r["eval_share"] <= 1
+    assert r["ratio"] == pytest.approx(r["ms_per_generation"] / r["eval_ms"])
+
+
+def test_pose_case_is_a_pose_task_the_kernel_evaluates_as_the_reference():
+    prob = bench.pose_problem(n_knots=20)
+    assert prob.task_kind == "pose" and prob.n_joints == 6 and len(prob.obstacle_radii) == 2
+    # its path starts where the tool is at the joint vector it was built from
+    from cgaplan.model.kinematics import tool_frame
+    ref = tool_frame(prob.robot, np.array([0.2, 0.6, -2.2, 0.3, 0.8, -0.4]))
+    np.testing.assert_allclose(prob.desired[0], ref[:3, 3], atol=1e-12)
+    pop = bench._population(prob, 9)
+    a, b = FastEvaluator(prob)(pop), evaluate(prob, pop)
+    np.testing.assert_allclose(a.fitness, b.fitness, rtol=1e-12)
+    np.testing.assert_allclose(a.orientation_error, b.orientation_error, rtol=1e-12, atol=1e-12)
 
 
 def test_markdown_and_files(tmp_path):
     res = _fake_result()
     text = bench.markdown(res)
     assert "| PUMA |" in text and "## (f) Peak memory" in text and "ikine_LM" in text
+    assert "## (h) Checking one solution" in text and "| 2r-path1 | 9.00 | 7.00 | 0.50 | yes |" in text
     paths = bench.write_results(res, tmp_path, str(tmp_path / "copy.json"))
     assert paths["md"].name == "quick.md" and paths["png"].stat().st_size > 0
     assert (tmp_path / "copy.json").read_text() == paths["json"].read_text()
@@ -83,6 +98,13 @@ def _fake_result() -> dict:
         "rtb": [{"scenario": "puma-path1", "rtb_failed_waypoints": 0, "rtb": side, "cgaplan": side}],
         "scaling": {"base": {"generations": 3}, "sweeps": {k: sweep for k in ("N_p", "N_k", "M", "obstacles")}},
         "memory": {"scenario": "puma-path1", "peak_rss_mb": 180.0},
+        "checks": [{"robot": "PUMA", "scenario": "puma-path1", "n_k": 100, "dmin_swept_m": 0.3,
+                    "swept_ms": 4.0, "criteria_ms": 9.0, "evaluation_ms": 0.05}],
+        "cold_start": [{"scenario": "2r-path1",
+                        "cold": {"process_s": 9.0, "rc": 0, "announced": True, "compile_s": 7.0,
+                                 "compiled": True, "plan_s": 0.5, "success": True},
+                        "warm": {"process_s": 2.0, "rc": 0, "announced": False, "compile_s": 0.2,
+                                 "compiled": False, "plan_s": 0.5, "success": True}}],
     }
 
 

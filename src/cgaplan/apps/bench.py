@@ -13,7 +13,14 @@ against a baseline measured in the same run:
 (f) peak resident memory of a PUMA solve;
 (g) the strongest peer, Drake's per-waypoint IK with a minimum-distance constraint
     (:mod:`cgaplan.apps.peers.drake_ik`), against cgaplan on the four seed cases, in-process
-    and as whole processes (skipped without the ``peers`` extra).
+    and as whole processes (skipped without the ``peers`` extra);
+(h) the checks of one solution (the certified swept clearance between knots and the
+    rest of :meth:`~cgaplan.objective.objective.Objective.criteria`) against one evaluation;
+(i) a cold start: a whole ``solve`` process on a fresh numba cache (as after an install),
+    its compile time apart from its planning time, then the same process warm.
+
+(a) and (b) time the paper's 2R and PUMA and a six-joint PUMA on a pose task (the tool's
+orientation tracked, :data:`POSE_CASE`).
 
 No number here is asserted anywhere; the results are written as Markdown, JSON and
 a log-log plot.
@@ -38,7 +45,9 @@ from typing import Callable, NotRequired, TypedDict
 import numpy as np
 
 SCENARIOS = ("2r-path1", "2r-path2", "puma-path1", "puma-path2")
-EVAL_CASES = (("2R", "2r-path1"), ("PUMA", "puma-path1"))
+POSE_CASE = "puma6-pose-line"  # built here (:func:`pose_problem`), not a built-in scenario
+EVAL_CASES = (("2R", "2r-path1"), ("PUMA", "puma-path1"), ("PUMA-6 pose", POSE_CASE))
+COLD_CASES = ("2r-path1", "puma-path1")
 N_P, N_K = 500, 100
 RTB_Q0 = (0.0, -np.pi / 4, np.pi / 2)  # fixed start of the ikine_LM baseline, radians
 PEER_SEEDS = 3  # cgaplan seeds 0..2 per case in (g)
@@ -75,6 +84,27 @@ def _load(name: str):
 
     sc, base = load_scenario(name)
     return sc, sc.compile(base)
+
+
+def pose_problem(n_knots: int = N_K):
+    """The six-joint PUMA 560 holding its tool's orientation along a straight line beside two
+    spheres (as ``benchmarks/puma_pose.py``, with obstacles): a pose task."""
+    from cgaplan.model.kinematics import tool_frame
+    from cgaplan.model.problem import OrientationTask, Problem
+    from cgaplan.model.robot import puma560_full
+
+    robot = puma560_full(link_radius=0.03)
+    ref = tool_frame(robot, np.array([0.2, 0.6, -2.2, 0.3, 0.8, -0.4]))
+    points = ref[:3, 3] + np.linspace(0.0, 1.0, n_knots)[:, None] * np.array([0.0, 0.25, -0.1])
+    rotations = np.repeat(ref[None, :3, :3], n_knots, axis=0)
+    centres = points[[n_knots // 3, 2 * n_knots // 3]] + np.array([[0.0, 0.0, 0.35], [0.0, 0.0, -0.35]])
+    return Problem(POSE_CASE, robot, points, (0, 1, 2), centres, [0.1, 0.1],
+                   orientation=OrientationTask("pose", rotations=rotations))
+
+
+def _case(name: str):
+    """A timed case's problem: a built-in scenario, or the pose case."""
+    return pose_problem() if name == POSE_CASE else _load(name)[1]
 
 
 def _timeit(fn: Callable[[], object], reps: int) -> dict:
@@ -150,7 +180,7 @@ def bench_evaluation(plan: Plan, threads: int) -> list[dict]:
 
     rows = []
     for label, name in EVAL_CASES:
-        _, problem = _load(name)
+        problem = _case(name)
         pop = _population(problem, N_P)
         fast = FastEvaluator(problem)
         ref = _timeit(lambda: evaluate(problem, pop), plan.ref_reps)
@@ -167,17 +197,19 @@ def bench_evaluation(plan: Plan, threads: int) -> list[dict]:
 
 
 # --- (b) one generation --------------------------------------------------------------
-def time_generations(problem, n_p: int, generations: int) -> dict:
+def time_generations(problem, n_p: int, generations: int, **overrides) -> dict:
     """Wall time of a CGA run of exactly ``generations`` generations, divided by them.
 
-    Nothing is subtracted: the initial population, its evaluation and the final
-    leader search are inside the figure.  The evaluation share is the kernel's
-    own time for one population, times the generations, over the whole.
+    Nothing is subtracted: the initial population, its evaluation, the continuation
+    seeding of every fresh island and the final leader search are inside the figure.
+    The evaluation share is the kernel's own time for one population, times the
+    generations, over the whole; ``ratio`` is a generation over one evaluation.
+    ``overrides`` go to the default preset (``continuation_share=0``: no seeding).
     """
     from cgaplan.cga import CGA, make_config
     from cgaplan.objective.kernel import FastEvaluator
 
-    config = make_config("default", population=n_p, max_generations=generations, early_stop=False)
+    config = make_config("default", population=n_p, max_generations=generations, early_stop=False, **overrides)
     fast = FastEvaluator(problem)
     t0 = time.perf_counter()
     run = CGA(problem, config, np.random.default_rng(0), evaluate=fast).run()
@@ -185,17 +217,21 @@ def time_generations(problem, n_p: int, generations: int) -> dict:
     pop = _population(problem, n_p, seed=1)
     ev = _timeit(lambda: fast(pop), 20)["median_ms"]
     per_gen = 1e3 * wall / run.generations
-    return {"generations": run.generations, "ms_per_generation": per_gen,
-            "eval_ms": ev, "eval_share": min(1.0, ev * (run.generations + 1) / (1e3 * wall))}
+    return {"generations": run.generations, "ms_per_generation": per_gen, "eval_ms": ev,
+            "eval_share": min(1.0, ev * (run.generations + 1) / (1e3 * wall)), "ratio": per_gen / ev}
 
 
 def bench_generation(plan: Plan) -> list[dict]:
+    """(b), with the default preset and again without continuation seeding (the CGA's own
+    generation: selection, breeding, repair, evaluation, bookkeeping)."""
     rows = []
     for label, name in EVAL_CASES:
-        _, problem = _load(name)
+        problem = _case(name)
         time_generations(problem, N_P, 3)  # warm: first-call costs are not a generation's
         r = time_generations(problem, N_P, plan.generations)
-        rows.append({"robot": label, "scenario": name, "n_p": N_P, "n_k": problem.n_knots, **r})
+        bare = time_generations(problem, N_P, plan.generations, continuation_share=0.0)
+        rows.append({"robot": label, "scenario": name, "n_p": N_P, "n_k": problem.n_knots, **r,
+                     "unseeded_ms_per_generation": bare["ms_per_generation"], "unseeded_ratio": bare["ratio"]})
     return rows
 
 
@@ -525,6 +561,62 @@ def bench_peers(threads: int | None = None) -> dict:
     return {"rows": rows}
 
 
+# --- (h) the checks of one solution -----------------------------------------------------------
+def bench_checks(plan: Plan) -> list[dict]:
+    """ms to check one joint path: the certified swept clearance between knots alone, and all of
+    :meth:`Objective.criteria` (knots, swept, between-knot deviation, limits, jumps), against one
+    evaluation of the same path; on each timed case's path of a short run."""
+    from cgaplan.cga import make_config
+    from cgaplan.objective.objective import SWEPT_RESOLUTION_M, Objective
+    from cgaplan.objective.sweep import swept_clearance, world_link_clearance
+    from cgaplan.planner.plan import solve
+
+    rows = []
+    for label, name in EVAL_CASES:
+        problem = _case(name)
+        res = solve(problem, make_config("default", max_generations=30), seed=0)
+        q = np.ascontiguousarray(res.selected.joint_path_rad.T)
+        obj = Objective(problem)
+        world = world_link_clearance(problem)
+        swept = _timeit(lambda: swept_clearance(problem.robot, q, world, resolution_m=SWEPT_RESOLUTION_M,
+                                                pairs=problem.self_pairs), max(3, plan.ref_reps))
+        crit = _timeit(lambda: obj.criteria(q), max(3, plan.ref_reps))
+        one = _timeit(lambda: obj(q[None]), plan.eval_reps)
+        rows.append({"robot": label, "scenario": name, "n_k": problem.n_knots,
+                     "dmin_swept_m": res.selected.criteria.dmin_swept_m, "swept_ms": swept["median_ms"],
+                     "criteria_ms": crit["median_ms"], "evaluation_ms": one["median_ms"]})
+    return rows
+
+
+# --- (i) a cold start --------------------------------------------------------------------------
+def bench_cold_start(threads: int | None = None, cases: tuple[str, ...] = COLD_CASES) -> list[dict]:
+    """A whole ``solve`` process on an empty numba cache (a fresh install's first run), then the
+    same process again on the cache it filled: the process wall time, and from its JSON the
+    compile time (``compile_time_s``) apart from the planning time (``wall_time_s``)."""
+    rows = []
+    for name in cases:
+        with tempfile.TemporaryDirectory() as tmp:
+            env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
+            row: dict = {"scenario": name}
+            for run_label in ("cold", "warm"):
+                out = Path(tmp) / f"{run_label}.json"
+                t0 = time.perf_counter()
+                proc = subprocess.run(_solve_cmd(name, 0, threads) + ["--json", str(out)], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, check=False)
+                side: dict = {"process_s": time.perf_counter() - t0, "rc": proc.returncode,
+                              "announced": b"compiling kernels" in proc.stderr}
+                if out.exists():
+                    data = json.loads(out.read_text(encoding="utf-8"))
+                    side.update(compile_s=float(data.get("compile_time_s", 0.0)),
+                                compiled=bool(data.get("kernels_compiled", False)),
+                                plan_s=float(data["wall_time_s"]), success=bool(data["success"]))
+                else:
+                    side["error"] = proc.stderr.decode(errors="replace").strip()[-500:]
+                row[run_label] = side
+            rows.append(row)
+    return rows
+
+
 # --- the whole run ---------------------------------------------------------------------------
 def run(quick: bool = False, threads: int | None = None,
         log: Callable[[str], None] = lambda s: None) -> dict:
@@ -550,6 +642,10 @@ def run(quick: bool = False, threads: int | None = None,
     out["memory"] = bench_memory(threads=threads)
     log("(g) peers: Drake per-waypoint IK")
     out["peers"] = bench_peers(threads)
+    log("(h) checks of one solution")
+    out["checks"] = bench_checks(plan)
+    log("(i) cold start: a fresh numba cache")
+    out["cold_start"] = bench_cold_start(threads)
     machine["load_average_end"] = list(os.getloadavg())
     out["bench_wall_s"] = time.perf_counter() - t0
     return out
@@ -580,11 +676,15 @@ def markdown(res: dict) -> str:
         lines.append(f"| {r['robot']} | {r['numpy_ms']:.1f} | {r['kernel_1thread_ms']:.3f} | "
                      f"{r['kernel_ms']:.3f} | {r['speedup']:.0f}x |")
     lines += ["", "## (b) One whole CGA generation, N_p = 500, N_k = 100 (default preset)", "",
-              "| robot | generations timed | ms per generation | of which evaluation |",
-              "|---|---:|---:|---:|"]
+              "Ratio: one generation over one evaluation of the same population (1 = nothing but the "
+              "evaluation). Unseeded: the same run without continuation seeding of fresh islands.", "",
+              "| robot | generations timed | ms per generation | of which evaluation | generation / evaluation "
+              "| unseeded ms per generation | unseeded generation / evaluation |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
     for r in res["generation"]:
         lines.append(f"| {r['robot']} | {r['generations']} | {r['ms_per_generation']:.2f} | "
-                     f"{100 * r['eval_share']:.0f} % |")
+                     f"{100 * r['eval_share']:.0f} % | {_f(r.get('ratio'))} | "
+                     f"{_f(r.get('unseeded_ms_per_generation'))} | {_f(r.get('unseeded_ratio'))} |")
     n = res["success"][0]["seeds"] if res["success"] else 0
     lines += ["", f"## (c) Time to success over {n} seeds (default preset)", "",
               "| scenario | successes | median generations | in-process median s | in-process worst s "
@@ -625,6 +725,23 @@ def markdown(res: dict) -> str:
               f"{mem['peak_rss_mb']:.0f} MB."]
     if "peers" in res:
         lines += ["", *markdown_peers(res["peers"])]
+    if "checks" in res:
+        lines += ["", "## (h) Checking one solution (N_k = 100)", "",
+                  "| robot | certified swept clearance ms | all criteria ms | one evaluation ms | D_swept m |",
+                  "|---|---:|---:|---:|---:|"]
+        for r in res["checks"]:
+            lines.append(f"| {r['robot']} | {r['swept_ms']:.2f} | {r['criteria_ms']:.2f} | "
+                         f"{r['evaluation_ms']:.3f} | {r['dmin_swept_m']:.4f} |")
+    if "cold_start" in res:
+        lines += ["", "## (i) Cold start: `cgaplan solve CASE --json FILE` on an empty numba cache, then warm", "",
+                  "| scenario | cold process s | of which compiling s | planning s | said so on stderr "
+                  "| warm process s | warm: loading kernels s | warm planning s |",
+                  "|---|---:|---:|---:|---|---:|---:|---:|"]
+        for r in res["cold_start"]:
+            c, w = r["cold"], r["warm"]
+            lines.append(f"| {r['scenario']} | {c['process_s']:.2f} | {_f(c.get('compile_s'))} | "
+                         f"{_f(c.get('plan_s'))} | {'yes' if c['announced'] else 'no'} | {w['process_s']:.2f} | "
+                         f"{_f(w.get('compile_s'))} | {_f(w.get('plan_s'))} |")
     lines += ["", f"Benchmark wall time {res['bench_wall_s']:.0f} s.", ""]
     return "\n".join(lines)
 
