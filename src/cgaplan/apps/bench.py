@@ -98,7 +98,7 @@ def pose_problem(n_knots: int = N_K):
     points = ref[:3, 3] + np.linspace(0.0, 1.0, n_knots)[:, None] * np.array([0.0, 0.25, -0.1])
     rotations = np.repeat(ref[None, :3, :3], n_knots, axis=0)
     centres = points[[n_knots // 3, 2 * n_knots // 3]] + np.array([[0.0, 0.0, 0.35], [0.0, 0.0, -0.35]])
-    return Problem(POSE_CASE, robot, points, (0, 1, 2), centres, [0.1, 0.1],
+    return Problem(POSE_CASE, robot, points, (0, 1, 2), centres, np.array([0.1, 0.1]),
                    orientation=OrientationTask("pose", rotations=rotations))
 
 

@@ -37,6 +37,7 @@ depend on the thread count (the threads: :mod:`cgaplan.objective.threads`).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
