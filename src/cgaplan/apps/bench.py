@@ -164,12 +164,8 @@ def machine_info(threads: int) -> dict:
 
 
 def _threading_layer() -> str:
-    import numba
-
-    try:
-        return numba.threading_layer()
-    except ValueError:  # no parallel kernel has run yet
-        return "not initialised"
+    """How the kernels run in parallel: a thread pool over nogil numba functions (objective/threads.py)."""
+    return "thread pool, nogil"
 
 
 # --- (a) one evaluation ------------------------------------------------------------
