@@ -66,10 +66,13 @@ def trajectory(scenario: str | Path | Scenario | Mapping[str, Any], plan, *, bas
     ``tool_speed``, or joint velocity and acceleration limits (the time-optimal timing, which
     needs the ``trajectory`` extra).  A scenario without any raises ScenarioError.
     """
-    try:
-        from cgaplan.planner.timing import time_problem_path
-    except ImportError:
-        raise ScenarioError("trajectory: timing needs the 'trajectory' extra: pip install 'cgaplan[trajectory]'") from None
+    import importlib.util
+
+    # planner.timing imports scipy only where it times a path: ask for it here
+    if importlib.util.find_spec("scipy") is None:
+        raise ScenarioError("trajectory: timing needs the 'trajectory' extra: pip install 'cgaplan[trajectory]'")
+    from cgaplan.planner.timing import time_problem_path
+
     _, problem = _compiled(scenario, base_dir)
     try:
         return time_problem_path(problem, plan.joint_path)

@@ -39,9 +39,11 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
 
 if TYPE_CHECKING:
+    # imported where a path is timed: a solve without timing never pays for scipy.interpolate
+    from scipy.interpolate import CubicSpline
+
     from cgaplan.model.problem import Problem
 
 Method = Literal["time-optimal", "tool-speed", "duration"]
@@ -190,6 +192,7 @@ def chord_deviation_rad(path: CubicSpline) -> np.ndarray:
     with ``m`` the chord's slope, so its extreme lies at a root of the quadratic
     ``e'(x)`` in ``[0, h]``; it is evaluated there exactly (no sampling).
 
+    >>> from scipy.interpolate import CubicSpline
     >>> p = CubicSpline([0.0, 1.0, 2.0], [[0.0], [1.0], [0.0]])  # not-a-knot: y = 2x - x^2
     >>> chord_deviation_rad(p).tolist()
     [0.25]
@@ -403,6 +406,8 @@ def _duration_timing(q: np.ndarray, knot_times_s: np.ndarray, velocity_limits: n
     Clamped (zero velocity at the first and last knot) because the robot starts
     and ends at rest; the other C2 choices (not-a-knot, natural) would start it moving.
     """
+    from scipy.interpolate import CubicSpline
+
     path = CubicSpline(knot_times_s, q, bc_type="clamped")
     return _assemble("duration", path, identity_law(knot_times_s), knot_times_s,
                      velocity_limits, acceleration_limits, knot_time_s=knot_times_s)
@@ -420,6 +425,7 @@ def ramp_length_m(path: CubicSpline, speed_m_s: float, acceleration_limits: np.n
     ``r`` is the distance left and the path acceleration is ``-a``, so ``p'``
     changes sign.  None when no ramp within the path will do.
 
+    >>> from scipy.interpolate import CubicSpline
     >>> p = CubicSpline([0.0, 1.0, 2.0], [[0.0], [1.0], [2.0]])  # q = s: qdd = a
     >>> ramp_length_m(p, 1.0, np.array([2.0]), from_end=False)  # a = 1 / (2 d) <= 2
     0.25
@@ -465,6 +471,8 @@ def _tool_speed_timing(q: np.ndarray, tool_path: ArrayLike, tool_speed_m_s: floa
     s_k = arc_length_m(pts)
     if not np.all(np.diff(s_k) > 0.0):
         raise ValueError("tool_path: consecutive points coincide; the arc length must strictly increase")
+    from scipy.interpolate import CubicSpline
+
     path = CubicSpline(s_k, q, bc_type="not-a-knot")
     length = float(s_k[-1])
     if acceleration_limits is None:
@@ -517,6 +525,8 @@ def _time_optimal_timing(q: np.ndarray, velocity_limits: np.ndarray,
     per_knot = max(GRID_PER_KNOT, -(-GRID_INTERVALS // (n_k - 1)))
     grid = np.linspace(0.0, full_speed_s, per_knot * (n_k - 1) + 1)
     s_k = grid[::per_knot]
+    from scipy.interpolate import CubicSpline
+
     path = CubicSpline(s_k, q, bc_type="not-a-knot")
     algo = toppra.algorithm.TOPPRA(
         [toppra.constraint.JointVelocityConstraint(velocity_limits),
