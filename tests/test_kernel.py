@@ -310,3 +310,27 @@ def kernel_frames(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
         g = (cst if k == 0 else g @ cst) @ rz
         frames.append(g)
     return frames
+
+
+def test_frames_times_a_constant_equal_numpys_stacked_product():
+    """kinematics._times_constant (one matrix product of all rows) against numpy's stacked
+    matmul (one BLAS call per frame), to the bit: continuation's results rest on it."""
+    from cgaplan.model.kinematics import _times_constant
+
+    rng = np.random.default_rng(3)
+    c = rng.normal(size=(4, 4))
+    for shape in [(4, 4), (1, 4, 4), (7, 4, 4), (3, 13, 4, 4), (256, 13, 4, 4)]:
+        g = rng.normal(size=shape)
+        assert np.array_equal(_times_constant(g, c), g @ c), shape
+    # and a whole tool frame the old way, on the PUMA's chain
+    robot = puma560()
+    chain = robot.chain
+    q = rng.uniform(-3, 3, (50, 13, robot.n_joints))
+    consts = chain.constants_array()
+    g = np.broadcast_to(consts[0], q.shape[:-1] + (4, 4))
+    from cgaplan.model.kinematics import rot_z
+    for k in range(robot.n_joints):
+        if k:
+            g = g @ consts[k]
+        g = g @ rot_z(q[..., k] + chain.offsets_rad[k])
+    assert np.array_equal(tool_frame(robot, q), g @ (consts[-1] @ chain.tool_array()))

@@ -52,9 +52,20 @@ def joint_frames(robot: Robot, q: np.ndarray) -> Iterator[np.ndarray]:
     g = np.broadcast_to(consts[0], batch + (4, 4))
     for k in range(chain.n_joints):
         if k:
-            g = g @ consts[k]
+            g = _times_constant(g, consts[k])
         g = g @ rot_z(q[..., k] + chain.offsets_rad[k])
         yield g
+
+
+def _times_constant(g: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``g @ c`` for a stack of frames ``g`` (..., 4, 4) and one constant ``c`` (4, 4), as one
+    matrix product of all their rows: numpy's stacked matmul calls BLAS once per 4x4 frame,
+    which for the thousands of frames of a continuation step cost ten times more.  Each
+    entry is the same four-term dot product either way (tests/test_kernel.py holds the
+    two equal to the bit)."""
+    if g.ndim == 2:
+        return g @ c
+    return (np.ascontiguousarray(g).reshape(-1, 4) @ c).reshape(g.shape)
 
 
 def chain_points(robot: Robot, q: np.ndarray) -> np.ndarray:
@@ -91,7 +102,7 @@ def tool_frame(robot: Robot, q: np.ndarray) -> np.ndarray:
     """
     chain = robot.chain
     *_, end = joint_frames(robot, q)
-    return end @ (chain.constants_array()[-1] @ chain.tool_array())
+    return _times_constant(end, chain.constants_array()[-1] @ chain.tool_array())
 
 
 def end_effector(robot: Robot, q: np.ndarray) -> np.ndarray:
