@@ -27,11 +27,12 @@ against, to 1e-12), laid out for speed:
   reference.  The error model is numpy's, so a division carries no zero check
   that would stop vectorisation.
 
-Each individual is computed by one thread in a fixed order, so results do not
-depend on the thread count (the threads: :mod:`cgaplan.objective.threads`).
 * A world without boxes (capsules, cylinders, planes, self pairs, an orientation
   task) passes ``None`` for them, and numba prunes their code before typing it: a
   scenario compiles only what it uses, the paper's spheres none of the rest.
+
+Each individual is computed by one thread in a fixed order, so results do not
+depend on the thread count (the threads: :mod:`cgaplan.objective.threads`).
 """
 
 from __future__ import annotations
@@ -270,7 +271,7 @@ def _clearance(nt, pts, p1, lk, cx, cy, cz, rad, km, kd):
 
 
 # One function per shape kind, each called only when the world holds that kind (see
-# _evaluate_block): a kind's distance code is compiled only for the scenarios that use it.
+# _evaluate): a kind's distance code is compiled only for the scenarios that use it.
 @njit(**_JIT)
 def _boxes(nt, pts, p1, p2, r, boxes, km):
     """The link from chain point ``p1`` to ``p2`` (radius ``r``) against every box (rows of
@@ -359,7 +360,7 @@ def _evaluate(lo, hi, pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_i
     caches) only the code its features need, and a position task with spheres, the
     paper's, compiles none of the rest.
     """
-    n_p, n_j, n_k = pop.shape
+    n_j, n_k = pop.shape[1], pop.shape[2]
     n_pts = pt_joint.shape[0]
     n_obs = centres.shape[0]
     n_links = link_ends.shape[0]
