@@ -46,9 +46,11 @@ def test_slack_is_the_smaller_of_the_absolute_and_the_fraction():
 
 
 def test_a_large_clearance_gives_up_at_most_the_absolute_slack():
-    rc = RedundancyConfig()  # 5 mm, 2 %
-    safest, within, beyond = made(0.300, ramp(3.0)), made(0.2955, ramp(2.0)), made(0.2945, ramp(1.0))
-    assert choose([safest, within, beyond], rc) is within  # 4.5 mm lost for 1 rad; 5.5 mm is too much
+    rc = RedundancyConfig()  # 2 mm, 2 %
+    safest, within, beyond = made(0.300, ramp(3.0)), made(0.2985, ramp(2.0)), made(0.2975, ramp(1.0))
+    assert choose([safest, within, beyond], rc) is within  # 1.5 mm lost for 1 rad; 2.5 mm is too much
+    five = rc.model_copy(update={"clearance_slack_m": 0.005})
+    assert choose([safest, within, beyond], five) is beyond  # a user's 5 mm: 2.5 mm may go
     assert choose([safest, within, beyond], None) is safest  # not redundant: the safest
 
 
@@ -80,7 +82,7 @@ def test_choose_against_brute_force_on_random_fronts():
                 for d in rng.uniform(0.01, 0.4, rng.integers(1, 6))]
         got = choose(sols, rc)
         best = max(s.criteria.dmin_all_m for s in sols)
-        slack = min(0.005, 0.02 * best)
+        slack = min(rc.clearance_slack_m, rc.clearance_slack_fraction * best)
         near = [s for s in sols if s.criteria.dmin_all_m >= best - slack]
         assert got in near
         assert all(joint_travel(got.joint_path_rad) <= joint_travel(s.joint_path_rad) for s in near)

@@ -119,12 +119,15 @@ class RedundancyConfig(_Section):
 
     use_spare_joints: bool = Field(True, description="run the stage on redundant tasks (others never)")
     self_motion_samples: int = Field(128, ge=1, description="self-motion samples per round, each a whole path")
-    clearance_slack_m: float = Field(0.005, ge=0, description=(
+    # 2 mm, not the 5 mm issue 10 first suggested: a path that gives up more than 2 mm can end below
+    # the best of many chained-IK paths by more than that issue's own target allows, wherever the
+    # search gains little clearance over chained IK (measured on a Panda seam, tests/test_redundant_arms.py)
+    clearance_slack_m: float = Field(0.002, ge=0, description=(
         "metres: the most D_minAll the selected path may give up, below the best found, for less joint "
         "travel (the slack is the smaller of this and clearance_slack_fraction of the best)"))
     clearance_slack_fraction: float = Field(0.02, ge=0, le=1, description=(
         "share of the best D_minAll the selected path may give up for less joint travel: with a small "
-        "clearance, 5 mm would be most of it (the slack is the smaller of this share and clearance_slack_m)"))
+        "clearance, 2 mm would be much of it (the slack is the smaller of this share and clearance_slack_m)"))
     ascent_iterations: int = Field(20, ge=0, description="null-space clearance ascent steps on the safest path")
     smoothing_iterations: int = Field(20, ge=0, description="null-space smoothing steps on the smoothest path")
 

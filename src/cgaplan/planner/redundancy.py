@@ -29,10 +29,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cgaplan.cga.config import RedundancyConfig
+from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem
 from cgaplan.objective import reference
-from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
+
+_DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
 
 
 TASK_ORIENTATION_DOF = {"position": 0, "axis": 2, "pose": 3}  # what an orientation task adds to the positions
@@ -386,9 +389,11 @@ class FrontPoint:
 
 
 def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Generator, *,
-                     n_samples: int = 128, clearance_slack_m: float = 0.005,
-                     clearance_slack_fraction: float = 0.02,
-                     ascent_iterations: int = 20, smoothing_iterations: int = 20) -> tuple[FrontPoint, ...]:
+                     n_samples: int = _DEFAULTS.self_motion_samples,
+                     clearance_slack_m: float = _DEFAULTS.clearance_slack_m,
+                     clearance_slack_fraction: float = _DEFAULTS.clearance_slack_fraction,
+                     ascent_iterations: int = _DEFAULTS.ascent_iterations,
+                     smoothing_iterations: int = _DEFAULTS.smoothing_iterations) -> tuple[FrontPoint, ...]:
     """The safest path found and the least-travel one within the slack of it (:func:`clearance_slack`),
     from seed paths (P, N_k, M)."""
     seeds = np.asarray(seeds_rad, dtype=float)
