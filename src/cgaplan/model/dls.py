@@ -4,7 +4,8 @@ The pieces an FK-only Gauss–Newton step needs, below the optimiser so that eve
 layer may use them: the task residual at a knot (tracked coordinates and, where the
 task tracks it, the tool's orientation scaled to metres as the objective weighs it),
 its Jacobian by central differences of FK (one FK call for a joint vector and its
-2M neighbours), and the damped step.  :mod:`cgaplan.planner.polish` has the same
+2M neighbours) or, the same derivative in closed form, from the joint frames of one
+FK call (:func:`analytic_jacobian`), and the damped step.  :mod:`cgaplan.planner.polish` has the same
 maths per knot of a whole path.
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cgaplan.model.kinematics import tool_frame
+from cgaplan.model.kinematics import joint_frames, tool_frame
 from cgaplan.model.problem import OrientationTask, Problem
 from cgaplan.model.task import normal_basis, rotation_vector
 
@@ -78,13 +79,16 @@ def knot_residual(problem: Problem, frames: np.ndarray, knots) -> np.ndarray:
 
 
 def residual_and_jacobian(problem: Problem, q: np.ndarray, knots,
-                          step: float = JACOBIAN_STEP_RAD) -> tuple[np.ndarray, np.ndarray]:
+                          step: float = JACOBIAN_STEP_RAD, analytic: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The residual ``r`` (..., D) at ``knots`` (an index, or one per joint vector) for joint vectors
     ``q`` (..., M), and the Jacobian of
     the generated side, ``-dr/dq`` (..., D, M), by central differences: one FK call over ``q``
     and its 2M neighbours ``q +- step e_k``.
 
     ``q + damped_least_squares(J, r, lambda)`` is then the Gauss–Newton (Levenberg–Marquardt) step.
+    ``analytic``: the same Jacobian from one FK call on ``q`` alone, not on 2M + 1 joint vectors
+    (:func:`analytic_jacobian`); equal to the differences to ~1e-9, not to the bit, so the
+    callers whose results tests pin keep the differences.
 
     >>> from cgaplan.model.robot import planar_2r
     >>> p = Problem("p", planar_2r(), np.array([[1.0, 0.0, 0.0]]), (0, 1), np.zeros((0, 3)), [])
@@ -93,8 +97,68 @@ def residual_and_jacobian(problem: Problem, q: np.ndarray, knots,
     ([0.0, 0.0], [[0.0, 0.0], [1.0, 0.5]])
     """
     q = np.asarray(q, dtype=float)
+    if analytic:
+        return analytic_jacobian(problem, q, knots)
     m = q.shape[-1]
     shifts = np.concatenate([np.zeros((1, m)), step * np.eye(m), -step * np.eye(m)])
     r = knot_residual(problem, tool_frame(problem.robot, q[..., None, :] + shifts), np.asarray(knots)[..., None])
     jac = (r[..., 1 + m:, :] - r[..., 1:1 + m, :]) / (2 * step)  # -(r(q + h) - r(q - h)) / 2h
     return r[..., 0, :], np.swapaxes(jac, -1, -2)
+
+
+def inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
+    """``d phi / d omega`` for the rotation vector ``phi`` (..., 3) of a rotation ``E`` moved by
+    ``dE = [omega]x E``: ``I - [phi]x / 2 + (1/t^2 - (1 + cos t) / (2 t sin t)) [phi]x^2``, ``t = |phi|``
+    (the inverse left Jacobian of SO(3); its coefficient tends to 1/12 at ``t = 0``).
+
+    >>> inverse_left_jacobian(np.zeros(3)).tolist() == np.eye(3).tolist()
+    True
+    """
+    phi = np.asarray(phi, dtype=float)
+    t = np.linalg.norm(phi, axis=-1)
+    small = t < 1e-4
+    ts = np.where(small, 1.0, t)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        coef = np.where(small, 1.0 / 12.0 + t * t / 720.0,
+                        1.0 / ts ** 2 - (1.0 + np.cos(ts)) / (2.0 * ts * np.sin(ts)))
+    k = np.zeros(phi.shape + (3,))
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -phi[..., 2], phi[..., 1], -phi[..., 0]
+    k = k - np.swapaxes(k, -1, -2)  # [phi]x
+    return np.eye(3) - 0.5 * k + coef[..., None, None] * (k @ k)
+
+
+def analytic_jacobian(problem: Problem, q: np.ndarray, knots) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`residual_and_jacobian` (its residual, and ``-dr/dq``) from one FK call: ``(..., D)``, ``(..., D, M)``.
+
+    Joint ``k`` turns the chain beyond it about the axis ``z_k`` through ``o_k``, the z
+    axis and origin of the frame ``G_k`` just after it (``Rz`` leaves both in place), so
+    the tool point moves by ``z_k x (p - o_k)`` and the tool turns at the angular
+    velocity ``z_k``; the task's rows follow by the chain rule: an axis task's
+    ``B (z x a)`` by ``B ((z_k x z) x a)``, a pose's rotation vector by the inverse left
+    Jacobian (:func:`inverse_left_jacobian`).  Central differences are its test oracle.
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> p = Problem("p", planar_2r(), np.array([[1.0, 0.0, 0.0]]), (0, 1), np.zeros((0, 3)), [])
+    >>> r, J = analytic_jacobian(p, np.zeros(2), 0)
+    >>> r.round(12).tolist(), J.round(12).tolist()
+    ([0.0, 0.0], [[0.0, 0.0], [1.0, 0.5]])
+    """
+    q = np.asarray(q, dtype=float)
+    chain = problem.robot.chain
+    frames = list(joint_frames(problem.robot, q))  # G_0 .. G_M
+    tool = frames[-1] @ (chain.constants_array()[-1] @ chain.tool_array())  # as tool_frame computes it
+    knots = np.asarray(knots)
+    r = knot_residual(problem, tool, knots)
+    g = np.stack(np.broadcast_arrays(*frames[1:]), axis=-3)  # (..., M, 4, 4)
+    z, o = g[..., :3, 2], g[..., :3, 3]
+    rows = [np.cross(z, tool[..., None, :3, 3] - o)[..., list(problem.task)]]  # (..., M, N)
+    task = problem.orientation
+    scale = problem.orientation_scale_m_per_rad
+    if task.tracked and task.rotations is not None:
+        phi = rotation_vector(tool[..., :3, :3] @ np.swapaxes(task.rotations[knots], -1, -2))
+        rows.append(scale * np.einsum("...ij,...mj->...mi", inverse_left_jacobian(phi), z))
+    elif task.tracked and task.axes is not None:
+        a = task.axes[knots]
+        dz = np.cross(z, tool[..., None, :3, 2])  # how the tool axis turns with each joint
+        rows.append(scale * np.einsum("...ij,...mj->...mi", normal_basis(a), np.cross(dz, a[..., None, :])))
+    return r, np.swapaxes(np.concatenate(rows, axis=-1), -1, -2)
