@@ -2,8 +2,8 @@
 
 Eq. 15 stops rewarding clearance beyond the safety distance, so among the
 continuum of paths that track the task the CGA's are only a few.  This stage,
-FK only (Jacobians by central differences, projections by the polish's damped
-least squares), works on that continuum directly.  "The task" is its rows in
+FK only (Jacobians from the FK frames, :func:`cgaplan.model.dls.analytic_jacobian`,
+projections by the polish's damped least squares), works on that continuum directly.  "The task" is its rows in
 :mod:`cgaplan.model.dls`: the tracked coordinates, and for an axis task the two
 directions normal to the tool axis, so an axis task's self-motion (the null
 space of those five rows on a six-joint arm) is the spin about the axis:
@@ -81,8 +81,9 @@ def task_error(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.nda
 def task_jacobian(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
     """The task's rows (tracked coordinates, and the orientation rows of an axis or a pose) of
     configurations ``(..., M)`` at ``knots``, differentiated by FK: ``(..., D, M)``
-    (:func:`cgaplan.model.dls.residual_and_jacobian`, the one definition)."""
-    return residual_and_jacobian(problem, q_rad, knots)[1]
+    (:func:`cgaplan.model.dls.residual_and_jacobian`, the one definition, from the FK frames:
+    one FK call, not 2M + 1; no result this stage gives is pinned to the differences' bits)."""
+    return residual_and_jacobian(problem, q_rad, knots, analytic=True)[1]
 
 
 def joint_travel(joint_path_rad: np.ndarray) -> float:
@@ -163,7 +164,7 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
         if not active.size:
             break
         qa = q[active]
-        r, jac = residual_and_jacobian(problem, qa, knots[active])
+        r, jac = residual_and_jacobian(problem, qa, knots[active], analytic=True)
         trial = np.clip(qa + damped_least_squares(jac * free, r, lam[active]), lo, hi)
         new_err = task_error(problem, trial, knots[active])
         better = new_err < err[active]
