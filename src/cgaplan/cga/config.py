@@ -95,6 +95,9 @@ class TerminationConfig(_Section):
     early_stop: bool = True
     stop_needs_clearance: bool = Field(True, description=(
         "the tolerance criterion also asks for no collision (the paper's asks deviation only)"))
+    seeds_settled_window: int = Field(30, ge=1, description=(
+        "generations: on a redundant task whose spare joints the planner spends, the run stops once "
+        "it has a solution and the best fitness gained less than stall_threshold in this many"))
 
 
 class PolishConfig(_Section):

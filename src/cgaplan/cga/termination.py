@@ -91,6 +91,30 @@ class ToleranceExplored:
 
 
 @dataclass(frozen=True)
+class SeedsSettled:
+    """On a redundant task: stop when there is a solution and the best so far gained less than
+    ``threshold`` in the last ``window`` generations (a short window).
+
+    The solutions of a redundant task are a continuum, so "nothing new" (:class:`ToleranceExplored`)
+    never holds there: fresh islands keep finding distinct points of it.  Nor need the run
+    search it: the planner's redundancy stage (:mod:`cgaplan.planner.redundancy`) takes the
+    leaders near the path only as seeds, projects them onto the task and searches the
+    self-motion for clearance itself.  Once a leader is a solution and the best has settled,
+    more generations only polish what the stage redoes.
+    """
+
+    window: int
+    threshold: float
+    name: str = field(default="seeds-settled", init=False)
+
+    def done(self, state: SearchState) -> bool:
+        if state.generation < self.window or not state.archive.solutions:
+            return False
+        trace = state.best_so_far
+        return trace[-1] - trace[-1 - self.window] < self.threshold
+
+
+@dataclass(frozen=True)
 class AnyOf:
     """Stop when any of ``rules`` is done; the first of them in order names the termination."""
 
@@ -104,15 +128,20 @@ class AnyOf:
 
 
 def stopping_rules(cfg: TerminationConfig, tolerance_m: float, watch_m: float, explore_rounds: int,
-                   stall_needs_solution: bool) -> AnyOf:
+                   stall_needs_solution: bool, redundant: bool = False) -> AnyOf:
     """The rules of a run, in the order they are checked: with ``early_stop``, tolerance,
-    target fitness, maximum generations and stall; without, the maximum generations alone."""
+    target fitness, maximum generations and stall, then on a ``redundant`` task (one whose
+    spare joints the planner spends, :func:`cgaplan.model.problem.is_redundant`) the settled
+    seeds; without ``early_stop``, the maximum generations alone."""
     limit = MaxGenerations(cfg.max_generations)
     if not cfg.early_stop:
         return AnyOf((limit,))
-    return AnyOf((
+    rules: tuple[StoppingRule, ...] = (
         ToleranceExplored(tolerance_m, watch_m, cfg.stop_needs_clearance, explore_rounds),
         TargetFitness(cfg.target_fitness),
         limit,
         Stall(cfg.stall_window, cfg.stall_threshold, stall_needs_solution),
-    ))
+    )
+    if redundant:
+        rules += (SeedsSettled(cfg.seeds_settled_window, cfg.stall_threshold),)
+    return AnyOf(rules)

@@ -323,3 +323,39 @@ class Problem:
         if self.update_rate_hz is None:
             return None
         return np.arange(self.n_knots) / self.update_rate_hz
+
+
+# Whether a task leaves the arm freedom: here, below the CGA, so that its stopping rules and the
+# planner's redundancy stage (cgaplan.planner.redundancy) read the one definition.
+TASK_ORIENTATION_DOF = {"position": 0, "axis": 2, "pose": 3}  # what an orientation task adds to the positions
+
+
+def task_dof(problem: Problem) -> int:
+    """How many coordinates the task fixes: the tracked positions, plus 2 for an axis (the spin
+    about it stays free) or 3 for a whole pose.
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> task_dof(Problem("p", planar_2r(), np.zeros((1, 3)), (0, 1), np.zeros((0, 3)), []))
+    2
+    """
+    return len(problem.task) + TASK_ORIENTATION_DOF[problem.orientation.kind]
+
+
+REDUNDANT_KINDS = ("position", "axis")  # a pose task's rows work the same way, but no test holds it yet
+
+
+def is_redundant(problem: Problem) -> bool:
+    """Whether the task leaves the arm freedom, a continuum of solutions (more joints than the
+    coordinates it fixes: a planar 3R on x-y, a 7-joint arm on a position, a six-joint arm on an
+    axis, whose spin is free).
+
+    >>> from cgaplan.model.robot import puma560_full
+    >>> axis = OrientationTask("axis", axes=np.array([[0.0, 0.0, 1.0]]))
+    >>> is_redundant(Problem("p", puma560_full(), np.zeros((1, 3)), (0, 1, 2), np.zeros((0, 3)), [],
+    ...                      orientation=axis))
+    True
+
+    The planner's redundancy stage runs only then, and the CGA stops sooner
+    (:class:`cgaplan.cga.termination.SeedsSettled`).
+    """
+    return problem.orientation.kind in REDUNDANT_KINDS and problem.n_joints > task_dof(problem)

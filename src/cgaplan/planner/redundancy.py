@@ -30,41 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cgaplan.model.kinematics import tool_frame
-from cgaplan.model.problem import Problem
+from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: the stage's test)
 from cgaplan.objective import reference
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
-
-
-TASK_ORIENTATION_DOF = {"position": 0, "axis": 2, "pose": 3}  # what an orientation task adds to the positions
-
-
-def task_dof(problem: Problem) -> int:
-    """How many coordinates the task fixes: the tracked positions, plus 2 for an axis (the spin
-    about it stays free) or 3 for a whole pose.
-
-    >>> from cgaplan.scenario import load_scenario
-    >>> sc, base = load_scenario("2r-path1"); task_dof(sc.compile(base))
-    2
-    """
-    return len(problem.task) + TASK_ORIENTATION_DOF[problem.orientation.kind]
-
-
-REDUNDANT_KINDS = ("position", "axis")  # a pose task's rows work the same way, but no test holds it yet
-
-
-def is_redundant(problem: Problem) -> bool:
-    """Whether this stage applies: the task leaves the arm freedom (more joints than the
-    coordinates it fixes: a planar 3R on x-y, a 7-joint arm on a position, a six-joint arm on an
-    axis, whose spin is free).
-
-    >>> from cgaplan.model.problem import OrientationTask
-    >>> from cgaplan.model.robot import puma560_full
-    >>> axis = OrientationTask("axis", axes=np.array([[0.0, 0.0, 1.0]]))
-    >>> is_redundant(Problem("p", puma560_full(), np.zeros((1, 3)), (0, 1, 2), np.zeros((0, 3)), [],
-    ...                      orientation=axis))
-    True
-    """
-    return problem.orientation.kind in REDUNDANT_KINDS and problem.n_joints > task_dof(problem)
 
 
 def task_error(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
