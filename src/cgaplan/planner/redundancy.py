@@ -102,16 +102,17 @@ def null_space_basis(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
 
 
 def align_bases(basis: np.ndarray) -> np.ndarray:
-    """Null-space bases along the knots ``(N_k, M, D)`` rotated to follow one another (orthogonal Procrustes).
+    """Null-space bases along the knots ``(..., N_k, M, D)`` rotated to follow one another (orthogonal Procrustes).
 
     SVD picks each knot's basis up to a rotation (or a sign): the same null-space
     coordinates would point anywhere from knot to knot.  Each knot's basis is turned
-    by the rotation that brings it closest to the previous knot's.
+    by the rotation that brings it closest to the previous knot's.  The knots go in
+    order; the leading axes (samples) are one batched SVD per knot.
     """
     out = basis.copy()
-    for k in range(1, len(out)):
-        u, _, vt = np.linalg.svd(out[k].T @ out[k - 1])
-        out[k] = out[k] @ (u @ vt)
+    for k in range(1, out.shape[-3]):
+        u, _, vt = np.linalg.svd(np.swapaxes(out[..., k, :, :], -1, -2) @ out[..., k - 1, :, :])
+        out[..., k, :, :] = out[..., k, :, :] @ (u @ vt)
     return out
 
 
@@ -158,9 +159,13 @@ def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
     """
     a, b = q_rad[:, 1:], q_rad[:, :-1]
     ok = np.ones((q_rad.shape[1] - 1, q_rad.shape[0], q_rad.shape[0]), dtype=bool)
-    for h in range(q_rad.shape[2]):  # one joint at a time: no (N_k, S, S, M) temporary
-        ok &= np.abs(np.swapaxes(a[..., h], 0, 1)[:, :, None] - np.swapaxes(b[..., h], 0, 1)[:, None, :]) \
-            <= max_step_rad
+    d = np.empty(ok.shape)
+    far = np.empty(ok.shape, dtype=bool)
+    for h in range(q_rad.shape[2]):  # one joint at a time, in place: no (N_k, S, S, M) temporary, no new (N_k, S, S)
+        np.subtract(np.swapaxes(a[..., h], 0, 1)[:, :, None], np.swapaxes(b[..., h], 0, 1)[:, None, :], out=d)
+        np.abs(d, out=d)
+        np.greater(d, max_step_rad, out=far)
+        ok &= ~far
     return ok
 
 
@@ -258,7 +263,7 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
         parents = np.where(np.isnan(parents), seeds_rad[0], parents)
         flat = parents.reshape(-1, m)
         jac = task_jacobian(problem, flat, knots).reshape(n_samples, n_k, -1, m)
-        basis = np.stack([align_bases(b) for b in null_space_basis(jac, free)])  # (S, N_k, M, D)
+        basis = align_bases(null_space_basis(jac, free))  # (S, N_k, M, D)
         z = rng.normal(size=(n_samples, basis.shape[-1]))
         z /= np.linalg.norm(z, axis=1, keepdims=True)
         size = np.exp(rng.uniform(np.log(0.02), np.log(1.5), n_samples))
