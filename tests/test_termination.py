@@ -106,14 +106,14 @@ def test_without_early_stop_only_the_generation_limit_stops():
     assert rules.reason(state(generation=20)) == "max-generations"
 
 
-def test_seeds_settled_needs_a_solution_leaders_near_the_path_and_a_settled_best():
-    rule = SeedsSettled(window=2, threshold=0.01, watch_m=0.05)
-    near, sol = leader(0.01, 0.1), leader(0.0005, 0.1)
+def test_seeds_settled_needs_a_solution_and_a_settled_best():
+    rule = SeedsSettled(window=2, threshold=0.01)
+    far, sol = leader(0.06, 0.1), leader(0.0005, 0.1)
     settled = dict(generation=3, best_so_far=(0.5, 0.9, 0.905, 0.909))
-    assert rule.done(state(**settled, solutions=[sol], leaders=[sol, near]))
+    # a leader far from the path does not hold the run: the stage needs seeds, not every island home
+    assert rule.done(state(**settled, solutions=[sol], leaders=[sol, far]))
     assert rule.name == "seeds-settled"
-    assert not rule.done(state(**settled, leaders=[sol, near]))  # no solution yet
-    assert not rule.done(state(**settled, solutions=[sol], leaders=[sol, leader(0.06, 0.1)]))  # one far
+    assert not rule.done(state(**settled, leaders=[sol, far]))  # no solution yet
     # 0.92 - 0.9 = 0.02 gained in the last 2 generations: still improving
     assert not rule.done(state(generation=3, best_so_far=(0.5, 0.9, 0.91, 0.92), solutions=[sol], leaders=[sol]))
     assert not rule.done(state(generation=1, best_so_far=(0.9, 0.9), solutions=[sol], leaders=[sol]))
@@ -124,6 +124,6 @@ def test_only_a_redundant_task_has_the_settled_seeds_rule_last():
     rules = stopping_rules(cfg, 0.001, 0.05, explore_rounds=4, stall_needs_solution=True, redundant=True)
     assert [r.name for r in rules.rules] == ["tolerance", "target-fitness", "max-generations", "stall",
                                              "seeds-settled"]
-    assert rules.rules[-1] == SeedsSettled(cfg.seeds_settled_window, cfg.stall_threshold, 0.05)
+    assert rules.rules[-1] == SeedsSettled(cfg.seeds_settled_window, cfg.stall_threshold)
     off = stopping_rules(TerminationConfig(early_stop=False), 0.001, 0.05, 4, True, redundant=True)
     assert [r.name for r in off.rules] == ["max-generations"]

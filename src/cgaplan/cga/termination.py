@@ -92,29 +92,25 @@ class ToleranceExplored:
 
 @dataclass(frozen=True)
 class SeedsSettled:
-    """On a redundant task: stop when there is a solution, every island's leader is within
-    ``watch_m`` of the path, and the best so far gained less than ``threshold`` in the last
-    ``window`` generations (a short window).
+    """On a redundant task: stop when there is a solution and the best so far gained less than
+    ``threshold`` in the last ``window`` generations (a short window).
 
     The solutions of a redundant task are a continuum, so "nothing new" (:class:`ToleranceExplored`)
     never holds there: fresh islands keep finding distinct points of it.  Nor need the run
     search it: the planner's redundancy stage (:mod:`cgaplan.planner.redundancy`) takes the
     leaders near the path only as seeds, projects them onto the task and searches the
     self-motion for clearance itself.  Once a leader is a solution and the best has settled,
-    more generations only polish what the stage redoes.  Every leader near the path (the
-    stage's seeds are those within its ``eligible_factor`` tolerances, as ``watch_m`` is by
-    default): an island still on its way may bring the stage another part of the self-motion.
+    more generations only polish what the stage redoes.  (Waiting for every leader to come
+    near the path as well kept runs to the generation cap: a recycled island far from it
+    keeps making slow progress, and never a seed the stage needs.)
     """
 
     window: int
     threshold: float
-    watch_m: float
     name: str = field(default="seeds-settled", init=False)
 
     def done(self, state: SearchState) -> bool:
         if state.generation < self.window or not state.archive.solutions:
-            return False
-        if any(v["max_deviation"] > self.watch_m for v in state.leader_values):
             return False
         trace = state.best_so_far
         return trace[-1] - trace[-1 - self.window] < self.threshold
@@ -149,5 +145,5 @@ def stopping_rules(cfg: TerminationConfig, tolerance_m: float, watch_m: float, e
         Stall(cfg.stall_window, cfg.stall_threshold, stall_needs_solution),
     )
     if redundant:
-        rules += (SeedsSettled(cfg.seeds_settled_window, cfg.stall_threshold, watch_m),)
+        rules += (SeedsSettled(cfg.seeds_settled_window, cfg.stall_threshold),)
     return AnyOf(rules)
