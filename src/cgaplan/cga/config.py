@@ -96,10 +96,10 @@ class TerminationConfig(_Section):
     stop_needs_clearance: bool = Field(True, description=(
         "the tolerance criterion also asks for no collision (the paper's asks deviation only)"))
     seeds_settled_window: int = Field(60, ge=1, description=(
-        "generations: on a redundant task whose spare joints the planner spends, the run stops once "
-        "it has a solution and the best fitness gained less than stall_threshold in this many (above the default niche_patience, so "
-        "that the first islands have been recycled and fresh ones have looked elsewhere: 30 left a PUMA "
-        "axis case at 94 % of its oracle)"))
+        "generations: on a redundant task whose spare joints the planner spends, the run stops once it "
+        "has a solution and the best fitness gained less than stall_threshold in this many (above the "
+        "default niche_patience, so that the first islands have been recycled and fresh ones have looked "
+        "elsewhere: 30 left a PUMA axis case at 94 % of its oracle)"))
 
 
 class PolishConfig(_Section):

@@ -3,8 +3,8 @@
 Eq. 15 stops rewarding clearance beyond the safety distance, so among the
 continuum of paths that track the task the CGA's are only a few.  This stage,
 FK only (Jacobians from the FK frames, :func:`cgaplan.model.dls.analytic_jacobian`,
-projections by the polish's damped least squares), works on that continuum directly.  "The task" is its rows in
-:mod:`cgaplan.model.dls`: the tracked coordinates, and for an axis task the two
+projections by the polish's damped least squares), works on that continuum
+directly.  "The task" is its rows in :mod:`cgaplan.model.dls`: the tracked coordinates, and for an axis task the two
 directions normal to the tool axis, so an axis task's self-motion (the null
 space of those five rows on a six-joint arm) is the spin about the axis:
 
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cgaplan.model.kinematics import tool_frame
-from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: the stage's test)
+from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 
