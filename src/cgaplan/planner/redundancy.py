@@ -4,9 +4,10 @@ Eq. 15 stops rewarding clearance beyond the safety distance, so among the
 continuum of paths that track the task the CGA's are only a few.  This stage,
 FK only (Jacobians from the FK frames, :func:`cgaplan.model.dls.analytic_jacobian`,
 projections by the polish's damped least squares), works on that continuum
-directly.  "The task" is its rows in :mod:`cgaplan.model.dls`: the tracked coordinates, and for an axis task the two
-directions normal to the tool axis, so an axis task's self-motion (the null
-space of those five rows on a six-joint arm) is the spin about the axis:
+directly.  "The task" is its rows in :mod:`cgaplan.model.dls`: the tracked
+coordinates, and for an axis task the two directions normal to the tool axis,
+so an axis task's self-motion (the null space of those five rows on a six-joint
+arm) is the spin about the axis:
 
 1. sample each knot's self-motion from the CGA's solutions: null-space steps of
    many sizes and directions, re-projected onto the task, and re-projected
