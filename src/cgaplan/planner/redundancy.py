@@ -2,11 +2,12 @@
 
 Eq. 15 stops rewarding clearance beyond the safety distance, so among the
 continuum of paths that track the task the CGA's are only a few.  This stage,
-FK only (Jacobians by central differences, projections by the polish's damped
-least squares), works on that continuum directly.  "The task" is its rows in
-:mod:`cgaplan.model.dls`: the tracked coordinates, and for an axis task the two
-directions normal to the tool axis, so an axis task's self-motion (the null
-space of those five rows on a six-joint arm) is the spin about the axis:
+FK only (Jacobians from the FK frames, :func:`cgaplan.model.dls.analytic_jacobian`,
+projections by the polish's damped least squares), works on that continuum
+directly.  "The task" is its rows in :mod:`cgaplan.model.dls`: the tracked
+coordinates, and for an axis task the two directions normal to the tool axis,
+so an axis task's self-motion (the null space of those five rows on a six-joint
+arm) is the spin about the axis:
 
 1. sample each knot's self-motion from the CGA's solutions: null-space steps of
    many sizes and directions, re-projected onto the task, and re-projected
@@ -32,42 +33,10 @@ import numpy as np
 from cgaplan.cga.config import RedundancyConfig
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
-from cgaplan.model.problem import Problem
+from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
-
-
-TASK_ORIENTATION_DOF = {"position": 0, "axis": 2, "pose": 3}  # what an orientation task adds to the positions
-
-
-def task_dof(problem: Problem) -> int:
-    """How many coordinates the task fixes: the tracked positions, plus 2 for an axis (the spin
-    about it stays free) or 3 for a whole pose.
-
-    >>> from cgaplan.scenario import load_scenario
-    >>> sc, base = load_scenario("2r-path1"); task_dof(sc.compile(base))
-    2
-    """
-    return len(problem.task) + TASK_ORIENTATION_DOF[problem.orientation.kind]
-
-
-REDUNDANT_KINDS = ("position", "axis")  # a pose task's rows work the same way, but no test holds it yet
-
-
-def is_redundant(problem: Problem) -> bool:
-    """Whether this stage applies: the task leaves the arm freedom (more joints than the
-    coordinates it fixes: a planar 3R on x-y, a 7-joint arm on a position, a six-joint arm on an
-    axis, whose spin is free).
-
-    >>> from cgaplan.model.problem import OrientationTask
-    >>> from cgaplan.model.robot import puma560_full
-    >>> axis = OrientationTask("axis", axes=np.array([[0.0, 0.0, 1.0]]))
-    >>> is_redundant(Problem("p", puma560_full(), np.zeros((1, 3)), (0, 1, 2), np.zeros((0, 3)), [],
-    ...                      orientation=axis))
-    True
-    """
-    return problem.orientation.kind in REDUNDANT_KINDS and problem.n_joints > task_dof(problem)
 
 
 def task_error(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
@@ -84,8 +53,9 @@ def task_error(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.nda
 def task_jacobian(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
     """The task's rows (tracked coordinates, and the orientation rows of an axis or a pose) of
     configurations ``(..., M)`` at ``knots``, differentiated by FK: ``(..., D, M)``
-    (:func:`cgaplan.model.dls.residual_and_jacobian`, the one definition)."""
-    return residual_and_jacobian(problem, q_rad, knots)[1]
+    (:func:`cgaplan.model.dls.residual_and_jacobian`, the one definition, from the FK frames:
+    one FK call, not 2M + 1; no result this stage gives is pinned to the differences' bits)."""
+    return residual_and_jacobian(problem, q_rad, knots, analytic=True)[1]
 
 
 def joint_travel(joint_path_rad: np.ndarray) -> float:
@@ -136,16 +106,17 @@ def null_space_basis(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
 
 
 def align_bases(basis: np.ndarray) -> np.ndarray:
-    """Null-space bases along the knots ``(N_k, M, D)`` rotated to follow one another (orthogonal Procrustes).
+    """Null-space bases along the knots ``(..., N_k, M, D)`` rotated to follow one another (orthogonal Procrustes).
 
     SVD picks each knot's basis up to a rotation (or a sign): the same null-space
     coordinates would point anywhere from knot to knot.  Each knot's basis is turned
-    by the rotation that brings it closest to the previous knot's.
+    by the rotation that brings it closest to the previous knot's.  The knots go in
+    order; the leading axes (samples) are one batched SVD per knot.
     """
     out = basis.copy()
-    for k in range(1, len(out)):
-        u, _, vt = np.linalg.svd(out[k].T @ out[k - 1])
-        out[k] = out[k] @ (u @ vt)
+    for k in range(1, out.shape[-3]):
+        u, _, vt = np.linalg.svd(np.swapaxes(out[..., k, :, :], -1, -2) @ out[..., k - 1, :, :])
+        out[..., k, :, :] = out[..., k, :, :] @ (u @ vt)
     return out
 
 
@@ -166,7 +137,7 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
         if not active.size:
             break
         qa = q[active]
-        r, jac = residual_and_jacobian(problem, qa, knots[active])
+        r, jac = residual_and_jacobian(problem, qa, knots[active], analytic=True)
         trial = np.clip(qa + damped_least_squares(jac * free, r, lam[active]), lo, hi)
         new_err = task_error(problem, trial, knots[active])
         better = new_err < err[active]
@@ -192,9 +163,13 @@ def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
     """
     a, b = q_rad[:, 1:], q_rad[:, :-1]
     ok = np.ones((q_rad.shape[1] - 1, q_rad.shape[0], q_rad.shape[0]), dtype=bool)
-    for h in range(q_rad.shape[2]):  # one joint at a time: no (N_k, S, S, M) temporary
-        ok &= np.abs(np.swapaxes(a[..., h], 0, 1)[:, :, None] - np.swapaxes(b[..., h], 0, 1)[:, None, :]) \
-            <= max_step_rad
+    d = np.empty(ok.shape)
+    far = np.empty(ok.shape, dtype=bool)
+    for h in range(q_rad.shape[2]):  # one joint at a time, in place: no (N_k, S, S, M) temporary, no new (N_k, S, S)
+        np.subtract(np.swapaxes(a[..., h], 0, 1)[:, :, None], np.swapaxes(b[..., h], 0, 1)[:, None, :], out=d)
+        np.abs(d, out=d)
+        np.greater(d, max_step_rad, out=far)
+        ok &= ~far
     return ok
 
 
@@ -292,7 +267,7 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
         parents = np.where(np.isnan(parents), seeds_rad[0], parents)
         flat = parents.reshape(-1, m)
         jac = task_jacobian(problem, flat, knots).reshape(n_samples, n_k, -1, m)
-        basis = np.stack([align_bases(b) for b in null_space_basis(jac, free)])  # (S, N_k, M, D)
+        basis = align_bases(null_space_basis(jac, free))  # (S, N_k, M, D)
         z = rng.normal(size=(n_samples, basis.shape[-1]))
         z /= np.linalg.norm(z, axis=1, keepdims=True)
         size = np.exp(rng.uniform(np.log(0.02), np.log(1.5), n_samples))
