@@ -436,3 +436,23 @@ def test_clipped_bounds_are_the_bounds_of_the_clipped_triangle():
         assert np.all(pts.min(axis=0) >= bounds[0] - 1e-9) and np.all(pts.max(axis=0) <= bounds[1] + 1e-9)
         np.testing.assert_allclose(pts.min(axis=0), bounds[0], atol=0.01)
         np.testing.assert_allclose(pts.max(axis=0), bounds[1], atol=0.01)
+
+
+def test_compiled_shape_table_equals_the_reference(rng):
+    # the swept check and the redundancy stage use the compiled table; the reference is the oracle
+    from cgaplan.model.problem import Problem
+    from cgaplan.model.robot import puma560
+    from cgaplan.objective.reference import shape_clearance
+    from cgaplan.objective.shape_tables import shape_clearance_compiled
+    from cgaplan.model.kinematics import chain_points
+    shapes = (Box.from_size([0.3, 0.1, 0.2], [0.2, 0.3, 0.1], [10, 20, 30]),
+              Capsule([0.1, 0.2, 0.3], [0.4, -0.1, 0.2], 0.05),
+              Cylinder.from_length([0.2, 0.2, 0.1], [0.3, 0.5, 1.0], 0.4, 0.06),
+              Plane([0.0, 0.0, -0.2], [0.1, 0.2, 1.0]))
+    robot = puma560(link_radius=0.03)
+    problem = Problem("t", robot, np.zeros((1, 3)), (0, 1, 2), np.zeros((0, 3)), [], shapes=shapes)
+    points = chain_points(robot, rng.uniform(-np.pi, np.pi, (7, 5, robot.n_joints)))
+    want = shape_clearance(problem, points)
+    got = shape_clearance_compiled(problem, points)
+    assert got.shape == want.shape == (7, 5, robot.n_links, 4)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)

@@ -11,7 +11,8 @@ the user that it is compiling while it does.
 Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluator`,
 specialised by the world's features) and the jump count when ``kernel`` is
 ``numba``, the fused breeding when the breeder uses it, the branch extension
-when ``extend_rate > 0``.  Their draws come from a generator of their own, so the
+when ``extend_rate > 0``, the compiled shape distances of the swept check when the world holds
+shapes other than spheres.  Their draws come from a generator of their own, so the
 run's random stream is untouched.
 """
 
@@ -28,6 +29,7 @@ from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch
 from cgaplan.cga.config import PlannerConfig
 from cgaplan.cga.offspring import make_breeder
 from cgaplan.model.problem import Problem
+from cgaplan.objective.shape_tables import shape_clearance_compiled
 from cgaplan.objective.objective import Objective
 
 # called with None when compiling starts, then with the seconds the warm-up took
@@ -96,3 +98,6 @@ def _first_calls(problem: Problem, config: PlannerConfig) -> None:
         breed_fused(pop, dev, dev, one, one + 1, one, draws, breeder.params, lim)
     if ops.extend_rate > 0:
         extend_branch(pop.copy(), dev, one, np.zeros(1))
+    if problem.search_shapes:
+        # the swept check and the redundancy stage measure the shapes with these
+        shape_clearance_compiled(problem, np.zeros((1, problem.robot.n_points, 3)))

@@ -188,17 +188,19 @@ def self_clearance_of(points: np.ndarray, link_ends: np.ndarray, link_radii: np.
     return d - (link_radii[pairs[:, 0]] + link_radii[pairs[:, 1]])
 
 
-def world_knot_clearance(problem: Problem, points: np.ndarray) -> np.ndarray:
+def world_knot_clearance(problem: Problem, points: np.ndarray, shapes=None) -> np.ndarray:
     """Least signed distance at each knot over the links against the search shapes and the
-    checked self pairs, ``(...)`` from chain points ``(..., n_points, 3)``; ``inf`` with neither."""
+    checked self pairs, ``(...)`` from chain points ``(..., n_points, 3)``; ``inf`` with neither.
+    ``shapes``: the function giving the shape distances (default :func:`shape_clearance`; the
+    redundancy stage passes its compiled twin)."""
     lead = points.shape[:-2]
-    per_link = shape_clearance(problem, points)
+    per_link = (shape_clearance if shapes is None else shapes)(problem, points)
     shapes = per_link.reshape(lead + (per_link.shape[-1] * per_link.shape[-2],))
     own = self_clearance(problem, points)
     return np.concatenate([shapes, own], axis=-1).min(axis=-1, initial=np.inf)
 
 
-def knot_clearance_of(problem: Problem, dmin: np.ndarray, points: np.ndarray) -> np.ndarray:
+def knot_clearance_of(problem: Problem, dmin: np.ndarray, points: np.ndarray, shapes=None) -> np.ndarray:
     """D_min at each knot, ``(N_p, N_k)``, from :func:`clearance`'s sphere distances ``dmin`` and chain
     ``points``: the least over links of the spheres, the other shapes and the self pairs (the
     clearance D_minAll is the least of); ``inf`` with no obstacle."""
@@ -206,13 +208,14 @@ def knot_clearance_of(problem: Problem, dmin: np.ndarray, points: np.ndarray) ->
     spheres = np.full((n_p, n_k), np.inf) if dmin.shape[-1] == 0 or dmin.shape[-2] == 0 \
         else dmin.reshape(n_p, n_k, -1).min(axis=-1)
     # the other shapes and the self pairs count in D_minAll; the centre distance stays the spheres'
-    return np.minimum(spheres, world_knot_clearance(problem, points))
+    return np.minimum(spheres, world_knot_clearance(problem, points, shapes))
 
 
-def knot_clearance(problem: Problem, population: np.ndarray) -> np.ndarray:
-    """D_min at each knot of a population ``(N_p, M, N_k)``: ``(N_p, N_k)``, as :func:`evaluate` reports it."""
+def knot_clearance(problem: Problem, population: np.ndarray, shapes=None) -> np.ndarray:
+    """D_min at each knot of a population ``(N_p, M, N_k)``: ``(N_p, N_k)``, as :func:`evaluate` reports it
+    (``shapes`` as for :func:`world_knot_clearance`)."""
     dmin, _, pts = clearance(problem, np.asarray(population, dtype=float))
-    return knot_clearance_of(problem, dmin, pts)
+    return knot_clearance_of(problem, dmin, pts, shapes)
 
 
 def evaluate(problem: Problem, population: np.ndarray) -> Evaluation:

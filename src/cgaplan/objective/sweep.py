@@ -36,7 +36,8 @@ from cgaplan.model.kinematics import chain_points, tool_frame
 from cgaplan.model.problem import OrientationTask, Problem
 from cgaplan.model.robot import Robot
 from cgaplan.model.task import angle_between_axes, rotation_angle, slerp, slerp_axes
-from cgaplan.objective.reference import orientation_error, point_deviation, self_clearance_of, shape_clearance
+from cgaplan.objective.reference import orientation_error, point_deviation, self_clearance_of
+from cgaplan.objective.shape_tables import shape_clearance_compiled
 
 LinkClearance = Callable[[np.ndarray], np.ndarray]
 """Points ``(..., n_points, 3)`` -> clearance of each link to the static world ``(..., n_links)``,
@@ -392,7 +393,8 @@ def world_link_clearance(problem: Problem) -> LinkClearance:
     spheres = sphere_link_clearance(ends, link_r, problem.obstacle_centres, problem.obstacle_radii)
 
     def clearance(points: np.ndarray) -> np.ndarray:
-        links = np.minimum(spheres(points), shape_clearance(problem, points).min(axis=-1, initial=np.inf))
+        # the reference's distances, compiled (tested equal): the bisection asks for thousands at once
+        links = np.minimum(spheres(points), shape_clearance_compiled(problem, points).min(axis=-1, initial=np.inf))
         return np.concatenate([links, self_clearance_of(points, ends, link_r, pairs)], axis=-1)
 
     return clearance

@@ -35,6 +35,7 @@ from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
+from cgaplan.objective.shape_tables import shape_clearance_compiled
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
 
@@ -150,7 +151,8 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
 def knot_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
     """Least clearance of configurations ``(S, N_k, M)``, each at its knot, as the objective counts it (every
     obstacle kind, self pairs): ``(S, N_k)`` (inf: no obstacle)."""
-    return reference.knot_clearance(problem, np.swapaxes(q_rad, 1, 2))
+    # the reference's formulas with the shape distances compiled (tested equal): thousands of samples
+    return reference.knot_clearance(problem, np.swapaxes(q_rad, 1, 2), shape_clearance_compiled)
 
 
 def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
