@@ -443,7 +443,7 @@ def test_compiled_shape_table_equals_the_reference(rng):
     from cgaplan.model.problem import Problem
     from cgaplan.model.robot import puma560
     from cgaplan.objective.reference import shape_clearance
-    from cgaplan.objective.shape_tables import shape_clearance_compiled
+    from cgaplan.objective.kernel import shape_clearance_compiled
     from cgaplan.model.kinematics import chain_points
     shapes = (Box.from_size([0.3, 0.1, 0.2], [0.2, 0.3, 0.1], [10, 20, 30]),
               Capsule([0.1, 0.2, 0.3], [0.4, -0.1, 0.2], 0.05),

@@ -29,7 +29,7 @@ from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch
 from cgaplan.cga.config import PlannerConfig
 from cgaplan.cga.offspring import make_breeder
 from cgaplan.model.problem import Problem
-from cgaplan.objective.shape_tables import shape_clearance_compiled
+from cgaplan.objective.kernel import shape_clearance_compiled
 from cgaplan.objective.objective import Objective
 
 # called with None when compiling starts, then with the seconds the warm-up took

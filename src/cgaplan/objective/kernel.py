@@ -47,11 +47,12 @@ from cgaplan.objective.reference import Evaluation
 from cgaplan.objective.threads import run_chunks, set_threads
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import Robot
-from cgaplan.model.shapes import (capsule_box_distance_nb, capsule_capsule_distance_nb,
-                                  capsule_cylinder_distance_nb, capsule_plane_distance_nb)
+from cgaplan.model.shapes import (Box, Capsule, Cylinder, Plane, capsule_box_distance_nb,
+                                  capsule_capsule_distance_nb, capsule_cylinder_distance_nb,
+                                  capsule_plane_distance_nb)
 
 __all__ = ["FastEvaluator", "TILE", "compile_chain", "compile_orientation", "compile_tool_rotation",
-           "set_threads"]
+           "set_threads", "shape_clearance_compiled"]
 
 TILE = 128  # knots per scratch row: keeps a tile's working set in L1
 
@@ -328,6 +329,46 @@ def _planes(nt, pts, p1, p2, r, planes, km):
                                           pts[b, i], pts[b + 1, i], pts[b + 2, i], r,
                                           w[0], w[1], w[2], w[3], w[4], w[5])
             km[i] = d if d < km[i] else km[i]
+
+
+FOLDS = {Box: _boxes, Capsule: _capsules, Cylinder: _cylinders, Plane: _planes}
+
+
+def shape_clearance_compiled(problem: Problem, points: np.ndarray) -> np.ndarray:
+    """:func:`~cgaplan.objective.reference.shape_clearance` from the evaluation's own compiled
+    folds: signed distance of every link capsule to every search shape, ``(..., L, n_shapes)``,
+    from chain points ``(..., n_points, 3)``.
+
+    The certified swept check and the redundancy stage ask for thousands of capsules at once,
+    at bisection points and self-motion samples the fused evaluation does not take; the
+    reference's vectorised candidate searches for boxes and cylinders cost milliseconds a call
+    there.  Each fold is given one shape at a time on a fresh ``inf`` column, so it returns that
+    shape's distance (tested equal to the reference, which stays the oracle).
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> pr = Problem("f", planar_2r(link_radius=0.1), np.zeros((1, 3)), (0,), np.zeros((0, 3)), [],
+    ...              shapes=(Plane([0, 0, -0.5], [0, 0, 1]),))
+    >>> shape_clearance_compiled(pr, np.array([[0.0, 0, 0], [1, 0, 0], [1, 0, 0]])).round(12).tolist()
+    [[0.4], [0.4]]
+    """
+    ends = problem.robot.chain.link_ends
+    points = np.asarray(points, dtype=float)
+    lead, n_points = points.shape[:-2], points.shape[-2]
+    # the kernel's layout: row 3 n + c holds coordinate c of chain point n, one column per configuration
+    pts = np.ascontiguousarray(points.reshape(-1, 3 * n_points).T)
+    nt = pts.shape[1]
+    radii = np.broadcast_to(np.asarray(problem.link_radii, dtype=float), (len(ends),))
+    shapes = problem.search_shapes
+    out = np.empty((nt, len(ends), len(shapes)))
+    column = np.empty(nt)
+    for j, shape in enumerate(shapes):
+        row = np.asarray([shape.packed()], dtype=float)
+        fold = FOLDS[type(shape)]
+        for link, (a, b) in enumerate(ends):
+            column.fill(np.inf)
+            fold(nt, pts, int(a), int(b), float(radii[link]), row, column)
+            out[:, link, j] = column
+    return out.reshape(lead + (len(ends), len(shapes)))
 
 
 @njit(**_JIT)

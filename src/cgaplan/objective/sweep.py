@@ -37,7 +37,7 @@ from cgaplan.model.problem import OrientationTask, Problem
 from cgaplan.model.robot import Robot
 from cgaplan.model.task import angle_between_axes, rotation_angle, slerp, slerp_axes
 from cgaplan.objective.reference import orientation_error, point_deviation, self_clearance_of
-from cgaplan.objective.shape_tables import shape_clearance_compiled
+from cgaplan.objective.kernel import shape_clearance_compiled
 
 LinkClearance = Callable[[np.ndarray], np.ndarray]
 """Points ``(..., n_points, 3)`` -> clearance of each link to the static world ``(..., n_links)``,

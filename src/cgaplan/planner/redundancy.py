@@ -35,7 +35,7 @@ from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
-from cgaplan.objective.shape_tables import shape_clearance_compiled
+from cgaplan.objective.kernel import shape_clearance_compiled
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
 
