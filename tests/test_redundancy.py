@@ -149,3 +149,27 @@ def test_axis_task_spends_the_spin_on_clearance_against_the_oracle(axis_case):
         assert c.dmin_all_m <= oracle.bound_m + 1e-9  # no better than the truth
         if spin_helps:  # issue 9: it uses the spin to beat the best fixed-spin branch
             assert c.dmin_all_m > oracle.fixed_dmin_all_m + oracle.fixed_resolution_m
+
+
+def test_motion_limits_rule_is_the_trajectorys_own_check():
+    pytest.importorskip("scipy")
+    import dataclasses
+
+    from cgaplan.planner.plan import motion_limits_rule
+    from cgaplan.planner.timing import time_problem_path
+
+    base = line_case()
+    timed = dataclasses.replace(base, update_rate_hz=10.0, velocity_limits=(2.0,) * 3, acceleration_limits=(20.0,) * 3)
+    assert motion_limits_rule(base) is None  # no limits, no timing
+    assert motion_limits_rule(dataclasses.replace(base, update_rate_hz=10.0)) is None  # knot times, no limits
+    # limits alone ask for the time-optimal timing, which keeps them by construction
+    assert motion_limits_rule(dataclasses.replace(timed, update_rate_hz=None)) is None
+    rule = motion_limits_rule(timed)
+    assert rule is not None
+    n = base.n_knots
+    still = np.tile([0.3, 0.8, -0.4], (n, 1))
+    slow = still + np.linspace(0.0, 0.1, n)[:, None]  # 0.1 rad in 1.1 s, from rest to rest
+    fast = still + np.linspace(0.0, 2.0, n)[:, None]  # 2 rad in 1.1 s: beyond 2 rad/s and 20 rad/s^2
+    for q, expected in ((slow, True), (fast, False)):
+        assert rule(q) is expected
+        assert time_problem_path(timed, q).limits_hold is expected

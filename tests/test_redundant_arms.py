@@ -88,6 +88,19 @@ def test_choose_against_brute_force_on_random_fronts():
         assert all(joint_travel(got.joint_path_rad) <= joint_travel(s.joint_path_rad) for s in near)
 
 
+def test_within_the_slack_a_path_keeping_the_motion_limits_comes_before_less_travel():
+    rc = RedundancyConfig()
+    safest, within, beyond = made(0.300, ramp(3.0)), made(0.2985, ramp(2.0)), made(0.2975, ramp(0.5))
+    short = made(0.2995, ramp(1.0))
+    def keeps(q):  # a stand-in rule: paths travelling 2 rad or more keep the limits
+        return joint_travel(q) >= 2.0 - 1e-12
+    assert choose([safest, within, beyond, short], rc) is short  # no timing: the least travel
+    assert choose([safest, within, beyond, short], rc, keeps) is within  # the lightest that keeps them
+    # beyond the slack a path keeping the limits does not count; where none within it does, travel decides
+    assert choose([safest, short], rc, lambda q: False) is short
+    assert choose([made(0.1, ramp(1.0)), made(0.3, ramp(1.0))], None, keeps).criteria.dmin_all_m == 0.3
+
+
 def test_planar_3r_selected_path_within_95_percent_of_the_oracle():
     """The selected path itself (not only the safest) against the exhaustive self-motion oracle."""
     from cgaplan.model.robot import DHRow, Robot

@@ -119,7 +119,9 @@ class RedundancyConfig(_Section):
     On a redundant task the selected solution is, in this order: (1) valid (the one definition,
     :mod:`cgaplan.objective.criteria`); (2) within the slack of the best D_minAll among the valid,
     the slack being the smaller of ``clearance_slack_m`` and ``clearance_slack_fraction`` times that
-    best; (3) the least joint travel; (4) the smoothest (least sum of squared second differences).
+    best; (3) where the task fixes the timing (knot times, or a tool speed) and joint velocity or
+    acceleration limits are given, those whose trajectory keeps the limits (if any does); (4) the
+    least joint travel; (5) the smoothest (least sum of squared second differences).
     """
 
     use_spare_joints: bool = Field(True, description="run the stage on redundant tasks (others never)")

@@ -91,10 +91,40 @@ def spare_joint_solutions(problem: Problem, sols: list[Solution], config: Planne
     return [s for s in out if s.criteria.valid]
 
 
-def choose(valid: list[Solution], redundancy: RedundancyConfig | None = None) -> Solution:
+def motion_limits_rule(problem: Problem) -> Callable[[np.ndarray], bool] | None:
+    """Whether a joint path ``(N_k, M)`` keeps the joint velocity and acceleration limits on the timing
+    the task fixes (knot times, or a tool speed along the path), checked densely as the trajectory
+    is (:func:`cgaplan.planner.timing.time_problem_path`, the one check).
+
+    None where that is not a question: no limits given; no timing, or the time-optimal one (which
+    keeps them by construction); or scipy (the ``trajectory`` extra) missing, which the command
+    line refuses before planning for a timed scenario."""
+    import importlib.util
+
+    if problem.velocity_limits is None and problem.acceleration_limits is None:
+        return None
+    if problem.times() is None and problem.tool_speed is None:
+        return None
+    if importlib.util.find_spec("scipy") is None:
+        return None
+    from cgaplan.planner.timing import time_problem_path
+
+    def holds(joint_path_rad: np.ndarray) -> bool:
+        try:
+            return time_problem_path(problem, joint_path_rad).limits_hold
+        except (ValueError, RuntimeError):  # e.g. a tool speed the acceleration limits cannot reach on it
+            return False
+
+    return holds
+
+
+def choose(valid: list[Solution], redundancy: RedundancyConfig | None = None,
+           within_motion_limits: Callable[[np.ndarray], bool] | None = None) -> Solution:
     """The safest valid solution; on a redundant task (``redundancy`` given), the order of
     :class:`~cgaplan.cga.config.RedundancyConfig`: within the slack (:func:`clearance_slack`) of
-    the best D_minAll, the least joint travel, then the smoothest (:func:`roughness`).
+    the best D_minAll, those keeping the joint velocity and acceleration limits first where the
+    timing is known (``within_motion_limits``, :func:`motion_limits_rule`), the least joint travel,
+    then the smoothest (:func:`roughness`).
 
     Exact ties keep the first in ``valid``'s order."""
     best = max(valid, key=lambda s: s.criteria.dmin_all_m)
@@ -103,6 +133,9 @@ def choose(valid: list[Solution], redundancy: RedundancyConfig | None = None) ->
     top = best.criteria.dmin_all_m
     floor = top - clearance_slack(top, redundancy.clearance_slack_m, redundancy.clearance_slack_fraction)
     near = [s for s in valid if s.criteria.dmin_all_m >= floor]
+    if within_motion_limits is not None:
+        # where none keeps them, the rest of the order still picks one (the trajectory reports the breach)
+        near = [s for s in near if within_motion_limits(s.joint_path_rad)] or near
     return min(near, key=lambda s: (joint_travel(s.joint_path_rad), roughness(s.joint_path_rad)))
 
 
@@ -150,7 +183,8 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
     sols = near or [max(sols, key=lambda s: s.criteria.fitness)]
     valid = [s for s in sols if s.criteria.valid]
     if valid:
-        chosen = choose(valid, config.redundancy if spare else None)
+        chosen = (choose(valid, config.redundancy, motion_limits_rule(problem)) if spare
+                  else choose(valid))
     else:
         chosen = max(sols, key=lambda s: s.criteria.fitness)
     # most useful first: valid ones by clearance, then the rest by fitness
