@@ -79,6 +79,67 @@ def test_dynamic_programmes_against_brute_force():
             assert joint_travel(q[got, np.arange(n_k)]) == pytest.approx(min(travel.values()), abs=1e-12)
 
 
+def test_compiled_steps_are_the_numpy_reference(rng):
+    from cgaplan.objective.continuity import steps_within as reference_steps
+    from cgaplan.objective.continuity import steps_within_fused
+
+    for shape in ((1, 2, 1), (7, 5, 3), (40, 9, 6)):
+        q = rng.uniform(-1.0, 1.0, shape)
+        q[rng.random(shape[:2]) < 0.1] = np.nan  # nodes off the task are never within a step
+        for step in (0.05, 0.5, 3.0):
+            expected = reference_steps(q, step)
+            assert np.array_equal(steps_within_fused(q, step), expected)
+            assert np.array_equal(steps_within(q, step), expected)
+    q = np.zeros((2, 3, 2))
+    q[1, 1, 0] = np.nan
+    assert not steps_within(q, 1.0)[0, 1].any() and not steps_within(q, 1.0)[1, :, 1].any()
+
+
+def test_walks_stay_on_the_task_and_move_along_the_self_motion(rng):
+    from cgaplan.planner.redundancy import task_error, walk_self_motion
+
+    prob = line_case()
+    seed = follow_line(prob)
+    free = np.ones(3, dtype=bool)
+    walks = walk_self_motion(prob, seed[None], free, rng, step_rad=0.1, n_steps=8, keep_every=2)
+    assert walks.shape == (8, prob.n_knots, 3)  # 2 ways x 4 kept steps
+    on = ~np.isnan(walks).any(axis=-1)
+    assert on[:, 0].all()  # the first knots at least walk the whole way
+    knots = np.broadcast_to(np.arange(prob.n_knots), on.shape)[on]
+    assert task_error(prob, walks[on], knots).max() <= prob.tolerance * 1e-3
+    # each kept step is two steps of 0.1 rad along the self-motion away from the one before: they spread out
+    ways = walks.reshape(4, 2, prob.n_knots, 3)
+    reach = np.linalg.norm(ways[-1, :, 0] - seed[0], axis=-1)
+    assert (reach > 0.4).all()
+    assert np.linalg.norm(ways[-1, 0, 0] - ways[-1, 1, 0]) > 0.8  # the two ways go opposite ways
+
+
+def follow_line(prob):
+    """One chained-IK path along ``prob``'s task (elbow as the start gives it)."""
+    from cgaplan.cga.continuation import follow
+
+    f = follow(prob, np.array([[0.2, 1.0, 0.5]]), prob.max_joint_step)
+    assert f.knots_followed[0] == prob.n_knots
+    return f.joint_path_rad[0].T
+
+
+def test_followed_seeds_lie_on_the_task_within_limits_and_steps(rng):
+    from cgaplan.planner.redundancy import followed_seeds, task_error
+
+    prob = line_case()
+    free = np.array([True, True, True])
+    paths = followed_seeds(prob, free, np.zeros(3), 24, rng)
+    assert len(paths) >= 4  # random starts fall into both elbows and many spins
+    knots = np.tile(np.arange(prob.n_knots), len(paths))
+    assert task_error(prob, paths.reshape(-1, 3), knots).max() <= prob.tolerance * 1e-3
+    assert (paths >= prob.limits[:, 0]).all() and (paths <= prob.limits[:, 1]).all()
+    assert np.abs(np.diff(paths, axis=1)).max() <= prob.max_joint_step
+    # a joint that cannot move the tool is held where it is told
+    four = line_case(planar((0.4, 0.35, 0.25, 0.0)))  # joint 4 turns about the tool point
+    held = followed_seeds(four, np.array([True, True, True, False]), np.full(4, 0.3), 8, rng)
+    assert len(held) and (held[..., 3] == 0.3).all()
+
+
 def test_front_reaches_the_oracle_from_a_poor_seed():
     prob = line_case()
     oracle = planar_3r_optimum(prob)
@@ -120,6 +181,9 @@ AXIS_LAYOUTS = {  # reference joints, move (m), bow (deg), obstacles beside the 
                      [("box", 0.0, 90, 0.2, 0.08), ("box", 1.0, 270, 0.2, 0.08)]),
     "arc-2-spheres": ([0.9, 0.8, -2.0, 0.9, 0.6, 0.2], [-0.1, 0.2, -0.1], 60.0,
                       [("sphere", 0.0, 0, 0.17, 0.05), ("sphere", 1.0, 180, 0.17, 0.05)]),
+    # one branch only clears both, by about the safety distance: its CGA paths are all penalised
+    "arc-sphere-near-box": ([0.9, 0.8, -2.0, 0.9, 0.6, 0.2], [-0.1, 0.2, -0.1], 60.0,
+                            [("sphere", 0.2, 300, 0.18, 0.05), ("box", 0.8, 120, 0.2, 0.08)]),
 }
 
 

@@ -30,14 +30,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cgaplan.cga.config import RedundancyConfig
+from cgaplan.cga.config import IslandsConfig, RedundancyConfig
+from cgaplan.cga.continuation import follow
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
+from cgaplan.objective.continuity import steps_within_fused
 from cgaplan.objective.kernel import shape_clearance_compiled
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
+# seeds as close as the CGA's niches are one branch's same path: walking both would only double the cost
+WALK_DISTINCT_RAD = IslandsConfig().niche_radius
 
 
 def task_error(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
@@ -122,8 +126,9 @@ def align_bases(basis: np.ndarray) -> np.ndarray:
 
 
 def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free: np.ndarray,
-                    iterations: int = 25) -> tuple[np.ndarray, np.ndarray]:
-    """Damped least squares (as the polish does) taking configurations ``(K, M)`` onto the task at ``knots`` (K,).
+                    iterations: int = 25, precision_m: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+    """Damped least squares (as the polish does) taking configurations ``(K, M)`` onto the task at ``knots`` (K,),
+    until each E(i) is at most ``precision_m`` or the ``iterations`` are spent.
 
     Frozen joints do not move; steps are clipped to the limits.  Returns the
     configurations and their E(i) (:func:`task_error`).
@@ -134,7 +139,7 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
     err = task_error(problem, q, knots)
     lam = np.full(len(q), 1e-2)
     for _ in range(iterations):
-        active = np.flatnonzero(err > 1e-10)
+        active = np.flatnonzero(err > precision_m)
         if not active.size:
             break
         qa = q[active]
@@ -157,22 +162,14 @@ def knot_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
 
 def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
     """``ok[k, i, j]``: node ``i`` at knot ``k + 1`` and node ``j`` at knot ``k`` of samples ``(S, N_k, M)``
-    differ by at most ``max_step_rad`` in every joint: ``(N_k - 1, S, S)``.
+    differ by at most ``max_step_rad`` in every joint: ``(N_k - 1, S, S)``
+    (:func:`cgaplan.objective.continuity.steps_within_fused`; NaN nodes, off the task, never are).
 
     >>> q = np.array([[[0.0], [0.4]], [[0.1], [1.0]]])
     >>> steps_within(q, 0.5)[0].tolist()   # 0.4 is within 0.5 of both 0.0 and 0.1; 1.0 of neither
     [[True, True], [False, False]]
     """
-    a, b = q_rad[:, 1:], q_rad[:, :-1]
-    ok = np.ones((q_rad.shape[1] - 1, q_rad.shape[0], q_rad.shape[0]), dtype=bool)
-    d = np.empty(ok.shape)
-    far = np.empty(ok.shape, dtype=bool)
-    for h in range(q_rad.shape[2]):  # one joint at a time, in place: no (N_k, S, S, M) temporary, no new (N_k, S, S)
-        np.subtract(np.swapaxes(a[..., h], 0, 1)[:, :, None], np.swapaxes(b[..., h], 0, 1)[:, None, :], out=d)
-        np.abs(d, out=d)
-        np.greater(d, max_step_rad, out=far)
-        ok &= ~far
-    return ok
+    return steps_within_fused(np.ascontiguousarray(q_rad, dtype=np.float64), float(max_step_rad))
 
 
 def maxmin_nodes(value_m: np.ndarray, ok: np.ndarray) -> tuple[float, np.ndarray]:
@@ -243,16 +240,115 @@ class SelfMotionSamples:
     clearance_m: np.ndarray
 
 
-def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray, n_samples: int,
-                       rng: np.random.Generator, rounds: int = 3) -> SelfMotionSamples:
-    """Self-motion samples grown from seed paths ``(P, N_k, M)`` (see the module docstring, step 1).
+def walk_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray, rng: np.random.Generator,
+                     step_rad: float, n_steps: int, keep_every: int = 2) -> np.ndarray:
+    """Strands that walk along the self-motion from seed paths ``(P, N_k, M)`` on the task: ``(S, N_k, M)``,
+    NaN where a knot fell off the task.
 
-    Each round takes ``n_samples`` parents among the samples so far, steps each by
-    one null-space direction and one size (log-uniform, 0.02 to 1.5 rad) shared by
-    its knots, and projects back; a quarter of the last round is random
-    configurations (one per strand) projected instead.
+    Two strands per seed, opposite ways along one null-space direction (random where the null
+    space has more than one), every knot stepping ``step_rad`` along its own null space (the
+    bases aligned along the knots) and projected back, ``n_steps`` times, each step along the
+    new null space's direction nearest the last one; every ``keep_every``-th step is kept.  A
+    single step of any size from a seed (:func:`sample_self_motion`) reaches only part of a
+    curved self-motion; a walk covers it evenly, so a thin safe stretch of it (a spin that only
+    just clears two obstacles) is not missed.
     """
     n_k, m = problem.n_knots, problem.n_joints
+    q = np.repeat(seeds_rad, 2, axis=0)
+    s = len(q)
+    knots = np.tile(np.arange(n_k), s)
+    basis = align_bases(null_space_basis(task_jacobian(problem, np.nan_to_num(q).reshape(-1, m), knots)
+                                         .reshape(s, n_k, -1, m), free))
+    z = rng.normal(size=(len(seeds_rad), basis.shape[-1]))
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    z = np.repeat(z, 2, axis=0) * np.tile([1.0, -1.0], len(seeds_rad))[:, None]
+    direction = np.einsum("sknd,sd->skn", basis, z)
+    out = []
+    on_task = problem.tolerance * 1e-3  # as the samples' (sample_self_motion)
+    for j in range(n_steps):
+        alive = np.flatnonzero(~np.isnan(q).any(axis=-1).ravel())  # a knot off the task stays off: not projected
+        if not alive.size:
+            break
+        flat_q, flat_d = q.reshape(-1, m), direction.reshape(-1, m)
+        new_a, err = project_to_task(problem, flat_q[alive] + step_rad * flat_d[alive], knots[alive], free,
+                                     iterations=10, precision_m=0.1 * on_task)
+        on = err <= on_task
+        # the secant of the step just taken is the self-motion's tangent to first order: no new basis
+        turned = new_a - flat_q[alive]
+        norm = np.linalg.norm(turned, axis=-1, keepdims=True)
+        flat_d = flat_d.copy()
+        flat_d[alive] = np.where(on[:, None] & (norm > 1e-9), turned / np.maximum(norm, 1e-12), flat_d[alive])
+        new = np.full_like(flat_q, np.nan)
+        new[alive[on]] = new_a[on]
+        q, direction = new.reshape(s, n_k, m), flat_d.reshape(s, n_k, m)
+        if (j + 1) % keep_every == 0:
+            out.append(q)
+    return np.concatenate(out) if out else np.empty((0, n_k, m))
+
+
+def followed_seeds(problem: Problem, free: np.ndarray, fixed_rad: np.ndarray, n_starts: int,
+                   rng: np.random.Generator) -> np.ndarray:
+    """Chained-IK paths ``(F, N_k, M)`` from ``n_starts`` random starts in the limits, those followed along
+    the whole task (:func:`cgaplan.cga.continuation.follow`); the joints not ``free`` held at ``fixed_rad``.
+
+    The CGA's solutions cover the branches it kept; a branch whose every path is below the safety
+    distance at the CGA's spin is penalised there and may be dropped, though the self-motion
+    may lift it clear: these seeds give the stage every branch chained IK falls into."""
+    lo, hi = problem.limits[:, 0], problem.limits[:, 1]
+    starts = np.where(free, rng.uniform(lo, hi, (n_starts, problem.n_joints)), fixed_rad)
+    f = follow(problem, starts, problem.max_joint_step)
+    return np.swapaxes(f.joint_path_rad[f.knots_followed == problem.n_knots], 1, 2)
+
+
+def distinct_paths(paths_rad: np.ndarray, radius_rad: float) -> np.ndarray:
+    """The paths ``(P, N_k, M)`` kept in order when each must be ``radius_rad`` (mean joint difference) from
+    those kept before it.
+
+    >>> distinct_paths(np.array([[[0.0]], [[0.1]], [[1.0]]]), 0.3)[:, 0, 0].tolist()
+    [0.0, 1.0]
+    """
+    kept: list[int] = []
+    for i in range(len(paths_rad)):
+        if not kept or np.abs(paths_rad[kept] - paths_rad[i]).mean(axis=(1, 2)).min() >= radius_rad:
+            kept.append(i)
+    return paths_rad[kept]
+
+
+def spread_paths(paths_rad: np.ndarray, n: int) -> np.ndarray:
+    """``n`` of the paths ``(P, N_k, M)``, each next the farthest (mean joint difference) from those picked,
+    from the first: branches before spins of one branch, which lie nearer one another.
+
+    >>> spread_paths(np.array([[[0.0]], [[0.1]], [[1.0]], [[0.5]]]), 2)[:, 0, 0].tolist()
+    [0.0, 1.0]
+    """
+    if len(paths_rad) <= n:
+        return paths_rad
+    picked = [0]
+    gap = np.abs(paths_rad - paths_rad[0]).mean(axis=(1, 2))
+    while len(picked) < n:
+        i = int(np.argmax(gap))
+        picked.append(i)
+        gap = np.minimum(gap, np.abs(paths_rad - paths_rad[i]).mean(axis=(1, 2)))
+    return paths_rad[picked]
+
+
+def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray, n_samples: int,
+                       rng: np.random.Generator, rounds: int = 3, follow_starts: int = 128,
+                       walk_steps: int = 40, walk_step_rad: float = 0.1, walk_seeds: int = 8) -> SelfMotionSamples:
+    """Self-motion samples grown from seed paths ``(P, N_k, M)`` (see the module docstring, step 1).
+
+    The seeds are joined by chained-IK paths from ``follow_starts`` random starts
+    (:func:`followed_seeds`), the near duplicates dropped.  Each round takes
+    ``n_samples`` parents among the samples so far, steps each by one null-space
+    direction and one size (log-uniform, 0.02 to 1.5 rad) shared by its knots, and
+    projects back; a quarter of the last round is random configurations (one per
+    strand) projected instead.  Walks along the self-motion from each distinct seed
+    (:func:`walk_self_motion`) are added.
+    """
+    n_k, m = problem.n_knots, problem.n_joints
+    if follow_starts > 0:
+        extra = followed_seeds(problem, free, seeds_rad[0, 0], follow_starts, rng)
+        seeds_rad = distinct_paths(np.concatenate([seeds_rad, extra]), WALK_DISTINCT_RAD)
     knots = np.tile(np.arange(n_k), n_samples)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     # the seeds are nodes too, so on the task first: a CGA path may lie off it (a clearance below the safety
@@ -283,6 +379,9 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
         # a sample off the task at some knot is kept for the others
         q[err > problem.tolerance * 1e-3] = np.nan
         pool.append(q)
+    if walk_steps > 0:
+        whole = on[~np.isnan(on).any(axis=(1, 2))]
+        pool.append(walk_self_motion(problem, spread_paths(whole, walk_seeds), free, rng, walk_step_rad, walk_steps))
     q = np.concatenate(pool)
     c = np.where(np.isnan(q).any(axis=-1), -np.inf, knot_clearance(problem, np.nan_to_num(q)))
     return SelfMotionSamples(q_rad=q, clearance_m=c)
