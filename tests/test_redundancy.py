@@ -103,8 +103,8 @@ def test_solve_spends_spare_joints_only_on_redundant_tasks(seed_problems):
     res = solve(prob, make_config("default", max_generations=120), seed=0)
     cga_valid = [s.criteria.dmin_all_m for s in res.solutions if s.label is None and s.criteria.valid]
     labelled = {s.label: s for s in res.solutions if s.label}
-    assert set(labelled) == {"safest", "smoothest"}
-    assert res.success and res.selected.label is not None
+    assert {"safest", "smoothest"} <= set(labelled) <= {"safest", "smoothest", "front", "lightest"}
+    assert res.success and res.selected.label in ("safest", "smoothest")
     best = max(s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid)
     assert best >= max(cga_valid, default=-np.inf)
     assert res.selected.criteria.dmin_all_m >= best - res.config.redundancy.clearance_slack_m
@@ -149,3 +149,45 @@ def test_axis_task_spends_the_spin_on_clearance_against_the_oracle(axis_case):
         assert c.dmin_all_m <= oracle.bound_m + 1e-9  # no better than the truth
         if spin_helps:  # issue 9: it uses the spin to beat the best fixed-spin branch
             assert c.dmin_all_m > oracle.fixed_dmin_all_m + oracle.fixed_resolution_m
+
+
+# --- the front of clearance against joint travel (the trade-off the selection made) ---------------------------
+
+def test_pareto_front_against_brute_force():
+    from cgaplan.records import pareto_front
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        n = int(rng.integers(0, 8))
+        d = rng.choice([0.01, 0.02, 0.03, np.inf], n)  # few values: ties and repeats
+        t = rng.integers(0, 4, n).astype(float)
+        got = pareto_front(d, t)
+        want = [i for i in range(n) if not any(
+            (d[j] >= d[i] and t[j] <= t[i] and (d[j] > d[i] or t[j] < t[i])) or (d[j] == d[i] and t[j] == t[i] and j < i)
+            for j in range(n))]
+        assert sorted(got) == want
+        assert all(d[a] > d[b] and t[a] > t[b] for a, b in zip(got, got[1:]))
+
+
+def planar_clearance(prob: Problem, path: np.ndarray) -> float:
+    """D_minAll of a planar arm by hand: each link's axis segment (cumulative angles) to each sphere, less the radii."""
+    best = np.inf
+    for q in path:
+        angle = np.cumsum(q)
+        joints = np.vstack([[0.0, 0.0], np.cumsum(np.column_stack([np.cos(angle), np.sin(angle)])
+                                                  * [[r.a] for r in prob.robot.rows], axis=0)])
+        for c, r in zip(prob.obstacle_centres[:, :2], prob.obstacle_radii):
+            for a, b in zip(joints[:-1], joints[1:]):
+                u = np.clip(np.dot(c - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+                best = min(best, np.linalg.norm(a + u * (b - a) - c) - r - prob.robot.link_radius[0])
+    return float(best)
+
+
+def test_planar_3r_front_is_non_dominated_valid_and_ends_at_the_safest_and_the_lightest(check_front):
+    prob = line_case()
+    res = solve(prob, make_config("default", max_generations=120), seed=0)
+    check_front(prob, res, lambda q: planar_clearance(prob, q), 1e-9)
+    # without the front's extra points the plan selects the same path and reports the two ends only
+    off = solve(prob, make_config("default", max_generations=120, front_points=0), seed=0)
+    assert np.array_equal(off.joint_path, res.joint_path)
+    assert {s.label for s in off.solutions} <= {None, "safest", "smoothest"}

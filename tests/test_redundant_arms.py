@@ -88,6 +88,32 @@ def test_choose_against_brute_force_on_random_fronts():
         assert all(joint_travel(got.joint_path_rad) <= joint_travel(s.joint_path_rad) for s in near)
 
 
+def test_the_stage_keeps_front_points_below_the_slack_that_nothing_dominates(monkeypatch):
+    """spare_joint_solutions on hand-made stage output (the assessment too): the two ends always, then only
+    the front's paths that the selection would never take and that no valid solution dominates."""
+    import types
+
+    import cgaplan.planner.plan as plan
+    from cgaplan.planner.redundancy import FrontPoint
+
+    clearance = {3.0: 0.300, 2.0: 0.2985,  # the safest and the smoothest (2 mm slack: floor 0.298)
+                 1.0: 0.2990,  # within the slack with less travel: the rule would take it, so it must go
+                 2.5: 0.20,  # less clear than the smoothest and longer: dominated
+                 1.5: 0.20, 0.5: 0.05,  # kept
+                 2.8: 0.25}  # the CGA's own
+    stage = [("safest", 3.0), ("smoothest", 2.0), ("front", 1.0), ("front", 2.5), ("front", 1.5), ("front", 1.5),
+             ("lightest", 0.5)]
+    monkeypatch.setattr(plan, "redundancy_front", lambda *a, **k: tuple(
+        FrontPoint(label, ramp(t), clearance[t], t) for label, t in stage))
+    monkeypatch.setattr(plan, "assess", lambda problem, q, *a: made(clearance[joint_travel(q)], q))
+    cga = [made(0.25, ramp(2.8))]
+    out = plan.spare_joint_solutions(types.SimpleNamespace(tolerance=0.001), cga, make_config("default"),
+                                     np.random.default_rng(0))
+    assert [(s.label, joint_travel(s.joint_path_rad)) for s in out] == [
+        ("safest", 3.0), ("smoothest", 2.0), ("front", 1.5), ("lightest", 0.5)]  # the repeat once
+    assert choose(cga + out, RedundancyConfig()) is out[1]
+
+
 def test_planar_3r_selected_path_within_95_percent_of_the_oracle():
     """The selected path itself (not only the safest) against the exhaustive self-motion oracle."""
     from cgaplan.model.robot import DHRow, Robot
@@ -175,7 +201,7 @@ def arc(radius_m: float, height_m: float, half_angle_rad: float) -> np.ndarray:
     ("Panda", seam((0.5, 0.0, 0.45), 0.3)),  # 7 joints
     ("UR5", arc(0.45, 0.15, 0.7)),  # 6 joints, the last cannot move the tracked point
 ])
-def test_arm_meets_the_chained_ik_targets(model_name, path):
+def test_arm_meets_the_chained_ik_targets(model_name, path, check_front):
     model = getattr(rtb.models.DH, model_name)()
     prob = arm_case(model, path, np.random.default_rng(0))
     best_m, least_rad = chained_ik_baseline(prob, 120, np.random.default_rng(1))
@@ -198,3 +224,5 @@ def test_arm_meets_the_chained_ik_targets(model_name, path):
     assert res.selected.criteria.dmin_all_m >= best_m - 0.002
     assert joint_travel(q) <= 2.0 * least_rad + 0.5
     assert np.abs(np.diff(q, axis=0)).max() <= prob.max_joint_step
+    # the front of clearance against travel it reports, each point's clearance by rtb's FK, densely sampled
+    check_front(prob, res, lambda path: sampled_clearance(model, path, prob.obstacle_centres), 2e-4)

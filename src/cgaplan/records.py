@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, is_dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Sequence
 
 import numpy as np
 
 from cgaplan.cga.config import PlannerConfig
+from cgaplan.objective.continuity import joint_travel
 from cgaplan.objective.criteria import Criteria
 
 SCHEMA_VERSION = 1
@@ -50,6 +51,26 @@ def distance_from_json(value: float | None) -> float:
     (inf, 0.25)
     """
     return math.inf if value is None else float(value)
+
+
+def pareto_front(dmin_all_m: Sequence[float], joint_travel_rad: Sequence[float]) -> list[int]:
+    """Indices of the points on the front of clearance against joint travel: those that no other point
+    dominates (as much D_minAll or more and as little travel or less, strictly better in one), the
+    first of exact repeats only; by D_minAll, highest first (then by travel), so the safest opens it
+    and the least travel ends it.
+
+    >>> pareto_front([0.05, 0.04, 0.03, 0.04, 0.05], [3.0, 2.0, 2.5, 2.0, 3.0])   # 2 dominated, 3 and 4 repeats
+    [0, 1]
+    >>> pareto_front([float("inf"), float("inf")], [2.0, 1.0]), pareto_front([], [])
+    ([1], [])
+    """
+    d, t = list(map(float, dmin_all_m)), list(map(float, joint_travel_rad))
+    order = sorted(range(len(d)), key=lambda i: (-d[i], t[i], i))
+    out: list[int] = []
+    for i in order:  # each kept point travels strictly less than every one before it, safer or as safe
+        if not out or t[i] < t[out[-1]]:
+            out.append(i)
+    return out
 
 
 def same_value(a: Any, b: Any) -> bool:
@@ -157,7 +178,8 @@ class Solution(_ArrayFields):
     branch: BranchMatch | None = None  # set by cgaplan.analysis.labels for the built-in robots
     polish: PolishVerdict | None = None  # None: not polished
     cga: Criteria | None = None  # the CGA's own criteria, before polish (None: not polished)
-    label: str | None = None  # where a redundant task's front put it ("safest", "smoothest"); None: the CGA's
+    # where a redundant task's front put it ("safest", "smoothest", "front", "lightest"); None: the CGA's
+    label: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joint_path_rad", frozen_array(self.joint_path_rad))
@@ -167,8 +189,14 @@ class Solution(_ArrayFields):
         return {"selected": self.selected, **self.criteria.to_json(), "found_generation": self.found_generation,
                 "joint_limit_feasible": self.criteria.within_limits,
                 "polish": None if self.polish is None else self.polish.to_json(),
-                "cga": None if self.cga is None else self.cga.to_json(), "label": self.label, **match,
-                "joint_path_rad": self.joint_path_rad.tolist()}
+                "cga": None if self.cga is None else self.cga.to_json(), "label": self.label,
+                "joint_travel_rad": self.joint_travel_rad, **match, "joint_path_rad": self.joint_path_rad.tolist()}
+
+    @property
+    def joint_travel_rad(self) -> float:
+        """The path's total joint travel (:func:`cgaplan.objective.continuity.joint_travel`): written out, not read
+        back (the path gives it)."""
+        return joint_travel(self.joint_path_rad)
 
     @classmethod
     def from_json(cls, data: JsonDict) -> Solution:
@@ -345,6 +373,16 @@ class PlanResult(_ArrayFields):
         return self.selected.criteria.valid
 
     @property
+    def front(self) -> tuple[int, ...]:
+        """Indices into ``solutions`` of the valid ones on the front of D_minAll against joint travel
+        (:func:`pareto_front`), safest first: on a redundant task, the trade-off the selection made (it
+        takes the least travel within the slack of the best, :class:`~cgaplan.cga.config.RedundancyConfig`)."""
+        valid = [i for i, s in enumerate(self.solutions) if s.criteria.valid]
+        on = pareto_front([self.solutions[i].criteria.dmin_all_m for i in valid],
+                          [self.solutions[i].joint_travel_rad for i in valid])
+        return tuple(valid[k] for k in on)
+
+    @property
     def joint_path(self) -> np.ndarray:
         """The selected solution's joint path, ``(N_k, M)`` radians (like the JSON, the CSV and
         roboticstoolbox)."""
@@ -377,6 +415,11 @@ class PlanResult(_ArrayFields):
             "joint_path_rad": s.joint_path_rad.tolist(),
             "selected_branch": self.selected_branch,
             "solutions": [x.to_json() for x in self.solutions],
+            # derived from the solutions (not read back): 1-based numbers into "solutions", safest first
+            "front": [{"solution": i + 1, "label": self.solutions[i].label,
+                       "dmin_all_m": self.solutions[i].criteria.dmin_all_m,
+                       "joint_travel_rad": self.solutions[i].joint_travel_rad, "selected": self.solutions[i].selected}
+                      for i in self.front],
             "config": self.config.model_dump(mode="json"),
         }
         if include_history and self.history is not None:

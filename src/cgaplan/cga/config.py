@@ -135,6 +135,12 @@ class RedundancyConfig(_Section):
         "clearance, 2 mm would be much of it (the slack is the smaller of this share and clearance_slack_m)"))
     ascent_iterations: int = Field(20, ge=0, description="null-space clearance ascent steps on the safest path")
     smoothing_iterations: int = Field(20, ge=0, description="null-space smoothing steps on the smoothest path")
+    front_points: int = Field(4, ge=0, description=(
+        "clearance floors between the smoothest path's and the safety distance (or 0 m, where the best is "
+        "below it) whose least-travel paths are reported too, with the least-travel collision-free one, as "
+        "the front of D_minAll against joint travel; never selected (they are below the slack); 0: none"))
+    front_smoothing_iterations: int = Field(5, ge=0, description=(
+        "null-space smoothing steps on each of those front paths"))
 
 
 SECTIONS: dict[str, type[_Section]] = {

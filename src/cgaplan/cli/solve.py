@@ -107,17 +107,25 @@ def _yes(flag: bool) -> str:
 
 
 def solutions_table(result: PlanResult) -> Table:
-    """The distinct solutions with every criterion that decides validity, and the branch where known."""
+    """The distinct solutions with every criterion that decides validity, and the branch where known.
+
+    Where a redundant task's front labelled some (``safest`` ... ``lightest``), the label, the joint
+    travel and whether it is on the front of D_minAll against travel (``PlanResult.front``) too: the
+    trade-off a user picks from."""
     has_branch = any(s.branch for s in result.solutions)
     # a branch name is the answer a reader looks for: never cut it
     branch_column = [Column("branch", no_wrap=True, min_width=max(len(s.branch.label) for s in result.solutions
                                                                    if s.branch is not None))] if has_branch else []
-    t = Table("", *branch_column, "fitness", "max dev mm", "D_minAll m", "point",
+    has_front = any(s.label for s in result.solutions)
+    front = set(result.front) if has_front else set()
+    front_columns: list[Column | str] = [Column("label", no_wrap=True), "travel rad", "front"] if has_front else []
+    t = Table("", *branch_column, *front_columns, "fitness", "max dev mm", "D_minAll m", "point",
               "centre m", "swept m", "collisions", "in limits", "no jump", "valid", title="distinct solutions")
     for k, s in enumerate(result.solutions, start=1):
         c = s.criteria
         branch = [s.branch.label if s.branch else "-"] if has_branch else []
-        t.add_row(("* " if s.selected else "  ") + str(k), *branch, f"{c.fitness:.5f}",
+        labels = [s.label or "-", f"{s.joint_travel_rad:.3f}", _yes(k - 1 in front)] if has_front else []
+        t.add_row(("* " if s.selected else "  ") + str(k), *branch, *labels, f"{c.fitness:.5f}",
                   f"{c.max_deviation_m * 1e3:.4f}", f"{c.dmin_all_m:.4f}", str(c.dmin_all_knot + 1),
                   f"{c.dmin_all_center_m:.4f}", f"{c.dmin_swept_m:.4f}", str(c.collisions), _yes(c.within_limits),
                   _yes(c.continuous), _yes(c.valid))

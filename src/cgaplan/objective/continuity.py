@@ -1,4 +1,4 @@
-"""Continuity of a joint path: knot-to-knot steps that no joint can follow.
+"""Continuity of a joint path: knot-to-knot steps that no joint can follow; its joint travel and roughness.
 
 A step is the difference of the angles the robot is commanded at two
 consecutive knots, never the wrapped one: a joint with a range beyond 2 pi
@@ -31,6 +31,25 @@ def jump_counts(pop: np.ndarray, max_step: float) -> np.ndarray:
     [1]
     """
     return (joint_steps(pop) > max_step).sum(axis=-1)
+
+
+def joint_travel(joint_path_rad: np.ndarray) -> float:
+    """Total joint travel ``sum_i sum_h |q_h(i+1) - q_h(i)|`` of a path ``(N_k, M)``, radians.
+
+    >>> joint_travel(np.array([[0.0, 0.0], [0.1, -0.2], [0.3, -0.2]]))
+    0.5
+    """
+    return float(np.abs(np.diff(np.asarray(joint_path_rad, dtype=float), axis=0)).sum())
+
+
+def roughness(joint_path_rad: np.ndarray) -> float:
+    """Sum of squared second differences of a path ``(N_k, M)``, rad^2: what "smoothest" ranks by
+    once the joint travel is equal (accelerations, for knots at equal times).
+
+    >>> roughness(np.array([[0.0], [0.1], [0.2]])), roughness(np.array([[0.0], [0.2], [0.2]]))
+    (0.0, 0.04000000000000001)
+    """
+    return float((np.diff(np.asarray(joint_path_rad, dtype=float), n=2, axis=0) ** 2).sum())
 
 
 @njit(cache=True, nogil=True)

@@ -26,7 +26,7 @@ from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
 from cgaplan.planner.redundancy import clearance_slack, is_redundant, joint_travel, redundancy_front, roughness
 from cgaplan.model.problem import Problem
-from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution
+from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution, pareto_front
 
 
 def assess(problem: Problem, joint_path_rad: np.ndarray, found_generation: int = 0,
@@ -76,7 +76,12 @@ def try_polish(problem: Problem, sol: Solution, config: PlannerConfig) -> Soluti
 
 def spare_joint_solutions(problem: Problem, sols: list[Solution], config: PlannerConfig,
                           rng: np.random.Generator) -> list[Solution]:
-    """The redundancy stage's front (safest, smoothest), seeded by the solutions near the path; valid ones only."""
+    """The redundancy stage's front, seeded by the solutions near the path; valid ones only.
+
+    The safest and the smoothest as the stage gives them; of the rest of its front, only the paths
+    below the selection's slack floor (of the best valid D_minAll, :func:`choose`'s, all by this
+    assessment) that no valid solution dominates (:func:`~cgaplan.records.pareto_front`): so that
+    :func:`choose` picks what it would without them."""
     seeds = [s.joint_path_rad for s in sols if s.criteria.within_limits
              and s.criteria.max_deviation_m <= config.polish.eligible_factor * problem.tolerance]
     if not seeds:
@@ -85,10 +90,21 @@ def spare_joint_solutions(problem: Problem, sols: list[Solution], config: Planne
     front = redundancy_front(problem, np.stack(seeds), rng, n_samples=rc.self_motion_samples,
                              clearance_slack_m=rc.clearance_slack_m,
                              clearance_slack_fraction=rc.clearance_slack_fraction,
-                             ascent_iterations=rc.ascent_iterations, smoothing_iterations=rc.smoothing_iterations)
+                             ascent_iterations=rc.ascent_iterations, smoothing_iterations=rc.smoothing_iterations,
+                             front_points=rc.front_points, front_smoothing_iterations=rc.front_smoothing_iterations)
     out = [replace(assess(problem, f.joint_path_rad, 0, config.objective.jump_penalty), label=f.label)
            for f in front]
-    return [s for s in out if s.criteria.valid]
+    ends = [s for s in out if s.label in ("safest", "smoothest") and s.criteria.valid]  # what the selection weighs
+    rest = [s for s in out if s.label not in ("safest", "smoothest") and s.criteria.valid]
+    valid = [s for s in sols if s.criteria.valid] + ends
+    if not rest or not valid:  # without a valid solution besides them, the front has no safe end: none
+        return ends
+    top = max(s.criteria.dmin_all_m for s in valid)
+    floor = top - clearance_slack(top, rc.clearance_slack_m, rc.clearance_slack_fraction)
+    rest = [s for s in rest if s.criteria.dmin_all_m < floor]
+    pool = valid + rest
+    on = set(pareto_front([s.criteria.dmin_all_m for s in pool], [s.joint_travel_rad for s in pool]))
+    return ends + [s for k, s in enumerate(rest, start=len(valid)) if k in on]
 
 
 def choose(valid: list[Solution], redundancy: RedundancyConfig | None = None) -> Solution:

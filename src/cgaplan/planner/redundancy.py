@@ -18,7 +18,12 @@ arm) is the spin about the axis:
    programme on the oracle's grid), lifts D_minAll to the best the samples hold;
 3. a null-space ascent of the clearance at the bottleneck knots refines it;
 4. a least-travel programme among the samples whose clearance stays within the
-   slack of the best gives the smoothest path, then null-space smoothing.
+   slack of the best gives the smoothest path, then null-space smoothing;
+5. the same programme under lower clearance floors, on the same samples, gives the
+   rest of the front of clearance against joint travel (:func:`front_floors`): a few
+   paths between the smoothest and the safety distance, and the least-travel one
+   that is merely collision-free at the knots.  They are below the selection's slack
+   by construction, so they are reported, never selected.
 
 Joints that cannot move the tool stay at their first value.  Every result is a
 candidate only: the caller assesses it by the one definition of valid.
@@ -35,6 +40,8 @@ from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
+# one definition each, at the objective's layer (records.py reports the travel): re-exported for plan.py and tests
+from cgaplan.objective.continuity import joint_travel, roughness  # noqa: F401
 from cgaplan.objective.kernel import shape_clearance_compiled
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
@@ -57,25 +64,6 @@ def task_jacobian(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.
     (:func:`cgaplan.model.dls.residual_and_jacobian`, the one definition, from the FK frames:
     one FK call, not 2M + 1; no result this stage gives is pinned to the differences' bits)."""
     return residual_and_jacobian(problem, q_rad, knots, analytic=True)[1]
-
-
-def joint_travel(joint_path_rad: np.ndarray) -> float:
-    """Total joint travel ``sum_i sum_h |q_h(i+1) - q_h(i)|`` of a path ``(N_k, M)``, radians.
-
-    >>> joint_travel(np.array([[0.0, 0.0], [0.1, -0.2], [0.3, -0.2]]))
-    0.5
-    """
-    return float(np.abs(np.diff(np.asarray(joint_path_rad, dtype=float), axis=0)).sum())
-
-
-def roughness(joint_path_rad: np.ndarray) -> float:
-    """Sum of squared second differences of a path ``(N_k, M)``, rad^2: what "smoothest" ranks by
-    once the joint travel is equal (accelerations, for knots at equal times).
-
-    >>> roughness(np.array([[0.0], [0.1], [0.2]])), roughness(np.array([[0.0], [0.2], [0.2]]))
-    (0.0, 0.04000000000000001)
-    """
-    return float((np.diff(np.asarray(joint_path_rad, dtype=float), n=2, axis=0) ** 2).sum())
 
 
 def clearance_slack(best_m: float, slack_m: float, slack_fraction: float) -> float:
@@ -199,22 +187,46 @@ def least_travel_nodes(q_rad: np.ndarray, allowed: np.ndarray, ok: np.ndarray) -
     >>> least_travel_nodes(q, np.ones((2, 2), dtype=bool), np.ones((1, 2, 2), dtype=bool)).tolist()
     [0, 0]
     """
-    s, n_k = allowed.shape
-    cost = np.where(allowed[:, 0], 0.0, np.inf)
-    back = np.zeros((n_k, s), dtype=np.int64)
+    return least_travel_paths(q_rad, allowed[None], ok)[0]
+
+
+def least_travel_paths(q_rad: np.ndarray, allowed: np.ndarray, ok: np.ndarray) -> list[np.ndarray | None]:
+    """:func:`least_travel_nodes` for several sets of ``allowed`` nodes (F, S, N_k) at once (the front's
+    floors): each knot's step travels are worked out once for all of them.
+
+    >>> q = np.array([[[0.0], [0.0]], [[1.0], [0.2]]])
+    >>> allowed = np.ones((2, 2, 2), dtype=bool); allowed[1, 0, 1] = False   # the second: node 0 not at knot 1
+    >>> [p.tolist() for p in least_travel_paths(q, allowed, np.ones((1, 2, 2), dtype=bool))]
+    [[0, 0], [0, 1]]
+    """
+    n_f, s, n_k = allowed.shape
+    cost = np.where(allowed[:, :, 0], 0.0, np.inf)
+    back = np.zeros((n_f, n_k, s), dtype=np.int64)
+    move, d = np.empty((s, s)), np.empty((s, s))
     for k in range(1, n_k):
-        # only allowed nodes already reached carry a path on: a (rows x cols) block, not (S x S)
-        rows, cols = np.flatnonzero(allowed[:, k]), np.flatnonzero(np.isfinite(cost))
-        reached = np.full(s, np.inf)
-        if rows.size and cols.size:
-            move = np.abs(q_rad[rows, k][:, None, :] - q_rad[cols, k - 1][None, :, :]).sum(axis=-1)
-            total = np.where(ok[k - 1][np.ix_(rows, cols)], cost[cols][None, :] + move, np.inf)
-            best = np.argmin(total, axis=1)
-            reached[rows] = total[np.arange(rows.size), best]
-            back[k, rows] = cols[best]
-        cost = reached
-    end = int(np.argmin(cost))
-    return None if not np.isfinite(cost[end]) else _trace(back, end)
+        # every node's L1 step from every node of the knot before, one joint at a time, no (S, S, M)
+        # temporary (joints added in order: bit for bit numpy's sum over them, up to 7 joints)
+        a, b = q_rad[:, k], q_rad[:, k - 1]
+        np.abs(np.subtract(a[:, :1], b[:, 0][None, :], out=move), out=move)
+        for h in range(1, q_rad.shape[2]):
+            np.abs(np.subtract(a[:, h][:, None], b[:, h][None, :], out=d), out=d)
+            move += d
+        np.copyto(move, np.inf, where=~ok[k - 1])
+        for f in range(n_f):
+            # only allowed nodes carry a path on (those not reached have an infinite cost): their rows only
+            rows = np.flatnonzero(allowed[f, :, k])
+            reached = np.full(s, np.inf)
+            if rows.size and np.isfinite(cost[f]).any():
+                total = cost[f][None, :] + move[rows]
+                best = np.argmin(total, axis=1)
+                reached[rows] = total[np.arange(rows.size), best]
+                back[f, k, rows] = best
+            cost[f] = reached
+    out: list[np.ndarray | None] = []
+    for f in range(n_f):
+        end = int(np.argmin(cost[f]))
+        out.append(None if not np.isfinite(cost[f, end]) else _trace(back[f], end))
+    return out
 
 
 def _trace(back: np.ndarray, end: int) -> np.ndarray:
@@ -357,7 +369,8 @@ def smooth(problem: Problem, q_rad: np.ndarray, free: np.ndarray, floor_m: float
 
 @dataclass(frozen=True)
 class FrontPoint:
-    """One path on the front of clearance against joint travel (``label``: "safest", "smoothest")."""
+    """One path on the front of clearance against joint travel (``label``: "safest", "smoothest", "front"
+    for the paths under the lower floors, "lightest" for the least-travel collision-free one)."""
 
     label: str
     joint_path_rad: np.ndarray  # (N_k, M)
@@ -370,9 +383,17 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
                      clearance_slack_m: float = _DEFAULTS.clearance_slack_m,
                      clearance_slack_fraction: float = _DEFAULTS.clearance_slack_fraction,
                      ascent_iterations: int = _DEFAULTS.ascent_iterations,
-                     smoothing_iterations: int = _DEFAULTS.smoothing_iterations) -> tuple[FrontPoint, ...]:
+                     smoothing_iterations: int = _DEFAULTS.smoothing_iterations,
+                     front_points: int = _DEFAULTS.front_points,
+                     front_smoothing_iterations: int = _DEFAULTS.front_smoothing_iterations,
+                     ) -> tuple[FrontPoint, ...]:
     """The safest path found and the least-travel one within the slack of it (:func:`clearance_slack`),
-    from seed paths (P, N_k, M)."""
+    from seed paths (P, N_k, M), then the rest of the front (step 5): the least-travel paths under
+    ``front_points`` lower floors and the lightest collision-free one, each smoothed under its floor.
+
+    The first two are always "safest" and "smoothest"; the others follow in descending floor, with
+    no two from the same sample path.  Every point is a candidate: the caller assesses it and keeps
+    the non-dominated ones."""
     seeds = np.asarray(seeds_rad, dtype=float)
     knots = np.tile(np.arange(problem.n_knots), len(seeds))
     free = free_joints(problem, seeds.reshape(-1, problem.n_joints), knots)
@@ -389,12 +410,44 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     safest_m = float(knot_clearance(problem, safest[None])[0].min())
     top_m = max(safest_m, best_m)
     floor_m = top_m - clearance_slack(top_m, clearance_slack_m, clearance_slack_fraction)
-    light = least_travel_nodes(samples.q_rad, samples.clearance_m >= floor_m, ok)
+    # the smoothest's floor, then the front's (step 5), in one programme: descending floors, the lightest last
+    floors = [("front", f) for f in front_floors(floor_m, problem.safety_distance, front_points)]
+    floors += [("lightest", 0.0)] if front_points and np.isfinite(floor_m) and floor_m > 0 else []
+    masks = np.stack([samples.clearance_m >= floor_m] + [samples.clearance_m > f for _, f in floors])
+    # floors that let the same nodes through give the same path: one programme for each set of nodes
+    unique, which = np.unique(masks.reshape(len(masks), -1), axis=0, return_inverse=True)
+    found = least_travel_paths(samples.q_rad, unique.reshape((-1,) + masks.shape[1:]), ok)
+    light, *lower = [found[i] for i in np.ravel(which)]
     # the refined safest path may itself travel less than the samples' lightest: smooth both, keep the lighter
     starts = [safest] + ([samples.q_rad[light, knots]] if light is not None else [])
     smoothest = min((smooth(problem, q, free, floor_m, smoothing_iterations) for q in starts),
                     key=lambda q: (joint_travel(q), roughness(q)))  # the selection's order (3), (4)
-    out = []
-    for label, q in (("safest", safest), ("smoothest", smoothest)):
-        out.append(FrontPoint(label, q, float(knot_clearance(problem, q[None])[0].min()), joint_travel(q)))
-    return tuple(out)
+    paths = [("safest", safest), ("smoothest", smoothest)]
+    # the front below the slack: the samples and their step graph are drawn already, so each floor
+    # costs one least-travel programme and a few smoothing steps (no random draws: the two above are
+    # the same with or without it)
+    seen = {light.tobytes()} if light is not None else set()
+    for (label, f), at in zip(floors, lower):
+        if at is None or at.tobytes() in seen:
+            continue
+        seen.add(at.tobytes())
+        paths.append((label, smooth(problem, samples.q_rad[at, knots], free, f, front_smoothing_iterations)))
+    return tuple(FrontPoint(label, q, float(knot_clearance(problem, q[None])[0].min()), joint_travel(q))
+                 for label, q in paths)
+
+
+def front_floors(floor_m: float, safety_distance_m: float, n: int) -> np.ndarray:
+    """``n`` clearance floors evenly spaced strictly between the smoothest path's ``floor_m`` and the
+    front's low end, descending: the safety distance, the least clearance the objective asks for (eq. 15
+    stops rewarding clearance beyond it, so below it the trade is no longer for safety), or 0 m where the
+    floor is below it already.  None without a finite, positive floor (no obstacle: nothing to trade).
+
+    >>> front_floors(0.05, 0.01, 3).round(12).tolist(), front_floors(0.008, 0.01, 1).tolist()
+    ([0.04, 0.03, 0.02], [0.004])
+    >>> front_floors(float("inf"), 0.01, 4).size, front_floors(0.05, 0.01, 0).size
+    (0, 0)
+    """
+    if not (np.isfinite(floor_m) and floor_m > 0 and n > 0):
+        return np.zeros(0)
+    low = safety_distance_m if safety_distance_m < floor_m else 0.0
+    return np.linspace(floor_m, low, n + 2)[1:-1]
