@@ -139,7 +139,8 @@ class RedundancyConfig(_Section):
         "clearance floors between the smoothest path's and the safety distance (or 0 m, where the best is "
         "below it) whose least-travel paths are reported too, with the least-travel collision-free one, as "
         "the front of D_minAll against joint travel; never selected (they are below the slack); 0: none"))
-    front_smoothing_iterations: int = Field(5, ge=0, description=(
+    # 2: on benchmarks/redundancy.py's cases more steps shorten a front path by under 1 % (20 by 0.5 % more)
+    front_smoothing_iterations: int = Field(2, ge=0, description=(
         "null-space smoothing steps on each of those front paths"))
 
 
