@@ -135,8 +135,25 @@ class RedundancyConfig(_Section):
     clearance_slack_fraction: float = Field(0.02, ge=0, le=1, description=(
         "share of the best D_minAll the selected path may give up for less joint travel: with a small "
         "clearance, 2 mm would be much of it (the slack is the smaller of this share and clearance_slack_m)"))
+    follow_starts: int = Field(128, ge=0, description=(
+        "random starts followed along the task by chained IK to seed the stage beside the CGA's solutions: "
+        "a branch whose CGA paths all fall below the safety distance may be dropped by the CGA, yet clear "
+        "the obstacles once its self-motion is spent (with 32, a PUMA axis case missed its one clear branch)"))
+    walk_seeds: int = Field(8, ge=0, description=(
+        "seeds (the most spread, branches first) from which the stage walks along the self-motion"))
+    walk_steps: int = Field(40, ge=0, description="steps of each walk, both ways (0: no walks)")
+    walk_step_rad: float = Field(0.1, gt=0, description=(
+        "radians per walk step: every other step is a sample, so a thin clear stretch of the self-motion "
+        "is not stepped over"))
     ascent_iterations: int = Field(20, ge=0, description="null-space clearance ascent steps on the safest path")
     smoothing_iterations: int = Field(20, ge=0, description="null-space smoothing steps on the smoothest path")
+    front_points: int = Field(4, ge=0, description=(
+        "clearance floors between the smoothest path's and the safety distance (or 0 m, where the best is "
+        "below it) whose least-travel paths are reported too, with the least-travel collision-free one, as "
+        "the front of D_minAll against joint travel; never selected (they are below the slack); 0: none"))
+    # 2: on benchmarks/redundancy.py's cases more steps shorten a front path by under 1 % (20 by 0.5 % more)
+    front_smoothing_iterations: int = Field(2, ge=0, description=(
+        "null-space smoothing steps on each of those front paths"))
 
 
 SECTIONS: dict[str, type[_Section]] = {
