@@ -89,8 +89,11 @@ def test_compiled_steps_are_the_numpy_reference(rng):
         q[rng.random(shape[:2]) < 0.1] = np.nan  # nodes off the task are never within a step
         for step in (0.05, 0.5, 3.0):
             expected = reference_steps(q, step)
-            assert np.array_equal(steps_within_fused(q, step), expected)
+            assert np.array_equal(steps_within_fused(q, np.full(shape[-1], step)), expected)
             assert np.array_equal(steps_within(q, step), expected)
+    per_joint = np.array([0.2, 0.6])  # one limit each: joint 1 is held to 0.2, joint 2 may move 0.6
+    q = rng.uniform(-0.5, 0.5, (30, 6, 2))
+    assert np.array_equal(steps_within(q, per_joint), steps_within(q / per_joint, 1.0))
     q = np.zeros((2, 3, 2))
     q[1, 1, 0] = np.nan
     assert not steps_within(q, 1.0)[0, 1].any() and not steps_within(q, 1.0)[1, :, 1].any()
@@ -217,28 +220,29 @@ def test_axis_task_spends_the_spin_on_clearance_against_the_oracle(axis_case):
             assert c.dmin_all_m > oracle.fixed_dmin_all_m + oracle.fixed_resolution_m
 
 
-def test_motion_limits_rule_is_the_trajectorys_own_check():
+def test_limit_use_rule_is_the_trajectorys_own_check():
     pytest.importorskip("scipy")
     import dataclasses
 
-    from cgaplan.planner.plan import motion_limits_rule
+    from cgaplan.planner.timing import limit_use_rule
     from cgaplan.planner.timing import time_problem_path
 
     base = line_case()
     timed = dataclasses.replace(base, update_rate_hz=10.0, velocity_limits=(2.0,) * 3, acceleration_limits=(20.0,) * 3)
-    assert motion_limits_rule(base) is None  # no limits, no timing
-    assert motion_limits_rule(dataclasses.replace(base, update_rate_hz=10.0)) is None  # knot times, no limits
+    assert limit_use_rule(base) is None  # no limits, no timing
+    assert limit_use_rule(dataclasses.replace(base, update_rate_hz=10.0)) is None  # knot times, no limits
     # limits alone ask for the time-optimal timing, which keeps them by construction
-    assert motion_limits_rule(dataclasses.replace(timed, update_rate_hz=None)) is None
-    rule = motion_limits_rule(timed)
+    assert limit_use_rule(dataclasses.replace(timed, update_rate_hz=None)) is None
+    rule = limit_use_rule(timed)
     assert rule is not None
     n = base.n_knots
     still = np.tile([0.3, 0.8, -0.4], (n, 1))
     slow = still + np.linspace(0.0, 0.1, n)[:, None]  # 0.1 rad in 1.1 s, from rest to rest
     fast = still + np.linspace(0.0, 2.0, n)[:, None]  # 2 rad in 1.1 s: beyond 2 rad/s and 20 rad/s^2
     for q, expected in ((slow, True), (fast, False)):
-        assert rule(q) is expected
-        assert time_problem_path(timed, q).limits_hold is expected
+        traj = time_problem_path(timed, q)
+        assert traj.limits_hold is expected
+        assert rule(q) == traj.worst.ratio and (rule(q) <= 1.0) is expected
 
 
 # --- the front of clearance against joint travel (the trade-off the selection made) ---------------------------
@@ -281,3 +285,52 @@ def test_planar_3r_front_is_non_dominated_valid_and_ends_at_the_safest_and_the_l
     off = solve(prob, make_config("default", max_generations=120, front_points=0), seed=0)
     assert np.array_equal(off.joint_path, res.joint_path)
     assert {s.label for s in off.solutions} <= {None, "safest", "smoothest"}
+
+
+def peak_speeds(prob, q):
+    """Each joint's largest speed on the timed spline, sampled densely (rad/s)."""
+    from cgaplan.planner.timing import time_problem_path
+
+    traj = time_problem_path(prob, q)
+    return np.abs(traj.path(np.linspace(traj.time_s[0], traj.time_s[-1], 4000), 1)).max(axis=0)
+
+
+def test_with_knot_times_and_velocity_limits_the_stage_offers_a_path_within_them():
+    pytest.importorskip("scipy")  # the trajectory's check
+    import dataclasses
+
+    from cgaplan.planner.redundancy import knot_step_limits
+    from cgaplan.planner.timing import time_problem_path
+
+    base = line_case()
+    assert knot_step_limits(base) is None  # no knot times
+    assert knot_step_limits(dataclasses.replace(base, update_rate_hz=10.0)) is None  # no limits
+    seed = planar_3r_optimum(base, n_phi=24).joint_path_rad
+    few = RedundancyConfig(self_motion_samples=64, ascent_iterations=3, smoothing_iterations=5)
+    loose = dataclasses.replace(base, update_rate_hz=10.0, velocity_limits=(50.0,) * 3)
+    free = {f.label: f for f in redundancy_front(loose, seed[None], np.random.default_rng(0), few)}
+    assert "within-limits" in free  # limits nothing comes near: the smoothest itself keeps them
+    # the end link, a spare joint, held to half the speed the smoothest path gives it; the others twice theirs
+    peaks = peak_speeds(loose, free["smoothest"].joint_path_rad)
+    limits = peaks * np.array([2.0, 2.0, 0.5])
+    timed = dataclasses.replace(base, update_rate_hz=10.0, velocity_limits=tuple(limits))
+    np.testing.assert_allclose(knot_step_limits(timed), np.minimum(limits / 10.0, base.max_joint_step))
+    front = {f.label: f for f in redundancy_front(timed, seed[None], np.random.default_rng(0), few)}
+    assert not time_problem_path(timed, front["smoothest"].joint_path_rad).limits_hold
+    q = front["within-limits"].joint_path_rad
+    assert (np.abs(np.diff(q, axis=0)) <= knot_step_limits(timed) + 1e-12).all()
+    assert time_problem_path(timed, q).limits_hold  # the timed spline, not only the knot steps
+    assert (peak_speeds(timed, q) <= limits * (1 + 1e-6)).all()
+    err = np.abs(end_effector(timed.robot, q)[:, :2] - timed.desired_task).sum(axis=1)
+    assert err.max() <= 1e-6
+    safest = front["safest"].dmin_all_m
+    assert front["within-limits"].dmin_all_m >= safest - min(few.clearance_slack_m,
+                                                             few.clearance_slack_fraction * safest) - 1e-9
+    # the whole solve selects a path that keeps them, within the slack of the safest
+    res = solve(timed, make_config("default", max_generations=120), seed=0)
+    assert res.success and time_problem_path(timed, res.selected.joint_path_rad).limits_hold
+    best = max(s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid)
+    assert res.selected.criteria.dmin_all_m >= best - res.config.redundancy.clearance_slack_m
+    # limits no sampled path keeps: nothing is offered in their name
+    frozen = dataclasses.replace(timed, velocity_limits=(1e-6, 50.0, 50.0))
+    assert "within-limits" not in {f.label for f in redundancy_front(frozen, seed[None], np.random.default_rng(0), few)}

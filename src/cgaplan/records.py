@@ -178,7 +178,7 @@ class Solution(_ArrayFields):
     branch: BranchMatch | None = None  # set by cgaplan.analysis.labels for the built-in robots
     polish: PolishVerdict | None = None  # None: not polished
     cga: Criteria | None = None  # the CGA's own criteria, before polish (None: not polished)
-    # where a redundant task's front put it ("safest", "smoothest", "front", "lightest"); None: the CGA's
+    # where a redundant task's front put it ("safest", "smoothest", "within-limits", "front", "lightest"); None: the CGA's
     label: str | None = None
 
     def __post_init__(self) -> None:

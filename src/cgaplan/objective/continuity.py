@@ -72,10 +72,10 @@ def jump_counts_fused(pop, max_step):
     return out
 
 
-def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
+def steps_within(q_rad: np.ndarray, max_step_rad) -> np.ndarray:
     """``ok[k, i, j]``: node ``i`` at knot ``k + 1`` and node ``j`` at knot ``k`` of samples ``(S, N_k, M)``
-    differ by at most ``max_step_rad`` in every joint: ``(N_k - 1, S, S)`` (numpy reference of
-    :func:`steps_within_fused`).
+    differ by at most ``max_step_rad`` (one for all joints, or one each) in every joint:
+    ``(N_k - 1, S, S)`` (numpy reference of :func:`steps_within_fused`).
 
     >>> q = np.array([[[0.0], [0.4]], [[0.1], [1.0]]])
     >>> steps_within(q, 0.5)[0].tolist()   # 0.4 is within 0.5 of both 0.0 and 0.1; 1.0 of neither
@@ -87,9 +87,9 @@ def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
 
 @njit(cache=True, nogil=True)
 def steps_within_fused(q_rad, max_step_rad):
-    """:func:`steps_within`, compiled: the redundancy stage asks it of thousands of self-motion
-    samples, whose (N_k - 1) S^2 pairs mostly differ already in their first joint, where the
-    loop stops (numpy must compare every joint of every pair)."""
+    """:func:`steps_within`, compiled, with one limit per joint ``max_step_rad`` (M,): the redundancy
+    stage asks it of thousands of self-motion samples, whose (N_k - 1) S^2 pairs mostly differ
+    already in their first joint, where the loop stops (numpy must compare every joint of every pair)."""
     s, n_k, m = q_rad.shape
     ok = np.zeros((max(n_k - 1, 0), s, s), dtype=np.bool_)
     for k in range(n_k - 1):
@@ -98,7 +98,7 @@ def steps_within_fused(q_rad, max_step_rad):
                 near = True
                 for h in range(m):
                     # written as "not within" so that a NaN (a node off the task) is never within
-                    if not abs(q_rad[i, k + 1, h] - q_rad[j, k, h]) <= max_step_rad:
+                    if not abs(q_rad[i, k + 1, h] - q_rad[j, k, h]) <= max_step_rad[h]:
                         near = False
                         break
                 ok[k, i, j] = near

@@ -24,7 +24,8 @@ from cgaplan.cga.state import within_tolerance
 from cgaplan.cga.warmup import CompileNotice, warm_up
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
-from cgaplan.planner.redundancy import clearance_slack, is_redundant, joint_travel, redundancy_front, roughness
+from cgaplan.planner.timing import RATIO_ROUNDING, limit_use_rule
+from cgaplan.planner.redundancy import SELECTABLE, clearance_slack, is_redundant, joint_travel, redundancy_front, roughness
 from cgaplan.model.problem import Problem
 from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution, pareto_front
 
@@ -90,8 +91,8 @@ def spare_joint_solutions(problem: Problem, sols: list[Solution], config: Planne
     front = redundancy_front(problem, np.stack(seeds), rng, rc)
     out = [replace(assess(problem, f.joint_path_rad, 0, config.objective.jump_penalty), label=f.label)
            for f in front]
-    ends = [s for s in out if s.label in ("safest", "smoothest") and s.criteria.valid]  # what the selection weighs
-    rest = [s for s in out if s.label not in ("safest", "smoothest") and s.criteria.valid]
+    ends = [s for s in out if s.label in SELECTABLE and s.criteria.valid]  # what the selection weighs
+    rest = [s for s in out if s.label not in SELECTABLE and s.criteria.valid]
     valid = [s for s in sols if s.criteria.valid] + ends
     if not rest or not valid:  # without a valid solution besides them, the front has no safe end: none
         return ends
@@ -103,39 +104,12 @@ def spare_joint_solutions(problem: Problem, sols: list[Solution], config: Planne
     return ends + [s for k, s in enumerate(rest, start=len(valid)) if k in on]
 
 
-def motion_limits_rule(problem: Problem) -> Callable[[np.ndarray], bool] | None:
-    """Whether a joint path ``(N_k, M)`` keeps the joint velocity and acceleration limits on the timing
-    the task fixes (knot times, or a tool speed along the path), checked densely as the trajectory
-    is (:func:`cgaplan.planner.timing.time_problem_path`, the one check).
-
-    None where that is not a question: no limits given; no timing, or the time-optimal one (which
-    keeps them by construction); or scipy (the ``trajectory`` extra) missing, which the command
-    line refuses before planning for a timed scenario."""
-    import importlib.util
-
-    if problem.velocity_limits is None and problem.acceleration_limits is None:
-        return None
-    if problem.times() is None and problem.tool_speed is None:
-        return None
-    if importlib.util.find_spec("scipy") is None:
-        return None
-    from cgaplan.planner.timing import time_problem_path
-
-    def holds(joint_path_rad: np.ndarray) -> bool:
-        try:
-            return time_problem_path(problem, joint_path_rad).limits_hold
-        except (ValueError, RuntimeError):  # e.g. a tool speed the acceleration limits cannot reach on it
-            return False
-
-    return holds
-
-
 def choose(valid: list[Solution], redundancy: RedundancyConfig | None = None,
            within_motion_limits: Callable[[np.ndarray], bool] | None = None) -> Solution:
     """The safest valid solution; on a redundant task (``redundancy`` given), the order of
     :class:`~cgaplan.cga.config.RedundancyConfig`: within the slack (:func:`clearance_slack`) of
     the best D_minAll, those keeping the joint velocity and acceleration limits first where the
-    timing is known (``within_motion_limits``, :func:`motion_limits_rule`), the least joint travel,
+    timing is known (``within_motion_limits``, from :func:`cgaplan.planner.timing.limit_use_rule`), the least joint travel,
     then the smoothest (:func:`roughness`).
 
     Exact ties keep the first in ``valid``'s order."""
@@ -195,8 +169,9 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
     sols = near or [max(sols, key=lambda s: s.criteria.fitness)]
     valid = [s for s in sols if s.criteria.valid]
     if valid:
-        chosen = (choose(valid, config.redundancy, motion_limits_rule(problem)) if spare
-                  else choose(valid))
+        use = limit_use_rule(problem) if spare else None
+        chosen = (choose(valid, config.redundancy, None if use is None else lambda q: use(q) <= 1.0 + RATIO_ROUNDING)
+                  if spare else choose(valid))
     else:
         chosen = max(sols, key=lambda s: s.criteria.fitness)
     # most useful first: valid ones by clearance, then the rest by fitness

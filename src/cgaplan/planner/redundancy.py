@@ -48,8 +48,11 @@ from cgaplan.objective.continuity import steps_within_fused
 # one definition each, at the objective's layer (records.py reports the travel): re-exported for plan.py and tests
 from cgaplan.objective.continuity import joint_travel, roughness  # noqa: F401
 from cgaplan.objective.kernel import shape_clearance_compiled
+from cgaplan.planner.timing import RATIO_ROUNDING, limit_use_rule
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
+# the labels of the stage's paths that the selection weighs (the rest of the front lies below its slack)
+SELECTABLE = ("safest", "smoothest", "within-limits")
 # seeds as close as the CGA's niches are one branch's same path: walking both would only double the cost
 WALK_DISTINCT_RAD = IslandsConfig().niche_radius
 
@@ -151,16 +154,37 @@ def knot_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
     return reference.knot_clearance(problem, np.swapaxes(q_rad, 1, 2), shape_clearance_compiled)
 
 
-def steps_within(q_rad: np.ndarray, max_step_rad: float) -> np.ndarray:
+def steps_within(q_rad: np.ndarray, max_step_rad) -> np.ndarray:
     """``ok[k, i, j]``: node ``i`` at knot ``k + 1`` and node ``j`` at knot ``k`` of samples ``(S, N_k, M)``
-    differ by at most ``max_step_rad`` in every joint: ``(N_k - 1, S, S)``
+    differ by at most ``max_step_rad`` (one for all joints, or one each) in every joint: ``(N_k - 1, S, S)``
     (:func:`cgaplan.objective.continuity.steps_within_fused`; NaN nodes, off the task, never are).
 
     >>> q = np.array([[[0.0], [0.4]], [[0.1], [1.0]]])
     >>> steps_within(q, 0.5)[0].tolist()   # 0.4 is within 0.5 of both 0.0 and 0.1; 1.0 of neither
     [[True, True], [False, False]]
     """
-    return steps_within_fused(np.ascontiguousarray(q_rad, dtype=np.float64), float(max_step_rad))
+    step = np.ascontiguousarray(np.broadcast_to(np.asarray(max_step_rad, dtype=np.float64), q_rad.shape[-1:]))
+    return steps_within_fused(np.ascontiguousarray(q_rad, dtype=np.float64), step)
+
+
+def knot_step_limits(problem: Problem) -> np.ndarray | None:
+    """Per joint, the most it may move from knot to knot where the knot times are known and joint
+    velocity limits given: the velocity limit times the knot interval, at most ``max_joint_step``
+    (rad, (M,)); None otherwise.  A path within them keeps the velocity limits at the knots'
+    differences (the timed spline between them may still peak higher: the trajectory's check is
+    the word on it).
+
+    >>> from cgaplan.model.robot import planar_2r
+    >>> p = Problem("p", planar_2r(), np.zeros((3, 3)), (0, 1), np.zeros((0, 3)), [], update_rate_hz=10.0,
+    ...             velocity_limits=(1.0, 20.0), max_joint_step=0.5)
+    >>> knot_step_limits(p).tolist()
+    [0.1, 0.5]
+    """
+    times = problem.times()
+    if times is None or problem.velocity_limits is None or len(times) < 2:
+        return None
+    return np.minimum(np.asarray(problem.velocity_limits, dtype=float) * float(np.diff(times).min()),
+                      problem.max_joint_step)
 
 
 def maxmin_nodes(value_m: np.ndarray, ok: np.ndarray) -> tuple[float, np.ndarray]:
@@ -412,7 +436,7 @@ def clearance_gradient(problem: Problem, q_rad: np.ndarray, step_rad: float = 1e
 
 
 def null_space_move(problem: Problem, q_rad: np.ndarray, direction: np.ndarray, free: np.ndarray,
-                    floor_m: np.ndarray, max_step_rad: float) -> np.ndarray:
+                    floor_m: np.ndarray, max_step_rad) -> np.ndarray:
     """Move each knot of a path ``(N_k, M)`` along ``direction`` projected on the null space, back onto the task.
 
     A knot keeps its move only where it stays on the task, at or above its ``floor_m``
@@ -426,7 +450,7 @@ def null_space_move(problem: Problem, q_rad: np.ndarray, direction: np.ndarray, 
     keep = (err <= problem.tolerance * 1e-3) & (c >= floor_m)
     out = np.where(keep[:, None], trial, q_rad)
     for _ in range(len(out)):  # undo moves that break the step limit until none does
-        bad = np.abs(np.diff(out, axis=0)).max(axis=1) > max_step_rad
+        bad = (np.abs(np.diff(out, axis=0)) > max_step_rad).any(axis=1)
         if not bad.any():
             break
         undo = np.zeros(len(out), dtype=bool)
@@ -455,14 +479,17 @@ def ascend_clearance(problem: Problem, q_rad: np.ndarray, free: np.ndarray, iter
     return q
 
 
-def smooth(problem: Problem, q_rad: np.ndarray, free: np.ndarray, floor_m: float, iterations: int) -> np.ndarray:
+def smooth(problem: Problem, q_rad: np.ndarray, free: np.ndarray, floor_m: float, iterations: int,
+           max_step_rad=None) -> np.ndarray:
     """Null-space Laplacian smoothing: each knot drawn toward its neighbours' mean, clearance kept >= ``floor_m``,
-    for as long as it shortens the joint travel."""
+    steps within ``max_step_rad`` (one, or one per joint; default ``max_joint_step``), for as long as it
+    shortens the joint travel."""
     q = q_rad.copy()
     for _ in range(iterations):
         mean = q.copy()
         mean[1:-1] = 0.5 * (q[:-2] + q[2:])
-        new = null_space_move(problem, q, 0.5 * (mean - q), free, np.full(len(q), floor_m), problem.max_joint_step)
+        new = null_space_move(problem, q, 0.5 * (mean - q), free, np.full(len(q), floor_m),
+                              problem.max_joint_step if max_step_rad is None else max_step_rad)
         # the Laplacian shortens squared steps, not always the L1 travel: stop when it no longer does
         if joint_travel(new) >= joint_travel(q):
             break
@@ -470,10 +497,42 @@ def smooth(problem: Problem, q_rad: np.ndarray, free: np.ndarray, floor_m: float
     return q
 
 
+def within_limits_path(problem: Problem, samples: SelfMotionSamples, free: np.ndarray, floor_m: float,
+                       smoothing_iterations: int, tries: int = 3) -> np.ndarray | None:
+    """The least-travel path through the samples at or above ``floor_m`` whose timed trajectory keeps
+    the joint velocity and acceleration limits, found through :func:`knot_step_limits`; None where
+    the knot times or the velocity limits are unknown, or no sampled path is found to keep them.
+
+    Steps within the velocity limits at the knots are not enough: the timed spline starts and ends
+    at rest and peaks between knots.  Where it still breaks the limits (the trajectory's own check,
+    :func:`cgaplan.planner.timing.limit_use_rule`), the step limits shrink by the share it uses and
+    the programme runs again, up to ``tries`` times; a path is given only once it keeps them.  (The
+    knot steps alone where scipy, which the check needs, is missing.)"""
+    limits = knot_step_limits(problem)
+    if limits is None:
+        return None
+    use = limit_use_rule(problem)
+    knots = np.arange(problem.n_knots)
+    for _ in range(tries):
+        nodes = least_travel_nodes(samples.q_rad, samples.clearance_m >= floor_m, steps_within(samples.q_rad, limits))
+        if nodes is None:
+            return None
+        found = smooth(problem, samples.q_rad[nodes, knots], free, floor_m, smoothing_iterations, limits)
+        ratio = 1.0 if use is None else use(found)  # without scipy, the knot steps are all it can check
+        if ratio <= 1.0 + RATIO_ROUNDING:
+            return found
+        if not np.isfinite(ratio):
+            return None
+        limits = limits / ratio
+    return None
+
+
 @dataclass(frozen=True)
 class FrontPoint:
-    """One path on the front of clearance against joint travel (``label``: "safest", "smoothest", "front"
-    for the paths under the lower floors, "lightest" for the least-travel collision-free one)."""
+    """One path on the front of clearance against joint travel (``label``: "safest", "smoothest",
+    "within-limits" for the least-travel one within the slack that keeps the knot step limits of
+    :func:`knot_step_limits`, "front" for the paths under the lower floors, "lightest" for the
+    least-travel collision-free one)."""
 
     label: str
     joint_path_rad: np.ndarray  # (N_k, M)
@@ -487,7 +546,8 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     from seed paths (P, N_k, M), then the rest of the front (step 5): the least-travel paths under
     ``config.front_points`` lower floors and the lightest collision-free one, each smoothed under its floor.
 
-    The first two are always "safest" and "smoothest"; the others follow in descending floor, with
+    The first two are always "safest" and "smoothest", then "within-limits" where knot times and
+    velocity limits are known and a sampled path keeps them; the others follow in descending floor, with
     no two from the same sample path.  Every point is a candidate: the caller assesses it and keeps
     the non-dominated ones."""
     seeds = np.asarray(seeds_rad, dtype=float)
@@ -521,6 +581,11 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     smoothest = min((smooth(problem, q, free, floor_m, config.smoothing_iterations) for q in starts),
                     key=lambda q: (joint_travel(q), roughness(q)))  # the selection's order (3), (4)
     paths = [("safest", safest), ("smoothest", smoothest)]
+    # where knot times and velocity limits are known: the least-travel path within the slack whose knot
+    # steps keep them, for the selection's order (3) (the smoothest may not; none may, then none is given)
+    timed = within_limits_path(problem, samples, free, floor_m, config.smoothing_iterations)
+    if timed is not None:
+        paths.append(("within-limits", timed))
     # the front below the slack: the samples and their step graph are drawn already, so each floor
     # costs one least-travel programme and a few smoothing steps (no random draws: the two above are
     # the same with or without it)

@@ -588,3 +588,31 @@ def time_problem_path(problem: "Problem", joint_path_rad) -> Trajectory:
         # the speed that matters is the tool's own, along the path it really traces
         kwargs.update(tool_path=end_effector(problem.robot, q), tool_speed_m_s=problem.tool_speed)
     return time_parametrise(q, **kwargs)
+
+
+def limit_use_rule(problem: "Problem"):
+    """The largest share of its joint velocity and acceleration limits a joint path ``(N_k, M)`` uses on
+    the timing the task fixes (knot times, or a tool speed along the path), checked densely as the
+    trajectory is (:func:`time_problem_path`, the one check; above ``1 + RATIO_ROUNDING``: broken,
+    inf: it cannot be timed so).
+
+    None where that is not a question: no limits given; no timing, or the time-optimal one (which
+    keeps them by construction); or scipy (the ``trajectory`` extra) missing, which the command
+    line refuses before planning for a timed scenario."""
+    import importlib.util
+
+    if problem.velocity_limits is None and problem.acceleration_limits is None:
+        return None
+    if problem.times() is None and problem.tool_speed is None:
+        return None
+    if importlib.util.find_spec("scipy") is None:
+        return None
+
+    def use(joint_path_rad) -> float:
+        try:
+            worst = time_problem_path(problem, joint_path_rad).worst
+        except (ValueError, RuntimeError):  # e.g. a tool speed the acceleration limits cannot reach on it
+            return float("inf")
+        return 0.0 if worst is None else worst.ratio
+
+    return use
