@@ -99,6 +99,21 @@ def test_compiled_steps_are_the_numpy_reference(rng):
     assert not steps_within(q, 1.0)[0, 1].any() and not steps_within(q, 1.0)[1, :, 1].any()
 
 
+def test_compiled_least_travel_is_the_numpy_reference_bit_for_bit(rng):
+    from cgaplan.objective.continuity import least_travel_costs, least_travel_costs_fused
+    from cgaplan.objective.continuity import steps_within as reference_steps
+
+    for s, n_k, m, n_f in ((1, 2, 1, 1), (12, 5, 3, 2), (60, 8, 7, 4), (40, 6, 9, 3)):
+        for q in (rng.uniform(-1.0, 1.0, (s, n_k, m)), rng.integers(-2, 3, (s, n_k, m)) * 0.25):  # the second: ties
+            q = q.astype(float)
+            q[rng.random((s, n_k)) < 0.1] = np.nan
+            ok = reference_steps(q, 0.8)
+            allowed = rng.random((n_f, s, n_k)) < 0.7
+            cost, back = least_travel_costs(q, allowed, ok)
+            cost_f, back_f = least_travel_costs_fused(q, allowed, ok)
+            assert np.array_equal(cost, cost_f) and np.array_equal(back, back_f)
+
+
 def test_walks_stay_on_the_task_and_move_along_the_self_motion(rng):
     from cgaplan.planner.redundancy import task_error, walk_self_motion
 

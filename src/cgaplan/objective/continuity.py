@@ -103,3 +103,81 @@ def steps_within_fused(q_rad, max_step_rad):
                         break
                 ok[k, i, j] = near
     return ok
+
+
+def least_travel_costs(q_rad: np.ndarray, allowed: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The least-travel programme over node paths (numpy reference of :func:`least_travel_costs_fused`):
+    for each set of ``allowed`` nodes ``(F, S, N_k)`` of samples ``q_rad`` ``(S, N_k, M)``, steps
+    ``ok`` ``(N_k - 1, S, S)`` (:func:`steps_within`), the least L1 joint travel reaching each node at
+    the last knot ``(F, S)`` (inf: none) and each node's predecessor ``(F, N_k, S)``.
+
+    Ties go to the lowest-numbered predecessor.
+
+    >>> q = np.array([[[0.0], [0.0]], [[1.0], [0.2]]])
+    >>> cost, back = least_travel_costs(q, np.ones((1, 2, 2), dtype=bool), np.ones((1, 2, 2), dtype=bool))
+    >>> cost.tolist(), back[0, 1].tolist()
+    ([[0.0, 0.2]], [0, 0])
+    """
+    n_f, s, n_k = allowed.shape
+    cost = np.where(allowed[:, :, 0], 0.0, np.inf)
+    back = np.zeros((n_f, n_k, s), dtype=np.int64)
+    move, d = np.empty((s, s)), np.empty((s, s))
+    for k in range(1, n_k):
+        # every node's L1 step from every node of the knot before, one joint at a time, in joint order
+        a, b = q_rad[:, k], q_rad[:, k - 1]
+        np.abs(np.subtract(a[:, :1], b[:, 0][None, :], out=move), out=move)
+        for h in range(1, q_rad.shape[2]):
+            np.abs(np.subtract(a[:, h][:, None], b[:, h][None, :], out=d), out=d)
+            move += d
+        np.copyto(move, np.inf, where=~ok[k - 1])
+        for f in range(n_f):
+            rows = np.flatnonzero(allowed[f, :, k])
+            reached = np.full(s, np.inf)
+            if rows.size and np.isfinite(cost[f]).any():
+                total = cost[f][None, :] + move[rows]
+                best = np.argmin(total, axis=1)
+                reached[rows] = total[np.arange(rows.size), best]
+                back[f, k, rows] = best
+            cost[f] = reached
+    return cost, back
+
+
+@njit(cache=True, nogil=True)
+def least_travel_costs_fused(q_rad, allowed, ok):
+    """:func:`least_travel_costs`, compiled: the same sums in the same order (so the same bits), but
+    only over the steps ``ok`` allows, a small share of the S^2 pairs, each step's travel worked out
+    once for all the sets."""
+    n_f, s, n_k = allowed.shape
+    m = q_rad.shape[2]
+    cost = np.empty((n_f, s))
+    for f in range(n_f):
+        for i in range(s):
+            cost[f, i] = 0.0 if allowed[f, i, 0] else np.inf
+    back = np.zeros((n_f, n_k, s), dtype=np.int64)
+    new = np.empty((n_f, s))
+    best = np.empty(n_f)
+    arg = np.empty(n_f, dtype=np.int64)
+    for k in range(1, n_k):
+        for i in range(s):
+            for f in range(n_f):
+                best[f] = np.inf
+                arg[f] = 0
+            for j in range(s):
+                if not ok[k - 1, i, j]:
+                    continue
+                move = abs(q_rad[i, k, 0] - q_rad[j, k - 1, 0])
+                for h in range(1, m):
+                    move += abs(q_rad[i, k, h] - q_rad[j, k - 1, h])
+                for f in range(n_f):
+                    total = cost[f, j] + move
+                    if total < best[f]:
+                        best[f] = total
+                        arg[f] = j
+            for f in range(n_f):
+                if allowed[f, i, k]:
+                    new[f, i] = best[f]
+                    back[f, k, i] = arg[f]
+                else:
+                    new[f, i] = np.inf
+        cost[:, :] = new
+    return cost, back

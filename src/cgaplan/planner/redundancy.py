@@ -44,10 +44,10 @@ from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
-from cgaplan.objective.continuity import steps_within_fused
+from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_fused
 # one definition each, at the objective's layer (records.py reports the travel): re-exported for plan.py and tests
 from cgaplan.objective.continuity import joint_travel, roughness  # noqa: F401
-from cgaplan.objective.kernel import shape_clearance_compiled
+from cgaplan.objective.kernel import FastEvaluator
 from cgaplan.planner.timing import RATIO_ROUNDING, limit_use_rule
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
@@ -150,8 +150,8 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
 def knot_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
     """Least clearance of configurations ``(S, N_k, M)``, each at its knot, as the objective counts it (every
     obstacle kind, self pairs): ``(S, N_k)`` (inf: no obstacle)."""
-    # the reference's formulas with the shape distances compiled (tested equal): thousands of samples
-    return reference.knot_clearance(problem, np.swapaxes(q_rad, 1, 2), shape_clearance_compiled)
+    # the fused evaluation's own knot clearances (tested equal to the reference's): thousands of samples
+    return FastEvaluator(problem)(np.swapaxes(q_rad, 1, 2)).knot_clearance
 
 
 def steps_within(q_rad: np.ndarray, max_step_rad) -> np.ndarray:
@@ -223,29 +223,9 @@ def least_travel_paths(q_rad: np.ndarray, allowed: np.ndarray, ok: np.ndarray) -
     >>> [p.tolist() for p in least_travel_paths(q, allowed, np.ones((1, 2, 2), dtype=bool))]
     [[0, 0], [0, 1]]
     """
-    n_f, s, n_k = allowed.shape
-    cost = np.where(allowed[:, :, 0], 0.0, np.inf)
-    back = np.zeros((n_f, n_k, s), dtype=np.int64)
-    move, d = np.empty((s, s)), np.empty((s, s))
-    for k in range(1, n_k):
-        # every node's L1 step from every node of the knot before, one joint at a time, no (S, S, M)
-        # temporary (joints added in order: bit for bit numpy's sum over them, up to 7 joints)
-        a, b = q_rad[:, k], q_rad[:, k - 1]
-        np.abs(np.subtract(a[:, :1], b[:, 0][None, :], out=move), out=move)
-        for h in range(1, q_rad.shape[2]):
-            np.abs(np.subtract(a[:, h][:, None], b[:, h][None, :], out=d), out=d)
-            move += d
-        np.copyto(move, np.inf, where=~ok[k - 1])
-        for f in range(n_f):
-            # only allowed nodes carry a path on (those not reached have an infinite cost): their rows only
-            rows = np.flatnonzero(allowed[f, :, k])
-            reached = np.full(s, np.inf)
-            if rows.size and np.isfinite(cost[f]).any():
-                total = cost[f][None, :] + move[rows]
-                best = np.argmin(total, axis=1)
-                reached[rows] = total[np.arange(rows.size), best]
-                back[f, k, rows] = best
-            cost[f] = reached
+    n_f = allowed.shape[0]
+    cost, back = least_travel_costs_fused(np.ascontiguousarray(q_rad, dtype=np.float64),
+                                          np.ascontiguousarray(allowed), np.ascontiguousarray(ok))
     out: list[np.ndarray | None] = []
     for f in range(n_f):
         end = int(np.argmin(cost[f]))
