@@ -10,18 +10,37 @@ the user that it is compiling while it does.
 
 Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluator`,
 specialised by the world's features) and the jump count when ``kernel`` is
-``numba``, the fused breeding when the breeder uses it, the branch extension
-when ``extend_rate > 0``, the compiled shape distances of the swept check when the world holds
-shapes other than spheres.  Their draws come from a generator of their own, so the
-run's random stream is untouched.
+``numba``, the compiled shape distances of the swept check when the world holds
+shapes other than spheres (:func:`main_share`); the fused breeding when the breeder
+uses it and the branch extension when ``extend_rate > 0`` (:func:`worker_share`).
+Their draws come from a generator of their own, so the run's random stream is untouched.
+
+Compiling in two processes: numba compiles one function at a time in a process
+(its compiler lock), so on a cold cache the moment compiling starts, :func:`warm_up`
+starts one worker process (:mod:`cgaplan.cga.compile_worker`) that makes the
+worker share's first calls, which only fills numba's on-disk cache, while this
+process compiles the main share; then it waits for the worker and makes the worker
+share's calls itself, which load from the cache.  A worker that fails, crashes or
+times out costs nothing but the time: this process then compiles its share itself.
+A warm cache starts no worker (nothing compiles); nor does ``NUMBA_DISABLE_JIT``,
+a machine without a core to spare (one core, or other processes keeping them busy),
+or ``CGAPLAN_COMPILE_WORKER=0`` (``1``: a worker whatever the load).
 """
 
 from __future__ import annotations
 
+import logging
+import os
+import pickle
+import subprocess
+import sys
+import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
+import numba
 import numpy as np
 from numba.core import event
 
@@ -35,14 +54,28 @@ from cgaplan.objective.objective import Objective
 # called with None when compiling starts, then with the seconds the warm-up took
 CompileNotice = Callable[[float | None], None]
 
+log = logging.getLogger(__name__)
+
+# the worker's time limit, counted from the end of this process's share: this long at least,
+# or WORKER_PATIENCE times what this process's share took
+WORKER_TIMEOUT_S = 60.0
+WORKER_PATIENCE = 3.0
+# the idle share of a core, beside the one this process compiles on, that a worker needs
+SPARE_CORE = 0.5
+IDLE_WINDOW_S = 0.1  # how long the idle cores are measured (on a cold cache only)
+
 
 @dataclass(frozen=True)
 class Warmup:
     """What preparing the kernels cost: ``seconds`` in all (compiling them, or loading them
-    from numba's cache), and whether any had to be compiled."""
+    from numba's cache), and whether any had to be compiled.  ``worker``: ``"none"`` (none
+    started), ``"used"`` (the worker share then loaded from the cache it filled), ``"failed"``
+    (it failed or timed out: this process compiled them) or ``"recompiled"`` (it ended well,
+    yet something of its share still compiled here)."""
 
     seconds: float
     compiled: bool
+    worker: str = "none"
 
 
 class CompileWatch(event.Listener):
@@ -70,25 +103,180 @@ class CompileWatch(event.Listener):
         event.unregister("numba:compile", self)
 
 
+def worker_command() -> list[str]:
+    """The worker process's command line; it reads the pickled ``(problem, config)`` on stdin."""
+    return [sys.executable, "-m", "cgaplan.cga.compile_worker"]
+
+
+def _worker_env() -> dict[str, str]:
+    env = dict(os.environ)
+    # the worker imports this very package and writes the same cache, however this process found them
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    cache_dir = str(getattr(numba.config, "CACHE_DIR", "") or "")
+    if cache_dir:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    return env
+
+
+class Worker:
+    """One worker process, fed ``payload`` on stdin; its output is kept, never shown."""
+
+    def __init__(self, command: list[str], payload: bytes):
+        self.rc: int | None = None
+        self.stderr = b""
+        self.error: str | None = None
+        self.thread: threading.Thread | None = None
+        try:
+            self.proc: subprocess.Popen[bytes] | None = subprocess.Popen(
+                command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                env=_worker_env(), close_fds=True)
+        except (OSError, ValueError, subprocess.SubprocessError) as exc:
+            self.proc, self.error = None, f"cannot start: {exc}"
+            return
+        # a thread feeds stdin and drains stderr, so that neither pipe can block this process
+        self.thread = threading.Thread(target=self._talk, args=(payload,), daemon=True,
+                                       name="cgaplan-compile-worker")
+        self.thread.start()
+
+    def _talk(self, payload: bytes) -> None:
+        assert self.proc is not None
+        try:
+            _, err = self.proc.communicate(payload)
+            self.stderr, self.rc = err or b"", self.proc.returncode
+        except Exception as exc:  # a broken pipe: the worker died early
+            self.error = f"{type(exc).__name__}: {exc}"
+
+    def wait(self, timeout: float) -> bool:
+        """Whether the worker ended well within ``timeout`` seconds; else it is ended."""
+        if self.proc is None or self.thread is None:
+            return False
+        self.thread.join(timeout)
+        if self.thread.is_alive():
+            self.error = f"timed out after {timeout:.0f} s"
+            self.stop()
+            self.thread.join(5.0)
+        ok = self.error is None and self.rc == 0
+        if not ok:
+            tail = self.stderr.decode(errors="replace").strip()[-2000:]
+            log.debug("compile worker failed (%s, rc %s): %s", self.error, self.rc, tail)
+        return ok
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _cpu_times() -> tuple[float, float] | None:
+    """(idle, total) jiffies of all cores since boot, from Linux's /proc/stat; None elsewhere."""
+    try:
+        with open("/proc/stat", encoding="ascii") as f:
+            fields = [float(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    if len(fields) < 5:
+        return None
+    # user nice system idle iowait irq softirq steal (guest time is inside user already)
+    return fields[3] + fields[4], sum(fields[:8])
+
+
+def _idle_cores(window_s: float = IDLE_WINDOW_S) -> float:
+    """How many cores no process is using now: measured over ``window_s`` on Linux, else what the
+    load average leaves."""
+    cores = _cores()
+    first = _cpu_times()
+    if first is not None:
+        time.sleep(window_s)
+        second = _cpu_times()
+        if second is not None and second[1] > first[1]:
+            return cores * (second[0] - first[0]) / (second[1] - first[1])
+    try:
+        return cores - os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return float(cores)
+
+
+def _worker_wanted() -> bool:
+    """``CGAPLAN_COMPILE_WORKER``: ``0`` never, ``1`` always (with the JIT on), else (``auto``)
+    when a core is to spare beside this process's: on a busy machine a worker only takes
+    time from this process."""
+    if numba.config.DISABLE_JIT:  # type: ignore[attr-defined]
+        return False
+    mode = os.environ.get("CGAPLAN_COMPILE_WORKER", "auto").strip().lower()
+    if mode in ("0", "no", "off", "false"):
+        return False
+    if mode in ("1", "yes", "on", "true"):
+        return True
+    # asked while this process waits (the moment compiling starts), so its own use is not counted
+    return _cores() >= 2 and _idle_cores() - 1.0 >= SPARE_CORE
+
+
 def warm_up(problem: Problem, config: PlannerConfig, notice: CompileNotice | None = None) -> Warmup:
     """Compile (or load) every kernel a run of ``config`` on ``problem`` calls; ``notice(None)``
     when compiling starts, ``notice(seconds)`` when it is over (only if something compiled)."""
     t0 = time.perf_counter()
-    with CompileWatch(notice) as watch:
-        _first_calls(problem, config)
+    workers: list[Worker] = []
+    outcome = "none"
+
+    def started(arg: float | None) -> None:
+        # compiling starts in this process's share: the cache is cold, hand the worker its share
+        if _worker_wanted() and not workers:
+            try:
+                workers.append(Worker(worker_command(), pickle.dumps((problem, config))))
+            except Exception as exc:  # never let the helper break the run
+                log.debug("compile worker not started: %s", exc)
+        if notice is not None:
+            notice(arg)
+
+    try:
+        with CompileWatch(started) as watch:
+            main_share(problem, config)
+            t_main = time.perf_counter() - t0
+            if workers:
+                ok = workers[0].wait(max(WORKER_TIMEOUT_S, WORKER_PATIENCE * t_main))
+                with CompileWatch() as rest:
+                    worker_share(problem, config)
+                outcome = "failed" if not ok else "recompiled" if rest.compiled else "used"
+            else:
+                worker_share(problem, config)
+    finally:
+        for w in workers:
+            w.stop()
     seconds = time.perf_counter() - t0
     if watch.compiled and notice is not None:
         notice(seconds)
-    return Warmup(seconds, watch.compiled)
+    return Warmup(seconds, watch.compiled, outcome)
 
 
-def _first_calls(problem: Problem, config: PlannerConfig) -> None:
-    """One call of each kernel the run will call, with the argument types it will pass."""
-    m, n_k = problem.n_joints, problem.n_knots
+def _population(problem: Problem) -> np.ndarray:
     lim = problem.limits
-    pop = np.broadcast_to(lim.mean(axis=1)[None, :, None], (2, m, n_k)).copy()
+    return np.broadcast_to(lim.mean(axis=1)[None, :, None], (2, problem.n_joints, problem.n_knots)).copy()
+
+
+def main_share(problem: Problem, config: PlannerConfig) -> None:
+    """The first calls this process makes while a worker makes :func:`worker_share`'s: the
+    evaluation, the jump count, and the shape distances (their folds are the evaluation's)."""
+    pop = _population(problem)
     if config.kernel == "numba":
         Objective(problem, config.objective.jump_penalty, config.kernel)(pop[:1])
+    if problem.search_shapes:
+        # the swept check and the redundancy stage measure the shapes with these
+        shape_clearance_compiled(problem, np.zeros((1, problem.robot.n_points, 3)))
+
+
+def worker_share(problem: Problem, config: PlannerConfig) -> None:
+    """The breeding's first calls: functions disjoint from :func:`main_share`'s, so that the
+    two processes never write the same function's cache index."""
+    m, n_k = problem.n_joints, problem.n_knots
+    lim = problem.limits
+    pop = _population(problem)
     breeder = make_breeder(problem, config)
     ops = config.operators
     dev = np.zeros((2, n_k))
@@ -98,6 +286,9 @@ def _first_calls(problem: Problem, config: PlannerConfig) -> None:
         breed_fused(pop, dev, dev, one, one + 1, one, draws, breeder.params, lim)
     if ops.extend_rate > 0:
         extend_branch(pop.copy(), dev, one, np.zeros(1))
-    if problem.search_shapes:
-        # the swept check and the redundancy stage measure the shapes with these
-        shape_clearance_compiled(problem, np.zeros((1, problem.robot.n_points, 3)))
+
+
+def _first_calls(problem: Problem, config: PlannerConfig) -> None:
+    """One call of each kernel the run will call, with the argument types it will pass."""
+    main_share(problem, config)
+    worker_share(problem, config)
