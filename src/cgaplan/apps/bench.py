@@ -17,7 +17,8 @@ against a baseline measured in the same run:
 (h) the checks of one solution (the certified swept clearance between knots and the
     rest of :meth:`~cgaplan.objective.objective.Objective.criteria`) against one evaluation;
 (i) a cold start: a whole ``solve`` process on a fresh numba cache (as after an install),
-    its compile time apart from its planning time, then the same process warm.
+    its compile time apart from its planning time and its CPU time (the compile worker's
+    included, :mod:`cgaplan.cga.warmup`), then the same process warm.
 
 (a) and (b) time the paper's 2R and PUMA and a six-joint PUMA on a pose task (the tool's
 orientation tracked, :data:`POSE_CASE`).
@@ -584,6 +585,12 @@ def bench_checks(plan: Plan) -> list[dict]:
     return rows
 
 
+def _children_cpu_s() -> float:
+    """User and system CPU seconds of this process's ended (and waited for) children."""
+    t = os.times()
+    return t.children_user + t.children_system
+
+
 # --- (i) a cold start --------------------------------------------------------------------------
 def bench_cold_start(threads: int | None = None, cases: tuple[str, ...] = COLD_CASES) -> list[dict]:
     """A whole ``solve`` process on an empty numba cache (a fresh install's first run), then the
@@ -596,11 +603,13 @@ def bench_cold_start(threads: int | None = None, cases: tuple[str, ...] = COLD_C
             row: dict = {"scenario": name}
             for run_label in ("cold", "warm"):
                 out = Path(tmp) / f"{run_label}.json"
-                t0 = time.perf_counter()
+                t0, cpu0 = time.perf_counter(), _children_cpu_s()
                 proc = subprocess.run(_solve_cmd(name, 0, threads) + ["--json", str(out)], env=env,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, check=False)
-                side: dict = {"process_s": time.perf_counter() - t0, "rc": proc.returncode,
-                              "announced": b"compiling kernels" in proc.stderr}
+                # cpu_s: the process and what it waited for (a cold start's compile worker, when the
+                # machine had a core to spare for it: then cpu_s exceeds process_s)
+                side: dict = {"process_s": time.perf_counter() - t0, "cpu_s": _children_cpu_s() - cpu0,
+                              "rc": proc.returncode, "announced": b"compiling kernels" in proc.stderr}
                 if out.exists():
                     data = json.loads(out.read_text(encoding="utf-8"))
                     side.update(compile_s=float(data.get("compile_time_s", 0.0)),
