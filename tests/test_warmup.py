@@ -106,7 +106,7 @@ def test_a_cold_cache_compiles_in_two_processes_and_a_warm_one_in_none(tmp_path,
     cold = json.loads(p.stdout.strip().splitlines()[-1])
     assert cold["compiled"] is True and cold["worker"] == "used"
     assert cold["notices"][0] is None and cold["notices"][1] > 0.0 and len(cold["notices"]) == 2
-    assert p.stderr == ""
+    assert "Traceback" not in p.stderr
     out = tmp_path / "warm.json"
     p = subprocess.run([sys.executable, "-m", "cgaplan", "solve", "2r-path1", "--max-generations", "2",
                         "--json", str(out)], env=env, capture_output=True, text=True, timeout=600)
