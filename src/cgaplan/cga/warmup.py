@@ -11,7 +11,7 @@ the user that it is compiling while it does.
 Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluator`,
 specialised by the world's features) and the jump count when ``kernel`` is
 ``numba``, the compiled shape distances of the swept check when the world holds
-shapes other than spheres (:func:`main_share`); the fused breeding when the breeder
+shapes other than spheres, the redundancy stage's kernels on a redundant task (:func:`main_share`); the fused breeding when the breeder
 uses it and the branch extension when ``extend_rate > 0`` (:func:`worker_share`).
 Their draws come from a generator of their own, so the run's random stream is untouched.
 
@@ -47,8 +47,9 @@ from numba.core import event
 from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch
 from cgaplan.cga.config import PlannerConfig
 from cgaplan.cga.offspring import make_breeder
-from cgaplan.model.problem import Problem
-from cgaplan.objective.kernel import shape_clearance_compiled
+from cgaplan.model.problem import Problem, is_redundant
+from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_fused
+from cgaplan.objective.kernel import FastEvaluator, shape_clearance_compiled
 from cgaplan.objective.objective import Objective
 
 # called with None when compiling starts, then with the seconds the warm-up took
@@ -267,8 +268,16 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
     if config.kernel == "numba":
         Objective(problem, config.objective.jump_penalty, config.kernel)(pop[:1])
     if problem.search_shapes:
-        # the swept check and the redundancy stage measure the shapes with these
+        # the swept check measures the shapes with these
         shape_clearance_compiled(problem, np.zeros((1, problem.robot.n_points, 3)))
+    if config.redundancy.use_spare_joints and is_redundant(problem):
+        # the redundancy stage: the evaluation's knot clearances (whatever the run's kernel), its
+        # step test and its least-travel programme, with the argument types it passes
+        if config.kernel != "numba":
+            FastEvaluator(problem)(pop[:1])
+        q = np.ascontiguousarray(np.swapaxes(pop, 1, 2))
+        ok = steps_within_fused(q, np.full(problem.n_joints, problem.max_joint_step))
+        least_travel_costs_fused(q, np.ones((1,) + q.shape[:2], dtype=np.bool_), ok)
 
 
 def worker_share(problem: Problem, config: PlannerConfig) -> None:
