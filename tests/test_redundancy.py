@@ -189,6 +189,18 @@ def test_solve_spends_spare_joints_only_on_redundant_tasks(seed_problems):
     best = max(s.criteria.dmin_all_m for s in res.solutions if s.criteria.valid)
     assert best >= max(cga_valid, default=-np.inf)
     assert res.selected.criteria.dmin_all_m >= best - res.config.redundancy.clearance_slack_m
+    # the report's table says the same as the plan: each solution's label, travel and place on the front
+    from cgaplan.outputs.report import solutions_table
+
+    html = solutions_table(res.solutions, res.front)
+    assert "<th>label</th>" in html and "<th>on the front</th>" in html
+    rows = html.split("<tbody>")[1].split("</tr>")[:-1]
+    assert len(rows) == len(res.solutions)
+    for k, (row, sol) in enumerate(zip(rows, res.solutions)):
+        cells = [c.rsplit("<td>", 1)[1] for c in row.split("</td>")[:-1]]
+        assert cells[1] == (sol.label or "–") and float(cells[2]) == pytest.approx(sol.joint_travel_rad, abs=5e-4)
+        assert cells[3] == ("yes" if k in res.front else "no")
+    assert "<th>label</th>" not in solutions_table([s for s in res.solutions if s.label is None])
 
 
 # --- axis tasks: the spin about the tool axis is the spare freedom (issues 9 and 10) ---------------------------

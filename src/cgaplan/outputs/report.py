@@ -148,17 +148,25 @@ def _fmt(v, f="{:.4f}") -> str:
     return "–" if v is None else f.format(v)
 
 
-def solutions_table(solutions: Sequence[Solution]) -> str:
+def solutions_table(solutions: Sequence[Solution], front: Sequence[int] = ()) -> str:
     """The distinct solutions of one run with the criteria of Tables 1–5, and every other one that
-    decides validity (jumps, the clearance swept between knots), so a reader sees why one is not valid."""
+    decides validity (jumps, the clearance swept between knots), so a reader sees why one is not valid.
+
+    Where a redundant task's front labelled some (``safest`` ... ``lightest``), also the label, the
+    joint travel and whether it is on the front of D_minAll against travel (``front``: indices into
+    ``solutions``, :attr:`~cgaplan.records.PlanResult.front`), as ``cgaplan solve`` prints them."""
     has_branch = any(s.branch for s in solutions)
-    header = ["solution"] + (["branch"] if has_branch else []) + [
+    has_front = any(s.label for s in solutions)
+    on = set(front)
+    header = ["solution"] + (["branch"] if has_branch else []) + (
+        ["label", "joint travel (rad)", "on the front"] if has_front else []) + [
         "selected", "F", "max deviation (mm)", "collision-free", "joint-limit feasible", "no jump",
         "D_minAll (m, eq. 10)", "sample point", "to centres (m)", "swept (m)", "valid"]
     rows, cls = [], []
     for k, s in enumerate(solutions, start=1):
         c = s.criteria
-        rows.append([k] + ([s.branch.label if s.branch else "–"] if has_branch else []) + [
+        rows.append([k] + ([s.branch.label if s.branch else "–"] if has_branch else []) + (
+            [s.label or "–", f"{s.joint_travel_rad:.3f}", "yes" if k - 1 in on else "no"] if has_front else []) + [
             "selected" if s.selected else "not selected", f"{c.fitness:.7f}",
             f"{c.max_deviation_m * 1e3:.4g}", "yes" if c.collision_free else f"no ({c.collisions} points)",
             "feasible" if c.within_limits else "not feasible",
@@ -194,7 +202,7 @@ def run_report_html(problem: Problem, plan: PlanResult, trajectory: Trajectory |
     ]
     title = f"{problem.name}: selected solution (seed {plan.seed})"
     body = (f"<h2>Run</h2>{table_html(['', ''], summary)}"
-            f"<h2>Distinct solutions (as Tables 1–5)</h2>{solutions_table(plan.solutions)}"
+            f"<h2>Distinct solutions (as Tables 1–5)</h2>{solutions_table(plan.solutions, plan.front)}"
             f"<h2>Selected motion</h2>{viewer_html('run')}"
             f"<h2>Figures</h2>{figures_html(figs)}")
     views = {"run": view_data(problem, sel.joint_path_rad, title)}
