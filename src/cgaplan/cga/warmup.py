@@ -11,8 +11,9 @@ the user that it is compiling while it does.
 Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluator`,
 specialised by the world's features) and the jump count when ``kernel`` is
 ``numba``, the compiled shape distances of the swept check when the world holds
-shapes other than spheres, the redundancy stage's kernels on a redundant task (:func:`main_share`); the fused breeding when the breeder
-uses it and the branch extension when ``extend_rate > 0`` (:func:`worker_share`).
+shapes other than spheres, the redundancy stage's kernels on a redundant task
+(:func:`main_share`); the fused breeding when the breeder uses it and the branch
+extension when ``extend_rate > 0`` (:func:`worker_share`).
 Their draws come from a generator of their own, so the run's random stream is untouched.
 
 Compiling in two processes: numba compiles one function at a time in a process
@@ -263,7 +264,8 @@ def _population(problem: Problem) -> np.ndarray:
 
 def main_share(problem: Problem, config: PlannerConfig) -> None:
     """The first calls this process makes while a worker makes :func:`worker_share`'s: the
-    evaluation, the jump count, and the shape distances (their folds are the evaluation's)."""
+    evaluation, the jump count, the shape distances (their folds are the evaluation's), and on a
+    redundant task the redundancy stage's kernels."""
     pop = _population(problem)
     if config.kernel == "numba":
         Objective(problem, config.objective.jump_penalty, config.kernel)(pop[:1])

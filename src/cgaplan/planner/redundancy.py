@@ -40,6 +40,7 @@ import numpy as np
 
 from cgaplan.cga.config import IslandsConfig, RedundancyConfig
 from cgaplan.cga.continuation import follow
+from cgaplan.cga.operators import curve_distance
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
@@ -265,9 +266,9 @@ def walk_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray, 
     NaN where a knot fell off the task.
 
     Two strands per seed, opposite ways along one null-space direction (random where the null
-    space has more than one), every knot stepping ``step_rad`` along its own null space (the
-    bases aligned along the knots) and projected back, ``n_steps`` times, each step along the
-    new null space's direction nearest the last one; every ``keep_every``-th step is kept.  A
+    space has more than one; the bases aligned along the knots), every knot stepping ``step_rad``
+    and projected back, ``n_steps`` times, each step along the last one's secant (the self-motion's
+    tangent to first order); every ``keep_every``-th step is kept.  A
     single step of any size from a seed (:func:`sample_self_motion`) reaches only part of a
     curved self-motion; a walk covers it evenly, so a thin safe stretch of it (a spin that only
     just clears two obstacles) is not missed.
@@ -320,22 +321,22 @@ def followed_seeds(problem: Problem, free: np.ndarray, fixed_rad: np.ndarray, n_
 
 
 def distinct_paths(paths_rad: np.ndarray, radius_rad: float) -> np.ndarray:
-    """The paths ``(P, N_k, M)`` kept in order when each must be ``radius_rad`` (mean joint difference) from
-    those kept before it.
+    """The paths ``(P, N_k, M)`` kept in order when each must be ``radius_rad`` from those kept before it
+    (:func:`cgaplan.cga.operators.curve_distance`, the niches' distance).
 
     >>> distinct_paths(np.array([[[0.0]], [[0.1]], [[1.0]]]), 0.3)[:, 0, 0].tolist()
     [0.0, 1.0]
     """
     kept: list[int] = []
     for i in range(len(paths_rad)):
-        if not kept or np.abs(paths_rad[kept] - paths_rad[i]).mean(axis=(1, 2)).min() >= radius_rad:
+        if not kept or curve_distance(paths_rad[i:i + 1], paths_rad[kept])[0].min() >= radius_rad:
             kept.append(i)
     return paths_rad[kept]
 
 
 def spread_paths(paths_rad: np.ndarray, n: int) -> np.ndarray:
-    """``n`` of the paths ``(P, N_k, M)``, each next the farthest (mean joint difference) from those picked,
-    from the first: branches before spins of one branch, which lie nearer one another.
+    """``n`` of the paths ``(P, N_k, M)``, each next the farthest (:func:`cgaplan.cga.operators.curve_distance`)
+    from those picked, from the first: branches before spins of one branch, which lie nearer one another.
 
     >>> spread_paths(np.array([[[0.0]], [[0.1]], [[1.0]], [[0.5]]]), 2)[:, 0, 0].tolist()
     [0.0, 1.0]
@@ -343,11 +344,11 @@ def spread_paths(paths_rad: np.ndarray, n: int) -> np.ndarray:
     if len(paths_rad) <= n:
         return paths_rad
     picked = [0]
-    gap = np.abs(paths_rad - paths_rad[0]).mean(axis=(1, 2))
+    gap = curve_distance(paths_rad, paths_rad[:1])[:, 0]
     while len(picked) < n:
         i = int(np.argmax(gap))
         picked.append(i)
-        gap = np.minimum(gap, np.abs(paths_rad - paths_rad[i]).mean(axis=(1, 2)))
+        gap = np.minimum(gap, curve_distance(paths_rad, paths_rad[i:i + 1])[:, 0])
     return paths_rad[picked]
 
 
@@ -362,8 +363,8 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
     ``n_samples`` parents among the samples so far, steps each by one null-space
     direction and one size (log-uniform, 0.02 to 1.5 rad) shared by its knots, and
     projects back; a quarter of the last round is random configurations (one per
-    strand) projected instead.  Walks along the self-motion from each distinct seed
-    (:func:`walk_self_motion`) are added.
+    strand) projected instead.  Walks along the self-motion from the ``walk_seeds`` most
+    spread seeds (:func:`spread_paths`, :func:`walk_self_motion`) are added.
     """
     n_k, m = problem.n_knots, problem.n_joints
     if follow_starts > 0:
