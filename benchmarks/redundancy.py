@@ -104,8 +104,9 @@ def fk_agreement_rows(n_configs: int = 50) -> list[str]:
     return out
 
 
-def planar_rows(seeds: int, max_generations: int) -> list[str]:
-    """One Markdown row per case: ratio to the oracle, travel, time, over the seeds."""
+def planar_rows(seeds: int, max_generations: int, walls: list[float] | None = None) -> list[str]:
+    """One Markdown row per case: ratio to the oracle, travel, time, over the seeds (each solve's
+    wall time also appended to ``walls``)."""
     config = make_config("default", max_generations=max_generations)
     rows = []
     for name, prob in cases().items():
@@ -124,11 +125,14 @@ def planar_rows(seeds: int, max_generations: int) -> list[str]:
         rows.append(f"| {name} | {oracle.dmin_all_m * 1e3:.1f} ± {oracle.resolution_m * 1e3:.1f} | {valid}/{seeds} | "
                     f"{' / '.join(f'{r:.1%}' for r in safest)} | {' / '.join(f'{r:.1%}' for r in ratio)} | {' / '.join(f'{t:.2f}' for t in travel)} | "
                     f"{joint_travel(oracle.joint_path_rad):.2f} | {statistics.median(wall):.2f} / {max(wall):.2f} |")
+        if walls is not None:
+            walls.extend(wall)
     return rows
 
 
-def axis_rows(seeds: int, max_generations: int, n_spin: int) -> list[str]:
-    """One Markdown row per PUMA axis case: the oracle, the fixed-spin optimum, the planner per seed."""
+def axis_rows(seeds: int, max_generations: int, n_spin: int, walls: list[float] | None = None) -> list[str]:
+    """One Markdown row per PUMA axis case: the oracle, the fixed-spin optimum, the planner per seed
+    (each solve's wall time also appended to ``walls``)."""
     config = make_config("default", max_generations=max_generations)
     rows = []
     for name, prob in axis_cases().items():
@@ -148,6 +152,8 @@ def axis_rows(seeds: int, max_generations: int, n_spin: int) -> list[str]:
                     f"{' / '.join(f'{r:.1%}' for r in safest)} | {' / '.join(f'{r:.1%}' for r in selected)} | "
                     f"{' / '.join(f'{t:.2f}' for t in travel)} | {joint_travel(oracle.joint_path_rad):.2f} | "
                     f"{statistics.median(wall):.2f} / {max(wall):.2f} |")
+        if walls is not None:
+            walls.extend(wall)
     return rows
 
 
@@ -168,15 +174,19 @@ def main() -> None:
     if args.only != "axis":
         print("| case | oracle D_minAll (mm) ± grid | valid | safest D_minAll / oracle per seed | selected D_minAll / oracle per seed | joint travel per seed (rad) | "
               "oracle path travel (rad) | solve s median / worst |\n|---|---|---|---|---|---|---|---|")
-        for r in planar_rows(args.seeds, args.max_generations):
+        walls: list[float] = []
+        for r in planar_rows(args.seeds, args.max_generations, walls):
             print(r, flush=True)
+        print(f"\nmedian solve {statistics.median(walls):.2f} s wall over {len(walls)} runs")
     if args.only != "planar":
         print(f"\nPUMA 560 axis tasks (bent torch, spin free), oracle spin grid {args.n_spin}:\n")
         print("| case | oracle best D_minAll (mm) | fixed-spin optimum (mm) ± | valid | safest D_minAll / oracle per seed | "
               "selected D_minAll / oracle per seed | joint travel per seed (rad) | oracle path travel (rad) | "
               "solve s median / worst |\n|---|---|---|---|---|---|---|---|---|")
-        for r in axis_rows(args.seeds, args.max_generations, args.n_spin):
+        walls = []
+        for r in axis_rows(args.seeds, args.max_generations, args.n_spin, walls):
             print(r, flush=True)
+        print(f"\nmedian solve {statistics.median(walls):.2f} s wall over {len(walls)} runs")
 
 
 if __name__ == "__main__":

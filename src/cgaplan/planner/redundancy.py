@@ -290,8 +290,10 @@ def walk_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray, 
         if not alive.size:
             break
         flat_q, flat_d = q.reshape(-1, m), direction.reshape(-1, m)
+        # after a short step along the tangent the projection converges in two or three iterations; a
+        # knot that needs more is at a limit or a singularity, where the strand ends anyway
         new_a, err = project_to_task(problem, flat_q[alive] + step_rad * flat_d[alive], knots[alive], free,
-                                     iterations=10, precision_m=0.1 * on_task)
+                                     iterations=5, precision_m=0.1 * on_task)
         on = err <= on_task
         # the secant of the step just taken is the self-motion's tangent to first order: no new basis
         turned = new_a - flat_q[alive]
