@@ -24,8 +24,8 @@ from cgaplan.cga.state import within_tolerance
 from cgaplan.cga.warmup import CompileNotice, warm_up
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
-from cgaplan.planner.timing import RATIO_ROUNDING, limit_use_rule
 from cgaplan.planner.redundancy import SELECTABLE, clearance_slack, is_redundant, joint_travel, redundancy_front, roughness
+from cgaplan.planner.timing import RATIO_ROUNDING, limit_use_rule
 from cgaplan.model.problem import Problem
 from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution, pareto_front
 

@@ -35,7 +35,7 @@ Limits are checked on the output, densely between knots and grid points
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Callable, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -590,7 +590,7 @@ def time_problem_path(problem: "Problem", joint_path_rad) -> Trajectory:
     return time_parametrise(q, **kwargs)
 
 
-def limit_use_rule(problem: "Problem"):
+def limit_use_rule(problem: "Problem") -> Callable[[np.ndarray], float] | None:
     """The largest share of its joint velocity and acceleration limits a joint path ``(N_k, M)`` uses on
     the timing the task fixes (knot times, or a tool speed along the path), checked densely as the
     trajectory is (:func:`time_problem_path`, the one check; above ``1 + RATIO_ROUNDING``: broken,
