@@ -319,10 +319,11 @@ def peak_speeds(prob, q):
     from cgaplan.planner.timing import time_problem_path
 
     traj = time_problem_path(prob, q)
-    return np.abs(traj.path(np.linspace(traj.time_s[0], traj.time_s[-1], 4000), 1)).max(axis=0)
+    return np.abs(traj.sample(np.linspace(traj.time_s[0], traj.time_s[-1], 4000))[1]).max(axis=0)
 
 
-def test_with_knot_times_and_velocity_limits_the_stage_offers_a_path_within_them():
+@pytest.mark.parametrize("timing", [{"update_rate_hz": 10.0}, {"tool_speed": 0.8}], ids=["knot-times", "tool-speed"])
+def test_with_knot_times_and_velocity_limits_the_stage_offers_a_path_within_them(timing):
     pytest.importorskip("scipy")  # the trajectory's check
     import dataclasses
 
@@ -331,17 +332,19 @@ def test_with_knot_times_and_velocity_limits_the_stage_offers_a_path_within_them
 
     base = line_case()
     assert knot_step_limits(base) is None  # no knot times
-    assert knot_step_limits(dataclasses.replace(base, update_rate_hz=10.0)) is None  # no limits
+    assert knot_step_limits(dataclasses.replace(base, **timing)) is None  # no limits
     seed = planar_3r_optimum(base, n_phi=24).joint_path_rad
     few = RedundancyConfig(self_motion_samples=64, ascent_iterations=3, smoothing_iterations=5)
-    loose = dataclasses.replace(base, update_rate_hz=10.0, velocity_limits=(50.0,) * 3)
+    loose = dataclasses.replace(base, velocity_limits=(50.0,) * 3, **timing)
     free = {f.label: f for f in redundancy_front(loose, seed[None], np.random.default_rng(0), few)}
     assert "within-limits" in free  # limits nothing comes near: the smoothest itself keeps them
     # the end link, a spare joint, held to half the speed the smoothest path gives it; the others twice theirs
     peaks = peak_speeds(loose, free["smoothest"].joint_path_rad)
     limits = peaks * np.array([2.0, 2.0, 0.5])
-    timed = dataclasses.replace(base, update_rate_hz=10.0, velocity_limits=tuple(limits))
-    np.testing.assert_allclose(knot_step_limits(timed), np.minimum(limits / 10.0, base.max_joint_step))
+    timed = dataclasses.replace(base, velocity_limits=tuple(limits), **timing)
+    # the shortest knot interval: the knot times', or the desired path's at the tool speed (its knots even here)
+    interval = 0.1 if "update_rate_hz" in timing else np.linalg.norm(np.diff(base.desired, axis=0), axis=1).min() / 0.8
+    np.testing.assert_allclose(knot_step_limits(timed), np.minimum(limits * interval, base.max_joint_step))
     front = {f.label: f for f in redundancy_front(timed, seed[None], np.random.default_rng(0), few)}
     assert not time_problem_path(timed, front["smoothest"].joint_path_rad).limits_hold
     q = front["within-limits"].joint_path_rad

@@ -49,7 +49,7 @@ from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_
 # one definition each, at the objective's layer (records.py reports the travel): re-exported for plan.py and tests
 from cgaplan.objective.continuity import joint_travel, roughness  # noqa: F401
 from cgaplan.objective.kernel import FastEvaluator
-from cgaplan.planner.timing import RATIO_ROUNDING, limit_use_rule
+from cgaplan.planner.timing import RATIO_ROUNDING, arc_length_m, limit_use_rule
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
 # the labels of the stage's paths that the selection weighs (the rest of the front lies below its slack)
@@ -169,23 +169,33 @@ def steps_within(q_rad: np.ndarray, max_step_rad) -> np.ndarray:
 
 
 def knot_step_limits(problem: Problem) -> np.ndarray | None:
-    """Per joint, the most it may move from knot to knot where the knot times are known and joint
-    velocity limits given: the velocity limit times the knot interval, at most ``max_joint_step``
-    (rad, (M,)); None otherwise.  A path within them keeps the velocity limits at the knots'
-    differences (the timed spline between them may still peak higher: the trajectory's check is
-    the word on it).
+    """Per joint, the most it may move from knot to knot where joint velocity limits are given and the
+    task fixes the knots' times: the velocity limit times the shortest knot interval, at most
+    ``max_joint_step`` (rad, (M,)); None otherwise.  The intervals are the knot times', or, with a tool
+    speed, the desired path's arc length at that speed (the timing's ramps at the ends only lengthen
+    them).  A path within them keeps the velocity limits at the knots' differences (the timed
+    spline between them may still peak higher: the trajectory's check is the word on it).
 
     >>> from cgaplan.model.robot import planar_2r
     >>> p = Problem("p", planar_2r(), np.zeros((3, 3)), (0, 1), np.zeros((0, 3)), [], update_rate_hz=10.0,
     ...             velocity_limits=(1.0, 20.0), max_joint_step=0.5)
     >>> knot_step_limits(p).tolist()
     [0.1, 0.5]
+    >>> line = np.array([[0.5, 0.0, 0.0], [0.5, 0.02, 0.0], [0.5, 0.05, 0.0]])   # knots 20 and 30 mm apart
+    >>> knot_step_limits(Problem("p", planar_2r(), line, (0, 1), np.zeros((0, 3)), [], tool_speed=0.1,
+    ...                          velocity_limits=(1.0, 20.0), max_joint_step=0.5)).round(12).tolist()
+    [0.2, 0.5]
     """
-    times = problem.times()
-    if times is None or problem.velocity_limits is None or len(times) < 2:
+    if problem.velocity_limits is None or problem.n_knots < 2:
         return None
-    return np.minimum(np.asarray(problem.velocity_limits, dtype=float) * float(np.diff(times).min()),
-                      problem.max_joint_step)
+    times = problem.times()
+    if times is not None:
+        interval = float(np.diff(times).min())
+    elif problem.tool_speed is not None:
+        interval = float(np.diff(arc_length_m(problem.desired)).min()) / problem.tool_speed
+    else:
+        return None
+    return np.minimum(np.asarray(problem.velocity_limits, dtype=float) * interval, problem.max_joint_step)
 
 
 def maxmin_nodes(value_m: np.ndarray, ok: np.ndarray) -> tuple[float, np.ndarray]:
@@ -484,7 +494,8 @@ def within_limits_path(problem: Problem, samples: SelfMotionSamples, free: np.nd
                        smoothing_iterations: int, tries: int = 3) -> np.ndarray | None:
     """The least-travel path through the samples at or above ``floor_m`` whose timed trajectory keeps
     the joint velocity and acceleration limits, found through :func:`knot_step_limits`; None where
-    the knot times or the velocity limits are unknown, or no sampled path is found to keep them.
+    the knots' times (knot times or a tool speed) or the velocity limits are unknown, or no sampled
+    path is found to keep them.
 
     Steps within the velocity limits at the knots are not enough: the timed spline starts and ends
     at rest and peaks between knots.  Where it still breaks the limits (the trajectory's own check,
