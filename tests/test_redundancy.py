@@ -337,7 +337,7 @@ def test_with_knot_times_and_velocity_limits_the_stage_offers_a_path_within_them
     few = RedundancyConfig(self_motion_samples=64, ascent_iterations=3, smoothing_iterations=5)
     loose = dataclasses.replace(base, velocity_limits=(50.0,) * 3, **timing)
     free = {f.label: f for f in redundancy_front(loose, seed[None], np.random.default_rng(0), few)}
-    assert "within-limits" in free  # limits nothing comes near: the smoothest itself keeps them
+    assert "within-limits" not in free  # limits nothing comes near: the smoothest keeps them, no other is needed
     # the end link, a spare joint, held to half the speed the smoothest path gives it; the others twice theirs
     peaks = peak_speeds(loose, free["smoothest"].joint_path_rad)
     limits = peaks * np.array([2.0, 2.0, 0.5])

@@ -491,7 +491,7 @@ def smooth(problem: Problem, q_rad: np.ndarray, free: np.ndarray, floor_m: float
 
 
 def within_limits_path(problem: Problem, samples: SelfMotionSamples, free: np.ndarray, floor_m: float,
-                       smoothing_iterations: int, tries: int = 3) -> np.ndarray | None:
+                       smoothing_iterations: int, smoothest_rad: np.ndarray, tries: int = 3) -> np.ndarray | None:
     """The least-travel path through the samples at or above ``floor_m`` whose timed trajectory keeps
     the joint velocity and acceleration limits, found through :func:`knot_step_limits`; None where
     the knots' times (knot times or a tool speed) or the velocity limits are unknown, or no sampled
@@ -501,20 +501,28 @@ def within_limits_path(problem: Problem, samples: SelfMotionSamples, free: np.nd
     at rest and peaks between knots.  Where it still breaks the limits (the trajectory's own check,
     :func:`cgaplan.planner.timing.limit_use_rule`), the step limits shrink by the share it uses and
     the programme runs again, up to ``tries`` times; a path is given only once it keeps them.  (The
-    knot steps alone where scipy, which the check needs, is missing.)"""
+    knot steps alone where scipy, which the check needs, is missing.)  None too where the smoothest
+    path ``smoothest_rad`` keeps them already: it travels no more than any path this would find."""
     limits = knot_step_limits(problem)
     if limits is None:
         return None
     use = limit_use_rule(problem)
+
+    def keeps(q: np.ndarray) -> bool:
+        return (use(q) if use is not None else float((np.abs(np.diff(q, axis=0)) / limits).max())) \
+            <= 1.0 + RATIO_ROUNDING
+
+    if keeps(smoothest_rad):
+        return None
     knots = np.arange(problem.n_knots)
     for _ in range(tries):
         nodes = least_travel_nodes(samples.q_rad, samples.clearance_m >= floor_m, steps_within(samples.q_rad, limits))
         if nodes is None:
             return None
         found = smooth(problem, samples.q_rad[nodes, knots], free, floor_m, smoothing_iterations, limits)
-        ratio = 1.0 if use is None else use(found)  # without scipy, the knot steps are all it can check
-        if ratio <= 1.0 + RATIO_ROUNDING:
+        if use is None or keeps(found):  # without scipy, the knot steps (kept by construction) are all it checks
             return found
+        ratio = use(found)
         if not np.isfinite(ratio):
             return None
         limits = limits / ratio
@@ -577,7 +585,7 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     paths = [("safest", safest), ("smoothest", smoothest)]
     # where knot times and velocity limits are known: the least-travel path within the slack whose knot
     # steps keep them, for the selection's order (3) (the smoothest may not; none may, then none is given)
-    timed = within_limits_path(problem, samples, free, floor_m, config.smoothing_iterations)
+    timed = within_limits_path(problem, samples, free, floor_m, config.smoothing_iterations, smoothest)
     if timed is not None:
         paths.append(("within-limits", timed))
     # the front below the slack: the samples and their step graph are drawn already, so each floor
