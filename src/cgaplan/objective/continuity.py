@@ -1,4 +1,5 @@
-"""Continuity of a joint path: knot-to-knot steps that no joint can follow; its joint travel and roughness.
+"""Continuity of a joint path: knot-to-knot steps that no joint can follow; its joint travel and roughness; the
+redundancy stage's step test and least-travel programme over sampled nodes (numpy references, compiled twins).
 
 A step is the difference of the angles the robot is commanded at two
 consecutive knots, never the wrapped one: a joint with a range beyond 2 pi
