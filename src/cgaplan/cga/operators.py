@@ -385,3 +385,18 @@ def curve_distance(pop: np.ndarray, ref: np.ndarray) -> np.ndarray:
     ``pop`` is ``(n, M, K)``, ``ref`` is ``(r, M, K)``; the result is ``(n, r)`` radians.
     """
     return np.abs(pop[:, None] - ref[None]).mean(axis=(2, 3))
+
+
+def distinct(curves, radius: float) -> list[int]:
+    """Indices of the curves (a sequence of equal-shaped arrays) kept in order when each must be
+    ``radius`` away (:func:`curve_distance`) from those kept before it.
+
+    >>> distinct(np.array([[[0.0]], [[0.1]], [[1.0]]]), 0.3)
+    [0, 2]
+    """
+    kept: list[int] = []
+    for i, c in enumerate(curves):
+        if kept and (curve_distance(c[None], np.stack([curves[k] for k in kept]))[0] < radius).any():
+            continue
+        kept.append(i)
+    return kept

@@ -19,13 +19,13 @@ import numpy as np
 from cgaplan.cga import CGA, PlannerConfig
 from cgaplan.cga.config import RedundancyConfig
 from cgaplan.cga.engine import History as EngineHistory
-from cgaplan.cga.operators import curve_distance
+from cgaplan.cga.operators import distinct
 from cgaplan.cga.state import within_tolerance
 from cgaplan.cga.warmup import CompileNotice, warm_up
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
 from cgaplan.planner.redundancy import SELECTABLE, clearance_slack, is_redundant, joint_travel, redundancy_front, roughness
-from cgaplan.planner.timing import RATIO_ROUNDING, limit_use_rule
+from cgaplan.planner.timing import keeps_limits, limit_use_rule
 from cgaplan.model.problem import Problem
 from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution, pareto_front
 
@@ -36,16 +36,6 @@ def assess(problem: Problem, joint_path_rad: np.ndarray, found_generation: int =
     q = np.asarray(joint_path_rad, dtype=float)
     c = Objective(problem, jump_penalty, backend="numpy").criteria(np.ascontiguousarray(q.T))  # (M, N_k) curves
     return Solution(q, c, found_generation)
-
-
-def distinct(curves: list[np.ndarray], radius: float) -> list[int]:
-    """Indices of the curves kept when each must be ``radius`` away from those kept before it."""
-    kept: list[int] = []
-    for i, c in enumerate(curves):
-        if kept and (curve_distance(c[None], np.stack([curves[k] for k in kept]))[0] < radius).any():
-            continue
-        kept.append(i)
-    return kept
 
 
 def try_polish(problem: Problem, sol: Solution, config: PlannerConfig) -> Solution:
@@ -169,9 +159,11 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
     sols = near or [max(sols, key=lambda s: s.criteria.fitness)]
     valid = [s for s in sols if s.criteria.valid]
     if valid:
-        use = limit_use_rule(problem) if spare else None
-        chosen = (choose(valid, config.redundancy, None if use is None else lambda q: use(q) <= 1.0 + RATIO_ROUNDING)
-                  if spare else choose(valid))
+        if spare:
+            use = limit_use_rule(problem)
+            chosen = choose(valid, config.redundancy, None if use is None else lambda q: keeps_limits(use(q)))
+        else:
+            chosen = choose(valid)
     else:
         chosen = max(sols, key=lambda s: s.criteria.fitness)
     # most useful first: valid ones by clearance, then the rest by fitness

@@ -40,7 +40,7 @@ import numpy as np
 
 from cgaplan.cga.config import IslandsConfig, RedundancyConfig
 from cgaplan.cga.continuation import follow
-from cgaplan.cga.operators import curve_distance
+from cgaplan.cga.operators import curve_distance, distinct
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
@@ -49,7 +49,7 @@ from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_
 # one definition each, at the objective's layer (records.py reports the travel): re-exported for plan.py and tests
 from cgaplan.objective.continuity import joint_travel, roughness  # noqa: F401
 from cgaplan.objective.kernel import FastEvaluator
-from cgaplan.planner.timing import RATIO_ROUNDING, arc_length_m, limit_use_rule
+from cgaplan.planner.timing import arc_length_m, keeps_limits, limit_use_rule
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
 # the labels of the stage's paths that the selection weighs (the rest of the front lies below its slack)
@@ -146,6 +146,12 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
         err[active[better]] = new_err[better]
         lam[active] = np.clip(np.where(better, lam[active] * 0.3, lam[active] * 10.0), 1e-9, 1e3)
     return q, err
+
+
+def on_task_m(problem: Problem) -> float:
+    """The E(i) at most which a configuration counts as on the task here: a thousandth of the
+    tolerance, so that what the stage moves along is the task itself, not the tolerance band."""
+    return problem.tolerance * 1e-3
 
 
 def knot_clearance(problem: Problem, q_rad: np.ndarray) -> np.ndarray:
@@ -294,7 +300,7 @@ def walk_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray, 
     z = np.repeat(z, 2, axis=0) * np.tile([1.0, -1.0], len(seeds_rad))[:, None]
     direction = np.einsum("sknd,sd->skn", basis, z)
     out = []
-    on_task = problem.tolerance * 1e-3  # as the samples' (sample_self_motion)
+    on_task = on_task_m(problem)
     for j in range(n_steps):
         alive = np.flatnonzero(~np.isnan(q).any(axis=-1).ravel())  # a knot off the task stays off: not projected
         if not alive.size:
@@ -332,20 +338,6 @@ def followed_seeds(problem: Problem, free: np.ndarray, fixed_rad: np.ndarray, n_
     return np.swapaxes(f.joint_path_rad[f.knots_followed == problem.n_knots], 1, 2)
 
 
-def distinct_paths(paths_rad: np.ndarray, radius_rad: float) -> np.ndarray:
-    """The paths ``(P, N_k, M)`` kept in order when each must be ``radius_rad`` from those kept before it
-    (:func:`cgaplan.cga.operators.curve_distance`, the niches' distance).
-
-    >>> distinct_paths(np.array([[[0.0]], [[0.1]], [[1.0]]]), 0.3)[:, 0, 0].tolist()
-    [0.0, 1.0]
-    """
-    kept: list[int] = []
-    for i in range(len(paths_rad)):
-        if not kept or curve_distance(paths_rad[i:i + 1], paths_rad[kept])[0].min() >= radius_rad:
-            kept.append(i)
-    return paths_rad[kept]
-
-
 def spread_paths(paths_rad: np.ndarray, n: int) -> np.ndarray:
     """``n`` of the paths ``(P, N_k, M)``, each next the farthest (:func:`cgaplan.cga.operators.curve_distance`)
     from those picked, from the first: branches before spins of one branch, which lie nearer one another.
@@ -381,7 +373,8 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
     n_k, m = problem.n_knots, problem.n_joints
     if follow_starts > 0:
         extra = followed_seeds(problem, free, seeds_rad[0, 0], follow_starts, rng)
-        seeds_rad = distinct_paths(np.concatenate([seeds_rad, extra]), WALK_DISTINCT_RAD)
+        pooled = np.concatenate([seeds_rad, extra])
+        seeds_rad = pooled[distinct(pooled, WALK_DISTINCT_RAD)]
     knots = np.tile(np.arange(n_k), n_samples)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     # the seeds are nodes too, so on the task first: a CGA path may lie off it (a clearance below the safety
@@ -389,7 +382,7 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
     # carry a clearance no path on the task has
     on, err = project_to_task(problem, seeds_rad.reshape(-1, m), np.tile(np.arange(n_k), len(seeds_rad)), free)
     on = on.reshape(seeds_rad.shape)
-    on[err.reshape(seeds_rad.shape[:2]) > problem.tolerance * 1e-3] = np.nan
+    on[err.reshape(seeds_rad.shape[:2]) > on_task_m(problem)] = np.nan
     pool: list[np.ndarray] = [on]
     for r in range(rounds):
         have = np.concatenate(pool)
@@ -410,7 +403,7 @@ def sample_self_motion(problem: Problem, seeds_rad: np.ndarray, free: np.ndarray
         q = q.reshape(n_samples, n_k, m)
         err = err.reshape(n_samples, n_k)
         # a sample off the task at some knot is kept for the others
-        q[err > problem.tolerance * 1e-3] = np.nan
+        q[err > on_task_m(problem)] = np.nan
         pool.append(q)
     if walk_steps > 0:
         whole = on[~np.isnan(on).any(axis=(1, 2))]
@@ -440,7 +433,7 @@ def null_space_move(problem: Problem, q_rad: np.ndarray, direction: np.ndarray, 
     move = np.einsum("knd,kmd,km->kn", basis, basis, direction)
     trial, err = project_to_task(problem, q_rad + move, knots, free, iterations=10)
     c = knot_clearance(problem, trial[None])[0]
-    keep = (err <= problem.tolerance * 1e-3) & (c >= floor_m)
+    keep = (err <= on_task_m(problem)) & (c >= floor_m)
     out = np.where(keep[:, None], trial, q_rad)
     for _ in range(len(out)):  # undo moves that break the step limit until none does
         bad = (np.abs(np.diff(out, axis=0)) > max_step_rad).any(axis=1)
@@ -509,8 +502,7 @@ def within_limits_path(problem: Problem, samples: SelfMotionSamples, free: np.nd
     use = limit_use_rule(problem)
 
     def keeps(q: np.ndarray) -> bool:
-        return (use(q) if use is not None else float((np.abs(np.diff(q, axis=0)) / limits).max())) \
-            <= 1.0 + RATIO_ROUNDING
+        return keeps_limits(use(q) if use is not None else float((np.abs(np.diff(q, axis=0)) / limits).max()))
 
     if keeps(smoothest_rad):
         return None

@@ -58,6 +58,16 @@ CHECK_SAMPLES = 16
 # a ratio of exactly 1), not a limit broken.
 RATIO_ROUNDING = 1e-9
 
+
+def keeps_limits(ratio: float) -> bool:
+    """Whether a limit use ``ratio`` (the share of a limit used) keeps the limit: at most 1, up to
+    :data:`RATIO_ROUNDING`.
+
+    >>> keeps_limits(1.0 + 1e-12), keeps_limits(1.001)
+    (True, False)
+    """
+    return ratio <= 1.0 + RATIO_ROUNDING
+
 # TOPP-RA grid: at least this many intervals, and at least GRID_PER_KNOT per knot
 # interval, evenly spaced so that the knots are grid points.  toppra holds the
 # constraints at grid points with a constant path acceleration between; the
@@ -345,7 +355,7 @@ def _assemble(method: Method, path: CubicSpline, law: TimeLaw, knot_s: np.ndarra
     return Trajectory(
         time_s=t_k, positions_rad=path(knot_s), velocities_rad_s=qd_k, accelerations_rad_s2=qdd_k,
         duration_s=float(t_k[-1] - t_k[0]), method=method,
-        limits_hold=worst is None or worst.ratio <= 1.0 + RATIO_ROUNDING, worst=worst,
+        limits_hold=worst is None or keeps_limits(worst.ratio), worst=worst,
         velocity_limits_rad_s=velocity_limits, acceleration_limits_rad_s2=acceleration_limits,
         max_chord_deviation_rad=chord_deviation_rad(path), path=path, law=law)
 
@@ -593,7 +603,7 @@ def time_problem_path(problem: "Problem", joint_path_rad) -> Trajectory:
 def limit_use_rule(problem: "Problem") -> Callable[[np.ndarray], float] | None:
     """The largest share of its joint velocity and acceleration limits a joint path ``(N_k, M)`` uses on
     the timing the task fixes (knot times, or a tool speed along the path), checked densely as the
-    trajectory is (:func:`time_problem_path`, the one check; above ``1 + RATIO_ROUNDING``: broken,
+    trajectory is (:func:`time_problem_path`, the one check; :func:`keeps_limits` tells a kept one,
     inf: it cannot be timed so).
 
     None where that is not a question: no limits given; no timing, or the time-optimal one (which
