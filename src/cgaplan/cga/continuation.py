@@ -18,6 +18,7 @@ holds the last knot followed, which the GA then repairs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -25,11 +26,14 @@ import numpy as np
 from cgaplan.cga.offspring import START_WIDTH_KNOTS
 from cgaplan.cga.operators import restore_start
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
+from cgaplan.model.dls_kernel import ConvergeArrays, converge_rows
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import into_limits
+from cgaplan.objective.threads import run_chunks
 
 FIRST_ITERATIONS = 60  # knot 0 starts anywhere in the limits
 NEXT_ITERATIONS = 8  # a later knot starts within a step of its solution
+THREAD_ROWS = 64  # the compiled loop splits its rows over the kernel threads from this many on
 BATCH_ROWS = 256  # joint vectors refined at once between the knots followed in turn (bounds the memory)
 STRIDE = 4  # knots followed in turn are this far apart; those between are refined all at once
 SEED_PRECISION_FRACTION = 1e-6  # what seeding asks: 1 um for a tolerance of 1 mm
@@ -56,15 +60,18 @@ def limited_step(q: np.ndarray, jac: np.ndarray, r: np.ndarray, damping: np.ndar
 
 
 def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_m: float,
-             within_limits: bool = True) -> tuple[np.ndarray, np.ndarray]:
+             within_limits: bool = True, compiled: ConvergeArrays | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Joint vectors ``q`` (n, M) refined onto the task at ``knots`` (one, or one each):
     ``(q, converged (n,))``.
 
-    Each row takes damped least-squares steps and keeps a step only when it lowers the
+    Each row takes damped least-squares steps (the task Jacobian in closed form,
+    :func:`cgaplan.model.dls.analytic_jacobian`) and keeps a step only when it lowers the
     residual's L1 norm (its lambda falls after a kept step and rises after a refused
     one), until that norm is at most ``precision_m`` or the ``iterations`` are spent.
     ``within_limits``: the steps are kept inside the joint limits (:func:`limited_step`,
-    then clipped); otherwise they are free.
+    then clipped); otherwise they are free.  ``compiled``: the problem's arrays for the
+    compiled twin of this loop (:mod:`cgaplan.model.dls_kernel`, equal to rounding), which
+    runs it row by row over the kernel threads; None: this numpy reference.
 
     >>> from cgaplan.model.robot import planar_2r
     >>> p = Problem("p", planar_2r(), np.array([[0.5, 0.5, 0.0]]), (0, 1), np.zeros((0, 3)), [])
@@ -76,7 +83,9 @@ def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_
     lo, hi = (problem.limits[:, 0], problem.limits[:, 1]) if within_limits else (-free, free)
     q = np.clip(np.array(q, dtype=float), lo, hi)
     knots = np.broadcast_to(np.asarray(knots), (len(q),))
-    r, jac = residual_and_jacobian(problem, q, knots)
+    if compiled is not None:
+        return _converge_compiled(compiled, q, knots, iterations, precision_m, lo, hi)
+    r, jac = residual_and_jacobian(problem, q, knots, analytic=True)
     err = np.abs(r).sum(axis=-1)
     lam = np.full(len(q), DAMPING_START)
     for _ in range(iterations):
@@ -85,12 +94,25 @@ def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_
             break
         step = limited_step(q[active], jac[active], r[active], lam[active], lo, hi)
         trial = np.clip(q[active] + step, lo, hi)
-        r_t, jac_t = residual_and_jacobian(problem, trial, knots[active])
+        r_t, jac_t = residual_and_jacobian(problem, trial, knots[active], analytic=True)
         err_t = np.abs(r_t).sum(axis=-1)
         better = err_t < err[active]
         kept = active[better]
         q[kept], r[kept], jac[kept], err[kept] = trial[better], r_t[better], jac_t[better], err_t[better]
         lam[active] = np.clip(np.where(better, lam[active] * 0.3, lam[active] * 10.0), *DAMPING_RANGE)
+    return q, err <= precision_m
+
+
+def _converge_compiled(a: ConvergeArrays, q: np.ndarray, knots: np.ndarray, iterations: int, precision_m: float,
+                       lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    q = np.ascontiguousarray(q)
+    err = np.empty(len(q))
+    # a few rows cost less than handing a chunk to another thread (tens of microseconds)
+    run = run_chunks if len(q) >= THREAD_ROWS else lambda kernel, n, *args: kernel(0, n, *args)
+    run(converge_rows, len(q), q, np.ascontiguousarray(knots, dtype=np.int64), int(iterations),
+               float(precision_m), np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
+               DAMPING_START, DAMPING_RANGE[0], DAMPING_RANGE[1], a.consts, a.offsets,
+               a.tool_end, a.task_idx, a.desired, a.kind, a.rotations, a.axes, a.basis, a.scale, a.n_rows, err)
     return q, err <= precision_m
 
 
@@ -122,7 +144,8 @@ def first_failure(ok: np.ndarray) -> np.ndarray:
 
 def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, stride: int = STRIDE,
            precision_m: float | None = None, first_iterations: int = FIRST_ITERATIONS,
-           next_iterations: int = NEXT_ITERATIONS) -> Followed:
+           next_iterations: int = NEXT_ITERATIONS, kernel: str = "numba",
+           compiled: ConvergeArrays | None = None) -> Followed:
     """Chained IK from joint vectors ``q_start`` (n, M), up to the first knot that does not
     converge or that steps more than ``max_joint_step_rad`` in some joint from the one before.
 
@@ -135,12 +158,19 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
     turn fails, the path stops at the one before it, up to ``stride - 1`` knots earlier than
     following every knot would (the GA carries it on from there).  A knot is on the task when
     its residual's L1 norm is at most ``precision_m`` (default: :data:`PRECISION_FRACTION` of
-    the tolerance).
+    the tolerance).  ``kernel``: ``"numba"`` converges with the compiled loop (on the
+    problem's arrays ``compiled``, built here if not given), ``"numpy"`` with its reference
+    (:func:`converge`).
     """
+    if kernel != "numba":
+        compiled = None
+    elif compiled is None:
+        compiled = ConvergeArrays(problem)
     n, m = q_start.shape
     n_k, lim = problem.n_knots, problem.limits
     precision_m = PRECISION_FRACTION * problem.tolerance if precision_m is None else precision_m
-    free, ok = converge(problem, q_start, 0, first_iterations, precision_m, within_limits=False)
+    free, ok = converge(problem, q_start, 0, first_iterations, precision_m, within_limits=False,
+                        compiled=compiled)
     prev = into_limits(free, lim)
     ok &= ((prev >= lim[:, 0]) & (prev <= lim[:, 1])).all(axis=-1)
     coarse = stride_knots(n_k, stride)
@@ -154,7 +184,7 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
         gap = coarse[j] - coarse[j - 1]
         ratio = gap / (coarse[j - 1] - coarse[j - 2]) if j > 1 else 0.0  # the last gap may be shorter
         guess = prev[alive] + ratio * (prev[alive] - before[alive])
-        q_j, converged = converge(problem, guess, int(coarse[j]), next_iterations, precision_m)
+        q_j, converged = converge(problem, guess, int(coarse[j]), next_iterations, precision_m, compiled=compiled)
         good = converged & (np.abs(q_j - prev[alive]).max(axis=-1) <= gap * max_joint_step_rad)
         alive = alive[good]
         before[alive] = prev[alive]
@@ -169,10 +199,13 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
     on = (np.arange(n_k) <= last[:, None]) & ok[:, None]
     between = on & ~np.isin(np.arange(n_k), coarse)
     rows, knots = np.nonzero(between)
-    # in batches: each row's FK carries 2M + 1 tool frames, far more than a knot of an individual
-    for first in range(0, rows.size, BATCH_ROWS):
-        r_p, k_p = rows[first:first + BATCH_ROWS], knots[first:first + BATCH_ROWS]
-        q_b, converged_b = converge(problem, path[r_p, :, k_p], k_p, next_iterations, precision_m)
+    # the reference in batches (its arrays of frames and Jacobians grow with the rows); the compiled
+    # loop keeps one row's scratch at a time, so it takes them all at once
+    batch = BATCH_ROWS if compiled is None else max(rows.size, 1)
+    for first in range(0, rows.size, batch):
+        r_p, k_p = rows[first:first + batch], knots[first:first + batch]
+        q_b, converged_b = converge(problem, path[r_p, :, k_p], k_p, next_iterations, precision_m,
+                                    compiled=compiled)
         path[r_p, :, k_p] = q_b
         on[r_p[~converged_b], k_p[~converged_b]] = False
     on[:, 1:] &= np.abs(np.diff(path, axis=2)).max(axis=1) <= max_joint_step_rad
@@ -188,6 +221,12 @@ class Continuation:
 
     problem: Problem
     share: float  # of each block seeded, in [0, 1]
+    kernel: str = "numba"  # chained IK's loop compiled, or its numpy reference
+
+    @cached_property
+    def arrays(self) -> ConvergeArrays | None:
+        """The problem in the compiled loop's layout, built once for the run."""
+        return ConvergeArrays(self.problem) if self.kernel == "numba" else None
 
     def seed(self, pop: np.ndarray, blocks: Sequence[tuple[int, int]]) -> np.ndarray:
         """Write into ``pop`` (N_p, M, N_k), in place of the first ``round(share * size)`` individuals
@@ -201,7 +240,8 @@ class Continuation:
                               + [np.zeros(0, dtype=int)])
         if not rows.size:
             return rows
-        f = follow(self.problem, pop[rows, :, 0], self.problem.max_joint_step, precision_m=self.precision_m)
+        f = follow(self.problem, pop[rows, :, 0], self.problem.max_joint_step, precision_m=self.precision_m,
+                   kernel=self.kernel, compiled=self.arrays)
         took = f.knots_followed > 0
         paths = f.joint_path_rad[took]
         if self.problem.start is not None:
@@ -218,6 +258,6 @@ class Continuation:
         return SEED_PRECISION_FRACTION * self.problem.tolerance
 
 
-def make_continuation(problem: Problem, share: float) -> Continuation | None:
+def make_continuation(problem: Problem, share: float, kernel: str = "numba") -> Continuation | None:
     """The run's continuation seeding, or None where the share is 0 (the engine then runs as before it)."""
-    return Continuation(problem, share) if share > 0 else None
+    return Continuation(problem, share, kernel) if share > 0 else None

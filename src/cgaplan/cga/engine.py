@@ -80,7 +80,7 @@ class CGA:
         n_p = config.operators.population
         islands = layout(n_p, config.islands.niches)
         multi = len(islands) > 1
-        seeding = make_continuation(problem, config.islands.continuation_share)
+        seeding = make_continuation(problem, config.islands.continuation_share, config.kernel)
         self.strategy: Strategy
         if multi:
             self.strategy = Islands(breeder, rng, evaluate, n_p, islands, archive, config.islands.niche_patience,

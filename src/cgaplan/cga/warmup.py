@@ -12,8 +12,9 @@ Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluato
 specialised by the world's features) and the jump count when ``kernel`` is
 ``numba``, the compiled shape distances of the swept check when the world holds
 shapes other than spheres, the redundancy stage's kernels on a redundant task
-(:func:`main_share`); the fused breeding when the breeder uses it and the branch
-extension when ``extend_rate > 0`` (:func:`worker_share`).
+(:func:`main_share`); the fused breeding when the breeder uses it, the branch
+extension when ``extend_rate > 0``, and chained IK's loop where continuation seeds or the
+redundancy stage follow the task (:func:`worker_share`).
 Their draws come from a generator of their own, so the run's random stream is untouched.
 
 Compiling in two processes: numba compiles one function at a time in a process
@@ -47,7 +48,9 @@ from numba.core import event
 
 from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch
 from cgaplan.cga.config import PlannerConfig
+from cgaplan.cga.continuation import converge
 from cgaplan.cga.offspring import make_breeder
+from cgaplan.model.dls_kernel import ConvergeArrays
 from cgaplan.model.problem import Problem, is_redundant
 from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_fused
 from cgaplan.objective.kernel import FastEvaluator, shape_clearance_compiled
@@ -297,6 +300,10 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
         breed_fused(pop, dev, dev, one, one + 1, one, draws, breeder.params, lim)
     if ops.extend_rate > 0:
         extend_branch(pop.copy(), dev, one, np.zeros(1))
+    seeded = config.kernel == "numba" and config.islands.continuation_share > 0
+    if seeded or (config.redundancy.use_spare_joints and is_redundant(problem)):
+        # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
+        converge(problem, pop[:1, :, 0], 0, 1, 0.0, compiled=ConvergeArrays(problem))
 
 
 def _first_calls(problem: Problem, config: PlannerConfig) -> None:

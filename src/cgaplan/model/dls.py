@@ -31,7 +31,18 @@ def damped_least_squares(jac: np.ndarray, residual: np.ndarray, damping: np.ndar
     """
     d = jac.shape[-2]
     a = jac @ np.swapaxes(jac, -1, -2) + (np.asarray(damping) ** 2)[..., None, None] * np.eye(d)
-    y = np.linalg.solve(a, residual[..., None])[..., 0]
+    b = np.broadcast_to(residual[..., None], a.shape[:-1] + (1,))
+    try:
+        y = np.linalg.solve(a, b)[..., 0]
+    except np.linalg.LinAlgError:
+        # a system singular to the last bit (lambda at its floor, joints left out) has no step:
+        # NaN, which the callers refuse as they refuse a step that does not lower the residual
+        y = np.empty(a.shape[:-1])
+        for i in np.ndindex(a.shape[:-2]):
+            try:
+                y[i] = np.linalg.solve(a[i], b[i])[..., 0]
+            except np.linalg.LinAlgError:
+                y[i] = np.nan
     return np.einsum("...dm,...d->...m", jac, y)
 
 

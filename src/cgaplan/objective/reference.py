@@ -182,6 +182,8 @@ def self_clearance_of(points: np.ndarray, link_ends: np.ndarray, link_radii: np.
                       pairs: np.ndarray) -> np.ndarray:
     """:func:`self_clearance` from plain arrays: chain points ``(..., n_points, 3)``, ``link_ends``
     ``(L, 2)``, ``link_radii`` ``(L,)``, ``pairs`` ``(S, 2)`` link indices; ``(..., S)``."""
+    if not len(pairs):  # no pair to check (a 2R, the paper's robots): skip the distance's dozens of ops
+        return np.zeros(points.shape[:-2] + (0,))
     a, b = link_ends[pairs[:, 0]], link_ends[pairs[:, 1]]
     d = segment_segment_distance(points[..., a[:, 0], :], points[..., a[:, 1], :],
                                  points[..., b[:, 0], :], points[..., b[:, 1], :])

@@ -1,0 +1,334 @@
+"""The Levenberg–Marquardt loop of damped least squares on FK, compiled: one joint vector at a time.
+
+The same maths as :func:`cgaplan.cga.continuation.converge` (its numpy reference,
+which tests hold it equal to), laid out for a few hundred small problems: numpy
+spends microseconds of call overhead on each 4x4 product of a stack of a few
+dozen joint vectors, which made chained IK most of a seeded run's time.  Here each
+joint vector runs its whole loop in registers and small scratch arrays:
+
+* FK is the general chain ``C_0 Rz(q_1 + o_1) C_1 ... Rz(q_M + o_M) C_M T_tool``
+  (:func:`cgaplan.model.kinematics.tool_frame`), a 3x4 product per joint;
+* the residual is :func:`cgaplan.model.dls.knot_residual`: the tracked
+  coordinates, then ``-scale`` times the orientation residual (a pose's rotation
+  vector of ``R R_d^T``, an axis's ``B (z x a)`` in the normal basis ``B`` given per knot);
+* its Jacobian is the analytic one (:func:`cgaplan.model.dls.analytic_jacobian`), from
+  the joint frames' axes and origins of the same FK call; a refused step's Jacobian is
+  never computed (the reference computes and drops it);
+* the step is ``J^T (J J^T + lambda^2 I)^-1 r`` by Gaussian elimination with
+  partial pivoting, with the joints that sit on a limit and would step past it
+  left out (:func:`cgaplan.cga.continuation.limited_step`).
+
+Results agree with the reference to rounding (a few ulps per step), not to the bit:
+numpy's stacked products and LAPACK's solve order their sums differently.  Each
+joint vector is independent of the others, so a caller may split the rows over
+threads (``nogil``) without changing any result.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from cgaplan.model.problem import Problem
+from cgaplan.model.task import normal_basis
+
+__all__ = ["ConvergeArrays", "converge_rows"]
+
+_JIT: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
+_SMALL_ANGLE_RAD = 1e-4  # as cgaplan.model.task.rotation_vector: t / sin(t) by its series below it
+_MAX_D = 6  # residual rows: 3 coordinates and 3 of a pose
+
+
+@njit(**_JIT)
+def _tool_frame(q, consts, offsets, tool_end, g, h, z, o):
+    """The tool frame of joint vector ``q`` into ``g`` (3, 4: R, then p), and each joint frame
+    ``G_k``'s z axis and origin into ``z``, ``o`` (M, 3) (the analytic Jacobian's axes); ``h`` (3, 4) scratch."""
+    m = q.shape[0]
+    for i in range(3):
+        for j in range(4):
+            g[i, j] = consts[0, i, j]
+    for k in range(m):
+        if k:  # G <- G C_k (C_k's last row is 0 0 0 1)
+            for i in range(3):
+                for j in range(4):
+                    h[i, j] = g[i, 0] * consts[k, 0, j] + g[i, 1] * consts[k, 1, j] + g[i, 2] * consts[k, 2, j]
+                h[i, 3] += g[i, 3]
+            for i in range(3):
+                for j in range(4):
+                    g[i, j] = h[i, j]
+        a = q[k] + offsets[k]
+        c = math.cos(a)
+        s = math.sin(a)
+        for i in range(3):  # G <- G Rz(a)
+            x = g[i, 0]
+            y = g[i, 1]
+            g[i, 0] = x * c + y * s
+            g[i, 1] = y * c - x * s
+            z[k, i] = g[i, 2]
+            o[k, i] = g[i, 3]
+    for i in range(3):
+        for j in range(4):
+            h[i, j] = g[i, 0] * tool_end[0, j] + g[i, 1] * tool_end[1, j] + g[i, 2] * tool_end[2, j]
+        h[i, 3] += g[i, 3]
+    for i in range(3):
+        for j in range(4):
+            g[i, j] = h[i, j]
+
+
+@njit(**_JIT)
+def _rotation_vector(r00, r01, r02, r10, r11, r12, r20, r21, r22, out, at):
+    """``cgaplan.model.task.rotation_vector`` of one rotation, into ``out[at:at + 3]``."""
+    sx = 0.5 * (r21 - r12)
+    sy = 0.5 * (r02 - r20)
+    sz = 0.5 * (r10 - r01)
+    sin_t = math.sqrt(sx * sx + sy * sy + sz * sz)
+    cos_t = 0.5 * (r00 + r11 + r22 - 1.0)
+    t = math.atan2(sin_t, cos_t)
+    if cos_t >= 0.0:
+        ratio = 1.0 + t * t / 6.0 if t < _SMALL_ANGLE_RAD else t / sin_t
+        out[at] = sx * ratio
+        out[at + 1] = sy * ratio
+        out[at + 2] = sz * ratio
+        return
+    # the symmetric part (R + R^T) / 2 - cos(t) I, its column of the largest diagonal entry
+    d0 = r00 - cos_t
+    d1 = r11 - cos_t
+    d2 = r22 - cos_t
+    if d0 >= d1 and d0 >= d2:
+        c0, c1, c2 = d0, 0.5 * (r10 + r01), 0.5 * (r20 + r02)
+    elif d1 >= d2:
+        c0, c1, c2 = 0.5 * (r01 + r10), d1, 0.5 * (r21 + r12)
+    else:
+        c0, c1, c2 = 0.5 * (r02 + r20), 0.5 * (r12 + r21), d2
+    n = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    u0, u1, u2 = c0 / n, c1 / n, c2 / n
+    sign = -1.0 if u0 * sx + u1 * sy + u2 * sz < 0.0 else 1.0
+    out[at] = u0 * (sign * t)
+    out[at + 1] = u1 * (sign * t)
+    out[at + 2] = u2 * (sign * t)
+
+
+@njit(**_JIT)
+def _residual(g, knot, task_idx, desired, kind, rotations, axes, basis, scale, r, phi):
+    """``desired - generated`` at ``knot`` for the tool frame ``g`` into ``r`` (D,), as
+    :func:`cgaplan.model.dls.knot_residual`; returns its L1 norm.  A pose's rotation vector
+    of ``R R_d^T`` also into ``phi`` (3,)."""
+    n = task_idx.shape[0]
+    for i in range(n):
+        r[i] = desired[knot, i] - g[task_idx[i], 3]
+    if kind == 1:  # pose: the rotation vector of R R_d^T
+        d = rotations[knot]
+        _rotation_vector(g[0, 0] * d[0, 0] + g[0, 1] * d[0, 1] + g[0, 2] * d[0, 2],
+                         g[0, 0] * d[1, 0] + g[0, 1] * d[1, 1] + g[0, 2] * d[1, 2],
+                         g[0, 0] * d[2, 0] + g[0, 1] * d[2, 1] + g[0, 2] * d[2, 2],
+                         g[1, 0] * d[0, 0] + g[1, 1] * d[0, 1] + g[1, 2] * d[0, 2],
+                         g[1, 0] * d[1, 0] + g[1, 1] * d[1, 1] + g[1, 2] * d[1, 2],
+                         g[1, 0] * d[2, 0] + g[1, 1] * d[2, 1] + g[1, 2] * d[2, 2],
+                         g[2, 0] * d[0, 0] + g[2, 1] * d[0, 1] + g[2, 2] * d[0, 2],
+                         g[2, 0] * d[1, 0] + g[2, 1] * d[1, 1] + g[2, 2] * d[1, 2],
+                         g[2, 0] * d[2, 0] + g[2, 1] * d[2, 1] + g[2, 2] * d[2, 2], phi, 0)
+        for i in range(3):
+            r[n + i] = -scale * phi[i]
+    elif kind == 2:  # axis: B (z x a), z the tool's axis
+        a0, a1, a2 = axes[knot, 0], axes[knot, 1], axes[knot, 2]
+        z0, z1, z2 = g[0, 2], g[1, 2], g[2, 2]
+        c0 = z1 * a2 - z2 * a1
+        c1 = z2 * a0 - z0 * a2
+        c2 = z0 * a1 - z1 * a0
+        for i in range(2):
+            b = basis[knot, i]
+            r[n + i] = -scale * (b[0] * c0 + b[1] * c1 + b[2] * c2)
+    err = 0.0
+    for i in range(r.shape[0]):
+        err += abs(r[i])
+    return err
+
+
+@njit(**_JIT)
+def _jacobian(g, z, o, knot, task_idx, kind, axes, basis, scale, phi, jac):
+    """``-dr/dq`` (D, M) from the frames of one FK call into ``jac``, as
+    :func:`cgaplan.model.dls.analytic_jacobian`: joint ``k`` moves the tool point by
+    ``z_k x (p - o_k)`` and turns the tool at ``z_k``."""
+    m = z.shape[0]
+    n = task_idx.shape[0]
+    for k in range(m):
+        zx, zy, zz = z[k, 0], z[k, 1], z[k, 2]
+        dx = g[0, 3] - o[k, 0]
+        dy = g[1, 3] - o[k, 1]
+        dz = g[2, 3] - o[k, 2]
+        v0 = zy * dz - zz * dy
+        v1 = zz * dx - zx * dz
+        v2 = zx * dy - zy * dx
+        for i in range(n):
+            t = task_idx[i]
+            jac[i, k] = v0 if t == 0 else (v1 if t == 1 else v2)
+        if kind == 1:  # the inverse left Jacobian of the rotation vector phi times z_k
+            p0, p1, p2 = phi[0], phi[1], phi[2]
+            t = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+            if t < _SMALL_ANGLE_RAD:
+                coef = 1.0 / 12.0 + t * t / 720.0
+            else:
+                coef = 1.0 / (t * t) - (1.0 + math.cos(t)) / (2.0 * t * math.sin(t))
+            c0 = p1 * zz - p2 * zy  # phi x z_k
+            c1 = p2 * zx - p0 * zz
+            c2 = p0 * zy - p1 * zx
+            e0 = p1 * c2 - p2 * c1  # phi x (phi x z_k)
+            e1 = p2 * c0 - p0 * c2
+            e2 = p0 * c1 - p1 * c0
+            jac[n, k] = scale * (zx - 0.5 * c0 + coef * e0)
+            jac[n + 1, k] = scale * (zy - 0.5 * c1 + coef * e1)
+            jac[n + 2, k] = scale * (zz - 0.5 * c2 + coef * e2)
+        elif kind == 2:  # B ((z_k x z) x a), z the tool's axis
+            tx, ty, tz = g[0, 2], g[1, 2], g[2, 2]
+            w0 = zy * tz - zz * ty
+            w1 = zz * tx - zx * tz
+            w2 = zx * ty - zy * tx
+            a0, a1, a2 = axes[knot, 0], axes[knot, 1], axes[knot, 2]
+            c0 = w1 * a2 - w2 * a1
+            c1 = w2 * a0 - w0 * a2
+            c2 = w0 * a1 - w1 * a0
+            for i in range(2):
+                b = basis[knot, i]
+                jac[n + i, k] = scale * (b[0] * c0 + b[1] * c1 + b[2] * c2)
+
+
+@njit(**_JIT)
+def _damped_step(jac, r, lam, blocked, a, y, out):
+    """``J^T (J J^T + lam^2 I)^-1 r`` into ``out`` (M,), the columns of ``blocked`` joints left out."""
+    d_n, m = jac.shape
+    for i in range(d_n):
+        for j in range(d_n):
+            s = 0.0
+            for k in range(m):
+                if not blocked[k]:
+                    s += jac[i, k] * jac[j, k]
+            a[i, j] = s
+        a[i, i] += lam * lam
+        y[i] = r[i]
+    # Gaussian elimination with partial pivoting, then back substitution
+    for c in range(d_n):
+        p = c
+        for i in range(c + 1, d_n):
+            if abs(a[i, c]) > abs(a[p, c]):
+                p = i
+        if p != c:
+            for j in range(d_n):
+                t = a[c, j]
+                a[c, j] = a[p, j]
+                a[p, j] = t
+            t = y[c]
+            y[c] = y[p]
+            y[p] = t
+        if a[c, c] == 0.0:  # singular to the last bit (lambda at its floor, joints left out): no step
+            for k in range(m):
+                out[k] = np.nan
+            return
+        for i in range(c + 1, d_n):
+            f = a[i, c] / a[c, c]
+            for j in range(c, d_n):
+                a[i, j] -= f * a[c, j]
+            y[i] -= f * y[c]
+    for i in range(d_n - 1, -1, -1):
+        s = y[i]
+        for j in range(i + 1, d_n):
+            s -= a[i, j] * y[j]
+        y[i] = s / a[i, i]
+    for k in range(m):
+        s = 0.0
+        if not blocked[k]:
+            for i in range(d_n):
+                s += jac[i, k] * y[i]
+        out[k] = s
+
+
+@njit(**_JIT)
+def converge_rows(lo_row, hi_row, q, knots, iterations, precision, lo, hi, damping_start, damping_lo,
+                  damping_hi, consts, offsets, tool_end, task_idx, desired, kind, rotations, axes,
+                  basis, scale, n_rows_d, err_out):
+    """Rows ``lo_row .. hi_row - 1`` of joint vectors ``q`` (n, M) converged in place onto the task at
+    their ``knots``; each row's final residual L1 norm into ``err_out``.  The loop and its
+    constants are :func:`cgaplan.cga.continuation.converge`'s with the analytic Jacobian."""
+    m = q.shape[1]
+    g = np.empty((3, 4))
+    h = np.empty((3, 4))
+    z = np.empty((m, 3))
+    o = np.empty((m, 3))
+    r = np.empty(n_rows_d)
+    r_t = np.empty(n_rows_d)
+    phi = np.empty(3)
+    jac = np.empty((n_rows_d, m))
+    a = np.empty((n_rows_d, n_rows_d))
+    y = np.empty(n_rows_d)
+    dq = np.empty(m)
+    trial = np.empty(m)
+    blocked = np.zeros(m, dtype=np.bool_)
+    free = np.zeros(m, dtype=np.bool_)
+    for row in range(lo_row, hi_row):
+        x = q[row]
+        knot = knots[row]
+        for k in range(m):
+            x[k] = min(max(x[k], lo[k]), hi[k])
+        _tool_frame(x, consts, offsets, tool_end, g, h, z, o)
+        err = _residual(g, knot, task_idx, desired, kind, rotations, axes, basis, scale, r, phi)
+        _jacobian(g, z, o, knot, task_idx, kind, axes, basis, scale, phi, jac)
+        lam = damping_start
+        for _ in range(iterations):
+            if not err > precision:
+                break
+            _damped_step(jac, r, lam, free, a, y, dq)
+            any_blocked = False
+            for k in range(m):  # a NaN step blocks nothing, as in the reference
+                blocked[k] = (x[k] <= lo[k] and dq[k] < 0.0) or (x[k] >= hi[k] and dq[k] > 0.0)
+                any_blocked |= blocked[k]
+            if any_blocked:
+                _damped_step(jac, r, lam, blocked, a, y, dq)
+            if np.isnan(dq).any():  # the reference's NaN residual, which no comparison keeps
+                lam = min(max(lam * 10.0, damping_lo), damping_hi)
+                continue
+            for k in range(m):
+                trial[k] = min(max(x[k] + dq[k], lo[k]), hi[k])
+            _tool_frame(trial, consts, offsets, tool_end, g, h, z, o)
+            err_t = _residual(g, knot, task_idx, desired, kind, rotations, axes, basis, scale, r_t, phi)
+            if err_t < err:
+                for k in range(m):
+                    x[k] = trial[k]
+                for d in range(n_rows_d):
+                    r[d] = r_t[d]
+                err = err_t
+                _jacobian(g, z, o, knot, task_idx, kind, axes, basis, scale, phi, jac)
+                lam = min(max(lam * 0.3, damping_lo), damping_hi)
+            else:
+                lam = min(max(lam * 10.0, damping_lo), damping_hi)
+        err_out[row] = err
+
+
+class ConvergeArrays:
+    """A problem's arrays in :func:`converge_rows`'s layout (built once per problem)."""
+
+    def __init__(self, problem: Problem):
+        chain = problem.robot.chain
+        consts = chain.constants_array()
+        self.consts = np.ascontiguousarray(consts[:-1])  # C_0 .. C_{M-1}
+        self.tool_end = np.ascontiguousarray(consts[-1] @ chain.tool_array())  # C_M T_tool, as tool_frame
+        self.offsets = np.ascontiguousarray(chain.offsets_rad, dtype=float)
+        self.task_idx = np.ascontiguousarray(problem.task_index, dtype=np.int64)
+        self.desired = np.ascontiguousarray(problem.desired_task, dtype=float)
+        task = problem.orientation
+        n_k = problem.n_knots
+        self.rotations = np.zeros((1, 3, 3))
+        self.axes = np.zeros((1, 3))
+        self.basis = np.zeros((1, 2, 3))
+        self.kind = 0
+        if task.tracked and task.rotations is not None:
+            self.kind = 1
+            self.rotations = np.ascontiguousarray(np.broadcast_to(task.rotations, (n_k, 3, 3)), dtype=float)
+        elif task.tracked and task.axes is not None:
+            self.kind = 2
+            self.axes = np.ascontiguousarray(np.broadcast_to(task.axes, (n_k, 3)), dtype=float)
+            self.basis = np.ascontiguousarray(normal_basis(self.axes))
+        self.scale = float(problem.orientation_scale_m_per_rad)
+        self.n_rows = len(self.task_idx) + (3 if self.kind == 1 else 2 if self.kind == 2 else 0)
+        assert self.n_rows <= _MAX_D
