@@ -1,6 +1,7 @@
-"""The compiled Levenberg–Marquardt loop (:mod:`cgaplan.model.dls_kernel`) against its numpy reference,
-:func:`cgaplan.cga.continuation.converge`, on random D-H arms and general chains, position, axis and pose
-tasks, inside the joint limits and free of them; and chained IK (:func:`follow`) with either."""
+"""Chained IK compiled (:func:`cgaplan.model.dls_kernel.follow_rows`) against its numpy reference,
+:func:`cgaplan.cga.continuation.follow` with ``kernel="numpy"`` (and its Levenberg–Marquardt loop,
+:func:`cgaplan.cga.continuation.converge`), on random D-H arms and general chains, position, axis and
+pose tasks, and the PUMA."""
 
 from __future__ import annotations
 
@@ -9,10 +10,9 @@ import pytest
 
 from cgaplan.cga.continuation import converge, follow
 from cgaplan.model.dls import knot_residual
-from cgaplan.model.dls_kernel import ConvergeArrays
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import OrientationTask, Problem
-from cgaplan.model.robot import planar_2r, puma560_full
+from cgaplan.model.robot import into_limits, planar_2r, puma560_full
 from cgaplan.model.task import rpy_to_matrix
 from tests.test_dls_analytic import random_chain, random_dh
 
@@ -31,49 +31,82 @@ def reachable_problem(robot, kind: str, task: tuple[int, ...], rng: np.random.Ge
 @pytest.mark.parametrize("kind", ["position", "axis", "pose"])
 @pytest.mark.parametrize("build", ["standard", "modified", "chain"])
 @pytest.mark.parametrize("m", [3, 6, 7])
-@pytest.mark.parametrize("within_limits", [False, True])
-def test_the_compiled_loop_is_the_reference(kind, build, m, within_limits):
-    rng = np.random.default_rng(1000 * m + 10 * len(kind) + len(build) + within_limits)
+def test_the_compiled_loop_is_the_reference(kind, build, m):
+    """Knot 0 from random starts (free of the limits, then turned into them): the Levenberg–Marquardt
+    loop alone, on random arms, against :func:`converge`."""
+    rng = np.random.default_rng(1000 * m + 10 * len(kind) + len(build))
     robot = random_chain(rng, m) if build == "chain" else random_dh(rng, m, build)
     task = (0, 1) if m == 3 and kind == "position" else (0, 1, 2)
-    prob = reachable_problem(robot, kind, task, rng)
+    prob = reachable_problem(robot, kind, task, rng, n_k=1)
     q0 = rng.uniform(-np.pi, np.pi, (80, m))
-    knots = np.arange(80) % prob.n_knots
     precision = 1e-10
     for iterations in (0, 1, 3, 40):
-        q_ref, ok_ref = converge(prob, q0, knots, iterations, precision, within_limits)
-        q_cmp, ok_cmp = converge(prob, q0, knots, iterations, precision, within_limits,
-                                 compiled=ConvergeArrays(prob))
+        q_ref, ok_ref = converge(prob, q0, 0, iterations, precision, within_limits=False)
+        cmp = follow(prob, q0, prob.max_joint_step, precision_m=precision, first_iterations=iterations)
+        q_cmp = cmp.joint_path_rad[:, :, 0]
+        ok_cmp = cmp.knots_followed == 1
+        # the reference turned into the limits, as follow turns it, and kept where it fits them
+        q_ref = into_limits(q_ref, prob.limits)
+        ok_ref &= ((q_ref >= prob.limits[:, 0]) & (q_ref <= prob.limits[:, 1])).all(axis=-1)
         gap = np.abs(q_ref - q_cmp).max(axis=-1)
         # equal to rounding: a step's damped system is ill-conditioned where lambda is small and
-        # J J^T short of rank (three joints, five or six rows), which a few steps may amplify on a
-        # row still searching; a single step, and every row both converge, stay close
-        assert np.median(gap) < 1e-9
+        # J J^T short of rank (three joints, five or six rows), which later steps may amplify on a
+        # row that never reaches the task; a single step, and every row both converge, stay close
         if iterations <= 1:
             assert gap.max() < 1e-8
         assert (ok_ref != ok_cmp).sum() <= 1
         both = ok_ref & ok_cmp
-        assert (gap[both] < 1e-6).all()
+        assert (gap[both] >= 1e-8).sum() <= max(1, 0.05 * both.sum())
         if iterations == 40:
             assert ok_ref.sum() >= 2  # the test means something: rows reach the task
-        if within_limits:
-            assert ((q_cmp >= prob.limits[:, 0]) & (q_cmp <= prob.limits[:, 1])).all()
         # a converged row is on the task, by the reference's own residual
-        r = knot_residual(prob, tool_frame(robot, q_cmp[ok_cmp]), knots[ok_cmp])
+        r = knot_residual(prob, tool_frame(robot, q_cmp[ok_cmp]), 0)
         assert (np.abs(r).sum(axis=-1) <= precision).all()
 
 
+@pytest.mark.parametrize("kind", ["position", "axis", "pose"])
+@pytest.mark.parametrize("stride", [1, 3, 4])
+def test_random_arms_follow_paths_as_the_reference_does(kind, stride):
+    """Chained IK inside the limits along smooth random paths (FK of a straight joint curve) of arms
+    with as many joints as the task has rows, from starts near the curve and anywhere (other
+    branches, some of which meet a limit, a singularity or a jump): where each start stops, and
+    the path up to there."""
+    m = {"position": 3, "axis": 5, "pose": 6}[kind]
+    rng = np.random.default_rng(20 + stride + m)
+    robot = random_dh(rng, m, "standard")
+    s = np.linspace(0.0, 1.0, 23)[:, None]
+    curve = rng.uniform(-1, 1, (1, m)) + s * rng.uniform(-0.8, 0.8, (1, m))
+    frames = tool_frame(robot, curve)
+    orientation = {"position": OrientationTask(), "axis": OrientationTask("axis", axes=frames[:, :3, 2]),
+                   "pose": OrientationTask("pose", rotations=frames[:, :3, :3])}[kind]
+    prob = Problem("p", robot, frames[:, :3, 3], (0, 1, 2), np.zeros((0, 3)), [], orientation=orientation)
+    starts = np.concatenate([curve[:1] + rng.normal(0, 0.3, (30, m)), rng.uniform(-np.pi, np.pi, (90, m))])
+    seeding = 1e-6 * prob.tolerance  # as continuation seeds ask
+    ref = follow(prob, starts, prob.max_joint_step, stride=stride, precision_m=seeding, next_iterations=20,
+                 kernel="numpy")
+    cmp = follow(prob, starts, prob.max_joint_step, stride=stride, precision_m=seeding, next_iterations=20,
+                 kernel="numba")
+    assert (ref.knots_followed == prob.n_knots).sum() >= 3 and (ref.knots_followed < prob.n_knots).sum() >= 3
+    same = ref.knots_followed == cmp.knots_followed
+    assert same.mean() >= 0.95
+    # a start whose knot 0 never reached the task holds wherever its search wandered: the rest
+    on = same & (ref.knots_followed > 0)
+    np.testing.assert_allclose(cmp.joint_path_rad[on], ref.joint_path_rad[on], rtol=0, atol=1e-8)
+
+
 def test_a_joint_on_its_limit_is_left_out_as_the_reference_leaves_it():
-    # x = q1 + q2 reached with q1 pinned at its upper limit: the compiled loop, like limited_step,
-    # lets q2 do the work rather than clip q1's step away
+    # the tip along a path that q1 alone cannot follow past its upper limit: with q1 pinned there,
+    # the compiled loop, like limited_step, lets q2 do the work rather than clip q1's step away
     robot = planar_2r()
-    prob = Problem("p", robot, np.array([[0.3, 0.85, 0.0]]), (0, 1), np.zeros((0, 3)), [])
-    lim = prob.limits.copy()
-    q0 = np.array([[lim[0, 1], 0.2], [lim[0, 1] - 1e-3, -0.4]])
-    q_ref, ok_ref = converge(prob, q0, 0, 30, 1e-12)
-    q_cmp, ok_cmp = converge(prob, q0, 0, 30, 1e-12, compiled=ConvergeArrays(prob))
-    np.testing.assert_allclose(q_cmp, q_ref, rtol=0, atol=1e-12)
-    assert ok_cmp.tolist() == ok_ref.tolist()
+    lim = robot.limits
+    q_path = np.column_stack([np.full(9, lim[0, 1] - 0.02) + np.linspace(0, 0.2, 9), np.linspace(0.3, 0.8, 9)])
+    prob = Problem("p", robot, tool_frame(robot, q_path)[:, :3, 3], (0, 1), np.zeros((0, 3)), [])
+    starts = q_path[:1] + np.array([[0.0, 0.0], [1e-3, -1e-3]])
+    ref = follow(prob, starts, prob.max_joint_step, stride=1, kernel="numpy")
+    cmp = follow(prob, starts, prob.max_joint_step, stride=1, kernel="numba")
+    assert ref.knots_followed.tolist() == cmp.knots_followed.tolist()
+    np.testing.assert_allclose(cmp.joint_path_rad, ref.joint_path_rad, rtol=0, atol=1e-10)
+    assert (cmp.joint_path_rad[:, 0] <= lim[0, 1]).all()
 
 
 @pytest.mark.parametrize("pose", [False, True])

@@ -26,7 +26,7 @@ import numpy as np
 from cgaplan.cga.offspring import START_WIDTH_KNOTS
 from cgaplan.cga.operators import restore_start
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
-from cgaplan.model.dls_kernel import ConvergeArrays, converge_rows
+from cgaplan.model.dls_kernel import ConvergeArrays, follow_rows
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import into_limits
 from cgaplan.objective.threads import run_chunks
@@ -40,6 +40,7 @@ SEED_PRECISION_FRACTION = 1e-6  # what seeding asks: 1 um for a tolerance of 1 m
 PRECISION_FRACTION = 1e-9  # converged: the residual (L1, metres) below this share of the tolerance (1e-12 m for 1 mm)
 DAMPING_START = 1e-3  # Levenberg–Marquardt lambda, in the residual's metres
 DAMPING_RANGE = (1e-9, 1e3)
+DAMPING = (DAMPING_START, *DAMPING_RANGE)  # as the compiled loop takes them
 
 
 def limited_step(q: np.ndarray, jac: np.ndarray, r: np.ndarray, damping: np.ndarray, lo: np.ndarray,
@@ -60,7 +61,7 @@ def limited_step(q: np.ndarray, jac: np.ndarray, r: np.ndarray, damping: np.ndar
 
 
 def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_m: float,
-             within_limits: bool = True, compiled: ConvergeArrays | None = None) -> tuple[np.ndarray, np.ndarray]:
+             within_limits: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Joint vectors ``q`` (n, M) refined onto the task at ``knots`` (one, or one each):
     ``(q, converged (n,))``.
 
@@ -69,9 +70,8 @@ def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_
     residual's L1 norm (its lambda falls after a kept step and rises after a refused
     one), until that norm is at most ``precision_m`` or the ``iterations`` are spent.
     ``within_limits``: the steps are kept inside the joint limits (:func:`limited_step`,
-    then clipped); otherwise they are free.  ``compiled``: the problem's arrays for the
-    compiled twin of this loop (:mod:`cgaplan.model.dls_kernel`, equal to rounding), which
-    runs it row by row over the kernel threads; None: this numpy reference.
+    then clipped); otherwise they are free.  The compiled twin of this loop runs inside
+    :func:`cgaplan.model.dls_kernel.follow_rows`.
 
     >>> from cgaplan.model.robot import planar_2r
     >>> p = Problem("p", planar_2r(), np.array([[0.5, 0.5, 0.0]]), (0, 1), np.zeros((0, 3)), [])
@@ -83,8 +83,6 @@ def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_
     lo, hi = (problem.limits[:, 0], problem.limits[:, 1]) if within_limits else (-free, free)
     q = np.clip(np.array(q, dtype=float), lo, hi)
     knots = np.broadcast_to(np.asarray(knots), (len(q),))
-    if compiled is not None:
-        return _converge_compiled(compiled, q, knots, iterations, precision_m, lo, hi)
     r, jac = residual_and_jacobian(problem, q, knots, analytic=True)
     err = np.abs(r).sum(axis=-1)
     lam = np.full(len(q), DAMPING_START)
@@ -103,17 +101,13 @@ def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_
     return q, err <= precision_m
 
 
-def _converge_compiled(a: ConvergeArrays, q: np.ndarray, knots: np.ndarray, iterations: int, precision_m: float,
-                       lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    q = np.ascontiguousarray(q)
-    err = np.empty(len(q))
-    # a few rows cost less than handing a chunk to another thread (tens of microseconds)
-    run = run_chunks if len(q) >= THREAD_ROWS else lambda kernel, n, *args: kernel(0, n, *args)
-    run(converge_rows, len(q), q, np.ascontiguousarray(knots, dtype=np.int64), int(iterations),
-               float(precision_m), np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
-               DAMPING_START, DAMPING_RANGE[0], DAMPING_RANGE[1], a.consts, a.offsets,
-               a.tool_end, a.task_idx, a.desired, a.kind, a.rotations, a.axes, a.basis, a.scale, a.n_rows, err)
-    return q, err <= precision_m
+def _rows(kernel, n: int, *args) -> None:
+    """A compiled kernel over ``n`` independent rows: over the kernel threads, but a few rows in this
+    thread (they cost less than handing a chunk to another, tens of microseconds)."""
+    if n >= THREAD_ROWS:
+        run_chunks(kernel, n, *args)
+    else:
+        kernel(0, n, *args)
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,19 +152,26 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
     turn fails, the path stops at the one before it, up to ``stride - 1`` knots earlier than
     following every knot would (the GA carries it on from there).  A knot is on the task when
     its residual's L1 norm is at most ``precision_m`` (default: :data:`PRECISION_FRACTION` of
-    the tolerance).  ``kernel``: ``"numba"`` converges with the compiled loop (on the
-    problem's arrays ``compiled``, built here if not given), ``"numpy"`` with its reference
-    (:func:`converge`).
+    the tolerance).
+
+    ``kernel``: ``"numpy"``, this numpy reference; ``"numba"``, its compiled twin
+    (:func:`cgaplan.model.dls_kernel.follow_rows`, equal to rounding), which follows each
+    start by itself (they are independent), on the problem's arrays ``compiled`` (built here
+    if not given), over the kernel threads.
     """
-    if kernel != "numba":
-        compiled = None
-    elif compiled is None:
-        compiled = ConvergeArrays(problem)
     n, m = q_start.shape
     n_k, lim = problem.n_knots, problem.limits
     precision_m = PRECISION_FRACTION * problem.tolerance if precision_m is None else precision_m
-    free, ok = converge(problem, q_start, 0, first_iterations, precision_m, within_limits=False,
-                        compiled=compiled)
+    if kernel == "numba":
+        # each start is followed by itself, so the compiled twin follows them one at a time
+        arrays = ConvergeArrays(problem) if compiled is None else compiled
+        path = np.empty((n, m, n_k))
+        count = np.empty(n, dtype=np.int64)
+        _rows(follow_rows, n, np.ascontiguousarray(q_start, dtype=float), stride_knots(n_k, stride),
+              float(max_joint_step_rad), int(first_iterations), int(next_iterations), float(precision_m),
+              np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), DAMPING, arrays.task, path, count)
+        return Followed(path, count)
+    free, ok = converge(problem, q_start, 0, first_iterations, precision_m, within_limits=False)
     prev = into_limits(free, lim)
     ok &= ((prev >= lim[:, 0]) & (prev <= lim[:, 1])).all(axis=-1)
     coarse = stride_knots(n_k, stride)
@@ -184,7 +185,7 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
         gap = coarse[j] - coarse[j - 1]
         ratio = gap / (coarse[j - 1] - coarse[j - 2]) if j > 1 else 0.0  # the last gap may be shorter
         guess = prev[alive] + ratio * (prev[alive] - before[alive])
-        q_j, converged = converge(problem, guess, int(coarse[j]), next_iterations, precision_m, compiled=compiled)
+        q_j, converged = converge(problem, guess, int(coarse[j]), next_iterations, precision_m)
         good = converged & (np.abs(q_j - prev[alive]).max(axis=-1) <= gap * max_joint_step_rad)
         alive = alive[good]
         before[alive] = prev[alive]
@@ -199,13 +200,10 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
     on = (np.arange(n_k) <= last[:, None]) & ok[:, None]
     between = on & ~np.isin(np.arange(n_k), coarse)
     rows, knots = np.nonzero(between)
-    # the reference in batches (its arrays of frames and Jacobians grow with the rows); the compiled
-    # loop keeps one row's scratch at a time, so it takes them all at once
-    batch = BATCH_ROWS if compiled is None else max(rows.size, 1)
-    for first in range(0, rows.size, batch):
-        r_p, k_p = rows[first:first + batch], knots[first:first + batch]
-        q_b, converged_b = converge(problem, path[r_p, :, k_p], k_p, next_iterations, precision_m,
-                                    compiled=compiled)
+    # in batches: the arrays of frames and Jacobians grow with the rows
+    for first in range(0, rows.size, BATCH_ROWS):
+        r_p, k_p = rows[first:first + BATCH_ROWS], knots[first:first + BATCH_ROWS]
+        q_b, converged_b = converge(problem, path[r_p, :, k_p], k_p, next_iterations, precision_m)
         path[r_p, :, k_p] = q_b
         on[r_p[~converged_b], k_p[~converged_b]] = False
     on[:, 1:] &= np.abs(np.diff(path, axis=2)).max(axis=1) <= max_joint_step_rad

@@ -48,9 +48,8 @@ from numba.core import event
 
 from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch
 from cgaplan.cga.config import PlannerConfig
-from cgaplan.cga.continuation import converge
+from cgaplan.cga.continuation import follow
 from cgaplan.cga.offspring import make_breeder
-from cgaplan.model.dls_kernel import ConvergeArrays
 from cgaplan.model.problem import Problem, is_redundant
 from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_fused
 from cgaplan.objective.kernel import FastEvaluator, shape_clearance_compiled
@@ -303,7 +302,7 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
     seeded = config.kernel == "numba" and config.islands.continuation_share > 0
     if seeded or (config.redundancy.use_spare_joints and is_redundant(problem)):
         # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
-        converge(problem, pop[:1, :, 0], 0, 1, 0.0, compiled=ConvergeArrays(problem))
+        follow(problem, pop[:1, :, 0], problem.max_joint_step, first_iterations=1, next_iterations=1)
 
 
 def _first_calls(problem: Problem, config: PlannerConfig) -> None:

@@ -35,11 +35,10 @@ from numba import njit
 from cgaplan.model.problem import Problem
 from cgaplan.model.task import normal_basis
 
-__all__ = ["ConvergeArrays", "converge_rows"]
+__all__ = ["ConvergeArrays", "follow_rows"]
 
 _JIT: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
 _SMALL_ANGLE_RAD = 1e-4  # as cgaplan.model.task.rotation_vector: t / sin(t) by its series below it
-_MAX_D = 6  # residual rows: 3 coordinates and 3 of a pose
 
 
 @njit(**_JIT)
@@ -112,14 +111,15 @@ def _rotation_vector(r00, r01, r02, r10, r11, r12, r20, r21, r22, out, at):
 
 
 @njit(**_JIT)
-def _residual(g, knot, task_idx, desired, kind, rotations, axes, basis, scale, r, phi):
+def _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r, phi):
     """``desired - generated`` at ``knot`` for the tool frame ``g`` into ``r`` (D,), as
     :func:`cgaplan.model.dls.knot_residual`; returns its L1 norm.  A pose's rotation vector
-    of ``R R_d^T`` also into ``phi`` (3,)."""
+    of ``R R_d^T`` also into ``phi`` (3,).  ``rotations`` (a pose) or ``axes`` and ``basis``
+    (an axis) are None where the task has none: numba then compiles without their code."""
     n = task_idx.shape[0]
     for i in range(n):
         r[i] = desired[knot, i] - g[task_idx[i], 3]
-    if kind == 1:  # pose: the rotation vector of R R_d^T
+    if rotations is not None:  # pose: the rotation vector of R R_d^T
         d = rotations[knot]
         _rotation_vector(g[0, 0] * d[0, 0] + g[0, 1] * d[0, 1] + g[0, 2] * d[0, 2],
                          g[0, 0] * d[1, 0] + g[0, 1] * d[1, 1] + g[0, 2] * d[1, 2],
@@ -132,7 +132,7 @@ def _residual(g, knot, task_idx, desired, kind, rotations, axes, basis, scale, r
                          g[2, 0] * d[2, 0] + g[2, 1] * d[2, 1] + g[2, 2] * d[2, 2], phi, 0)
         for i in range(3):
             r[n + i] = -scale * phi[i]
-    elif kind == 2:  # axis: B (z x a), z the tool's axis
+    elif axes is not None:  # axis: B (z x a), z the tool's axis
         a0, a1, a2 = axes[knot, 0], axes[knot, 1], axes[knot, 2]
         z0, z1, z2 = g[0, 2], g[1, 2], g[2, 2]
         c0 = z1 * a2 - z2 * a1
@@ -148,10 +148,10 @@ def _residual(g, knot, task_idx, desired, kind, rotations, axes, basis, scale, r
 
 
 @njit(**_JIT)
-def _jacobian(g, z, o, knot, task_idx, kind, axes, basis, scale, phi, jac):
+def _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac):
     """``-dr/dq`` (D, M) from the frames of one FK call into ``jac``, as
     :func:`cgaplan.model.dls.analytic_jacobian`: joint ``k`` moves the tool point by
-    ``z_k x (p - o_k)`` and turns the tool at ``z_k``."""
+    ``z_k x (p - o_k)`` and turns the tool at ``z_k``; ``pose``: the task is a pose."""
     m = z.shape[0]
     n = task_idx.shape[0]
     for k in range(m):
@@ -165,7 +165,7 @@ def _jacobian(g, z, o, knot, task_idx, kind, axes, basis, scale, phi, jac):
         for i in range(n):
             t = task_idx[i]
             jac[i, k] = v0 if t == 0 else (v1 if t == 1 else v2)
-        if kind == 1:  # the inverse left Jacobian of the rotation vector phi times z_k
+        if pose:  # the inverse left Jacobian of the rotation vector phi times z_k
             p0, p1, p2 = phi[0], phi[1], phi[2]
             t = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
             if t < _SMALL_ANGLE_RAD:
@@ -181,7 +181,7 @@ def _jacobian(g, z, o, knot, task_idx, kind, axes, basis, scale, phi, jac):
             jac[n, k] = scale * (zx - 0.5 * c0 + coef * e0)
             jac[n + 1, k] = scale * (zy - 0.5 * c1 + coef * e1)
             jac[n + 2, k] = scale * (zz - 0.5 * c2 + coef * e2)
-        elif kind == 2:  # B ((z_k x z) x a), z the tool's axis
+        elif axes is not None:  # B ((z_k x z) x a), z the tool's axis
             tx, ty, tz = g[0, 2], g[1, 2], g[2, 2]
             w0 = zy * tz - zz * ty
             w1 = zz * tx - zx * tz
@@ -245,68 +245,190 @@ def _damped_step(jac, r, lam, blocked, a, y, out):
 
 
 @njit(**_JIT)
-def converge_rows(lo_row, hi_row, q, knots, iterations, precision, lo, hi, damping_start, damping_lo,
-                  damping_hi, consts, offsets, tool_end, task_idx, desired, kind, rotations, axes,
-                  basis, scale, n_rows_d, err_out):
-    """Rows ``lo_row .. hi_row - 1`` of joint vectors ``q`` (n, M) converged in place onto the task at
-    their ``knots``; each row's final residual L1 norm into ``err_out``.  The loop and its
-    constants are :func:`cgaplan.cga.continuation.converge`'s with the analytic Jacobian."""
-    m = q.shape[1]
+def _into_limits(x, lo, hi):
+    """:func:`cgaplan.model.robot.into_limits` of one joint vector, in place."""
+    for k in range(x.shape[0]):
+        if not (x[k] >= lo[k] and x[k] <= hi[k]):
+            turned = lo[k] + (x[k] - lo[k]) % (2.0 * np.pi)
+            if turned <= hi[k]:
+                x[k] = turned
+
+
+_FIRST, _COARSE, _BETWEEN = 0, 1, 2  # what a start's next convergence is for
+
+
+@njit(**_JIT)
+def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, next_iterations, precision,
+                lim_lo, lim_hi, damping, task, path, count):
+    """Chained IK from rows ``lo_row .. hi_row - 1`` of ``q_start`` (n, M), as
+    :func:`cgaplan.cga.continuation.follow` does it for each start (its numpy reference), into
+    ``path`` (n, M, N_k) and ``count`` (n,): knot 0 converged free of the limits and turned into
+    them, the ``coarse`` knots in turn from the secant prediction, those between from the
+    interpolation of their neighbours; the path holds its last knot followed from the first
+    that fails (does not converge, or steps more than ``max_step``).
+
+    Every convergence, whatever it is for, runs through the one Levenberg–Marquardt loop
+    below (:func:`cgaplan.cga.continuation.converge`'s, with the analytic Jacobian): a
+    function holding it would take two dozen arrays, and passing them (each
+    reference-counted) cost more than a knot's work.  ``damping`` is (start, floor, ceiling),
+    ``task`` the problem's arrays (:attr:`ConvergeArrays.task`)."""
+    consts, offsets, tool_end, task_idx, desired, rotations, axes, basis, scale = task
+    damping_start, damping_lo, damping_hi = damping
+    pose = rotations is not None
+    m = q_start.shape[1]
+    n_k = path.shape[2]
+    n_c = coarse.shape[0]
+    n_d = task_idx.shape[0] + (3 if pose else (2 if axes is not None else 0))
     g = np.empty((3, 4))
     h = np.empty((3, 4))
     z = np.empty((m, 3))
     o = np.empty((m, 3))
-    r = np.empty(n_rows_d)
-    r_t = np.empty(n_rows_d)
+    r = np.empty(n_d)
+    r_t = np.empty(n_d)
     phi = np.empty(3)
-    jac = np.empty((n_rows_d, m))
-    a = np.empty((n_rows_d, n_rows_d))
-    y = np.empty(n_rows_d)
+    jac = np.empty((n_d, m))
+    a = np.empty((n_d, n_d))
+    y = np.empty(n_d)
     dq = np.empty(m)
     trial = np.empty(m)
     blocked = np.zeros(m, dtype=np.bool_)
-    free = np.zeros(m, dtype=np.bool_)
+    unblocked = np.zeros(m, dtype=np.bool_)
+    free_lo = np.full(m, -np.inf)
+    free_hi = np.full(m, np.inf)
+    x = np.empty(m)
+    prev = np.empty(m)
+    before = np.empty(m)
+    at = np.empty((m, n_c))
+    on = np.zeros(n_k, dtype=np.bool_)
+    is_coarse = np.zeros(n_k, dtype=np.bool_)
+    for j in range(n_c):
+        is_coarse[coarse[j]] = True
     for row in range(lo_row, hi_row):
-        x = q[row]
-        knot = knots[row]
+        stage = _FIRST
+        knot = coarse[0]  # knot 0, typed as every other knot is (a literal 0 would compile the helpers twice)
+        j = 0
+        ok = False
+        reached = 0
         for k in range(m):
-            x[k] = min(max(x[k], lo[k]), hi[k])
-        _tool_frame(x, consts, offsets, tool_end, g, h, z, o)
-        err = _residual(g, knot, task_idx, desired, kind, rotations, axes, basis, scale, r, phi)
-        _jacobian(g, z, o, knot, task_idx, kind, axes, basis, scale, phi, jac)
-        lam = damping_start
-        for _ in range(iterations):
-            if not err > precision:
-                break
-            _damped_step(jac, r, lam, free, a, y, dq)
-            any_blocked = False
-            for k in range(m):  # a NaN step blocks nothing, as in the reference
-                blocked[k] = (x[k] <= lo[k] and dq[k] < 0.0) or (x[k] >= hi[k] and dq[k] > 0.0)
-                any_blocked |= blocked[k]
-            if any_blocked:
-                _damped_step(jac, r, lam, blocked, a, y, dq)
-            if np.isnan(dq).any():  # the reference's NaN residual, which no comparison keeps
-                lam = min(max(lam * 10.0, damping_lo), damping_hi)
-                continue
-            for k in range(m):
-                trial[k] = min(max(x[k] + dq[k], lo[k]), hi[k])
-            _tool_frame(trial, consts, offsets, tool_end, g, h, z, o)
-            err_t = _residual(g, knot, task_idx, desired, kind, rotations, axes, basis, scale, r_t, phi)
-            if err_t < err:
-                for k in range(m):
-                    x[k] = trial[k]
-                for d in range(n_rows_d):
-                    r[d] = r_t[d]
-                err = err_t
-                _jacobian(g, z, o, knot, task_idx, kind, axes, basis, scale, phi, jac)
-                lam = min(max(lam * 0.3, damping_lo), damping_hi)
+            x[k] = q_start[row, k]
+        while True:
+            # -- converge x onto the task at knot: the reference's loop for one row --
+            if stage == _FIRST:
+                lo, hi, iterations = free_lo, free_hi, first_iterations
             else:
-                lam = min(max(lam * 10.0, damping_lo), damping_hi)
-        err_out[row] = err
+                lo, hi, iterations = lim_lo, lim_hi, next_iterations
+            for k in range(m):
+                x[k] = min(max(x[k], lo[k]), hi[k])
+            _tool_frame(x, consts, offsets, tool_end, g, h, z, o)
+            err = _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r, phi)
+            _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
+            lam = damping_start
+            for _ in range(iterations):
+                if not err > precision:
+                    break
+                _damped_step(jac, r, lam, unblocked, a, y, dq)
+                any_blocked = False
+                for k in range(m):  # a NaN step blocks nothing, as in the reference
+                    blocked[k] = (x[k] <= lo[k] and dq[k] < 0.0) or (x[k] >= hi[k] and dq[k] > 0.0)
+                    any_blocked |= blocked[k]
+                if any_blocked:
+                    _damped_step(jac, r, lam, blocked, a, y, dq)
+                if dq[0] != dq[0]:  # NaN (all of it: a singular system): the reference's NaN residual, never kept
+                    lam = min(max(lam * 10.0, damping_lo), damping_hi)
+                    continue
+                for k in range(m):
+                    trial[k] = min(max(x[k] + dq[k], lo[k]), hi[k])
+                _tool_frame(trial, consts, offsets, tool_end, g, h, z, o)
+                err_t = _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r_t, phi)
+                if err_t < err:
+                    for k in range(m):
+                        x[k] = trial[k]
+                    for d in range(n_d):
+                        r[d] = r_t[d]
+                    err = err_t
+                    _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
+                    lam = min(max(lam * 0.3, damping_lo), damping_hi)
+                else:
+                    lam = min(max(lam * 10.0, damping_lo), damping_hi)
+            converged = err <= precision
+            # -- what the result is for, and which convergence comes next --
+            if stage == _FIRST:
+                ok = converged
+                _into_limits(x, lim_lo, lim_hi)
+                for k in range(m):
+                    ok &= x[k] >= lim_lo[k] and x[k] <= lim_hi[k]
+                    prev[k] = x[k]
+                    before[k] = x[k]
+                    for jj in range(n_c):
+                        at[k, jj] = x[k]
+                reached = 1 if ok else 0
+                stage = _COARSE if ok and n_c > 1 else _BETWEEN
+                j = 1
+            elif stage == _COARSE:
+                gap = coarse[j] - coarse[j - 1]
+                good = converged
+                for k in range(m):
+                    good &= abs(x[k] - prev[k]) <= gap * max_step
+                if good:
+                    for k in range(m):
+                        before[k] = prev[k]
+                        prev[k] = x[k]
+                        for jj in range(j, n_c):
+                            at[k, jj] = x[k]
+                    reached += 1
+                    j += 1
+                if not good or j == n_c:
+                    stage = _BETWEEN
+            else:
+                for k in range(m):
+                    path[row, k, knot] = x[k]
+                on[knot] = converged
+            if stage == _COARSE:  # the secant prediction from the two coarse knots before
+                gap = coarse[j] - coarse[j - 1]
+                ratio = gap / (coarse[j - 1] - coarse[j - 2]) if j > 1 else 0.0
+                for k in range(m):
+                    x[k] = prev[k] + ratio * (prev[k] - before[k])
+                knot = coarse[j]
+                continue
+            if j >= 0:  # entering the knots between: every knot interpolated from the coarse ones
+                last = coarse[max(reached - 1, 0)]
+                seg = 0
+                for i in range(n_k):
+                    while seg < n_c - 2 and coarse[seg + 1] <= i:
+                        seg += 1
+                    nxt = min(seg + 1, n_c - 1)
+                    w = (i - coarse[seg]) / max(coarse[nxt] - coarse[seg], 1)
+                    for k in range(m):
+                        path[row, k, i] = at[k, seg] * (1.0 - w) + at[k, nxt] * w
+                    on[i] = ok and i <= last
+                j = -1
+                knot = -1
+            knot += 1  # the next knot between to refine
+            while knot < n_k and not (on[knot] and not is_coarse[knot]):
+                knot += 1
+            if knot == n_k:
+                break
+            for k in range(m):
+                x[k] = path[row, k, knot]
+        # the first knot off the task or a step too far, and the last knot followed held from there
+        n_on = 0
+        while n_on < n_k and on[n_on]:
+            if n_on:
+                for k in range(m):
+                    if abs(path[row, k, n_on] - path[row, k, n_on - 1]) > max_step:
+                        on[n_on] = False
+                if not on[n_on]:
+                    break
+            n_on += 1
+        count[row] = n_on
+        keep = max(n_on - 1, 0)
+        for i in range(max(n_on, 1), n_k):
+            for k in range(m):
+                path[row, k, i] = path[row, k, keep]
 
 
 class ConvergeArrays:
-    """A problem's arrays in :func:`converge_rows`'s layout (built once per problem)."""
+    """A problem's arrays in :func:`follow_rows`'s layout (built once per problem)."""
 
     def __init__(self, problem: Problem):
         chain = problem.robot.chain
@@ -318,17 +440,19 @@ class ConvergeArrays:
         self.desired = np.ascontiguousarray(problem.desired_task, dtype=float)
         task = problem.orientation
         n_k = problem.n_knots
-        self.rotations = np.zeros((1, 3, 3))
-        self.axes = np.zeros((1, 3))
-        self.basis = np.zeros((1, 2, 3))
-        self.kind = 0
+        # None where the task has none: the kernel then compiles without that code
+        self.rotations: np.ndarray | None = None
+        self.axes: np.ndarray | None = None
+        self.basis: np.ndarray | None = None
         if task.tracked and task.rotations is not None:
-            self.kind = 1
             self.rotations = np.ascontiguousarray(np.broadcast_to(task.rotations, (n_k, 3, 3)), dtype=float)
         elif task.tracked and task.axes is not None:
-            self.kind = 2
             self.axes = np.ascontiguousarray(np.broadcast_to(task.axes, (n_k, 3)), dtype=float)
             self.basis = np.ascontiguousarray(normal_basis(self.axes))
         self.scale = float(problem.orientation_scale_m_per_rad)
-        self.n_rows = len(self.task_idx) + (3 if self.kind == 1 else 2 if self.kind == 2 else 0)
-        assert self.n_rows <= _MAX_D
+
+    @property
+    def task(self) -> tuple:
+        """The kernels' ``task`` argument."""
+        return (self.consts, self.offsets, self.tool_end, self.task_idx, self.desired, self.rotations, self.axes,
+                self.basis, self.scale)
