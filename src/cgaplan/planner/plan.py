@@ -42,7 +42,11 @@ def try_polish(problem: Problem, sol: Solution, config: PlannerConfig) -> Soluti
     """Polish one solution; keep the result only if it stays on its branch and as safe."""
     t0 = time.perf_counter()
     out = polish_path(problem, sol.joint_path_rad)
-    new = assess(problem, out.joint_path_rad, sol.found_generation, config.objective.jump_penalty)
+    # a path every knot of which meets the polish's target already (a continuation seed's) is
+    # returned as it came: its criteria are the ones it has
+    unchanged = out.iterations == 0 and np.array_equal(out.joint_path_rad, sol.joint_path_rad)
+    new = sol if unchanged else assess(problem, out.joint_path_rad, sol.found_generation,
+                                       config.objective.jump_penalty)
     before, after = sol.criteria, new.criteria
     reason = None
     if out.max_change_rad > config.polish.max_change_rad:
