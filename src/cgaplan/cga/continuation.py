@@ -13,6 +13,11 @@ that a whole path costs a few dozen vectorised FK calls.  A path stops being
 followed where a knot does not converge, or would step more than the problem's
 ``max_joint_step`` (a jump: the branch ends or turns back there); the rest of it
 holds the last knot followed, which the GA then repairs.
+
+The numpy code here is the reference.  Runs use its compiled twin
+(:func:`cgaplan.model.dls_kernel.follow_rows`, ``kernel="numba"``), which follows each
+start by itself, knot after knot, in a few microseconds a knot: numpy's overhead on
+the small arrays of each step had made chained IK most of a seeded run's time.
 """
 
 from __future__ import annotations
