@@ -131,3 +131,26 @@ def test_chained_ik_is_the_same_with_either_loop(pose):
     q = np.swapaxes(cmp.joint_path_rad[whole], 1, 2)
     r = knot_residual(prob, tool_frame(robot, q), np.arange(prob.n_knots))
     assert np.abs(r).sum(axis=-1).max() <= 1e-9 * prob.tolerance / 1e-3
+
+
+def test_the_same_bits_on_any_thread_count():
+    from cgaplan.cga.continuation import THREAD_ROWS
+    from cgaplan.objective.threads import set_threads
+
+    robot = puma560_full()
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 1.0, 30)
+    points = np.column_stack([0.45 + 0.1 * t, -0.2 + 0.4 * t, 0.3 + 0.0 * t])
+    prob = Problem("line", robot, points, (0, 1, 2), np.zeros((0, 3)), [],
+                   orientation=OrientationTask("axis", axes=np.tile([0.0, 0.0, -1.0], (30, 1))))
+    starts = rng.uniform(prob.limits[:, 0], prob.limits[:, 1], (3 * THREAD_ROWS, 6))
+    before = set_threads(None)
+    try:
+        out = []
+        for n in (1, 2, 3):
+            set_threads(n)
+            f = follow(prob, starts, prob.max_joint_step)
+            out.append((f.joint_path_rad.tobytes(), f.knots_followed.tobytes()))
+    finally:
+        set_threads(before)
+    assert out[0] == out[1] == out[2]
