@@ -1,6 +1,6 @@
 """The peers: the URDF export against an independent URDF reader (yourdfpy, no Drake needed),
-then Drake's plant against cgaplan's FK and distances, and Drake's IK against the closed-form
-branches (skipped without pydrake), and the benchmark's peers section.
+then Drake's plant against cgaplan's FK and distances, Drake's IK against the closed-form
+branches and on pose and axis tasks (skipped without pydrake), and the benchmark's peers section.
 """
 
 from __future__ import annotations
@@ -25,7 +25,10 @@ from cgaplan.apps.peers.urdf_export import TOOL_LINK, body_link, link_segments, 
 from cgaplan.model.geometry import cylisphere_sphere_distance
 from cgaplan.model.kinematics import chain_points, tool_frame
 from cgaplan.model.problem import Problem
-from cgaplan.model.robot import ChainPoint, DHRow, Link, Robot, SerialChain, planar_2r, puma560, rpy_matrix
+from cgaplan.model.problem import OrientationTask
+from cgaplan.model.robot import (ChainPoint, DHRow, Link, Robot, SerialChain, planar_2r, puma560, puma560_full,
+                                 rpy_matrix)
+from cgaplan.model.task import angle_between_axes
 from cgaplan.planner.plan import assess
 from cgaplan.records import BranchRow
 
@@ -39,7 +42,8 @@ XACRO_URDFS = {  # rtbdata file, tip link, link radius of frame-origin segments
 def robot_named(name: str) -> Robot:
     """The built-ins with link radii ("-bare": the paper's radius 0) or an rtbdata URDF."""
     builtins = {"planar-2r": planar_2r(link_radius=0.01), "planar-2r-bare": planar_2r(),
-                "puma560": puma560(link_radius=0.02), "puma560-bare": puma560(), "offset-3r": OFFSET_3R}
+                "puma560": puma560(link_radius=0.02), "puma560-bare": puma560(), "offset-3r": OFFSET_3R,
+                "puma560-torch": PUMA_TORCH}
     if name in builtins:
         return builtins[name]
     rtbdata = pytest.importorskip("rtbdata")
@@ -57,7 +61,9 @@ OFFSET_3R = Robot("offset-3r", rows=(
     DHRow(alpha=0.3, a=0.05, fixed=0.6),
     DHRow(alpha=-math.pi / 2, a=0.05, d=0.1, offset=1.1, limits=(-1.0, 3.0))),
     tool=(0.02, 0.0, 0.08), tool_rpy_rad=(0.3, -0.2, 0.5), link_radius=(0.015,))
-ROBOTS = ["planar-2r", "puma560", "offset-3r", *XACRO_URDFS]
+# the six-joint PUMA with the bent torch of the axis benchmarks: a tool off the flange axis and rolled
+PUMA_TORCH = puma560_full(link_radius=0.03, tool=(0.0, 0.08, 0.16), tool_rpy_rad=(0.4, 0.0, 0.0))
+ROBOTS = ["planar-2r", "puma560", "offset-3r", "puma560-torch", *XACRO_URDFS]
 
 
 def random_q(robot: Robot, n: int, seed: int) -> np.ndarray:
@@ -164,7 +170,8 @@ def drake_problem(name: str) -> Problem:
     return Problem(name, robot, desired, (0, 1, 2), centres, np.array([0.05, 0.08, 0.1]) * reach)
 
 
-@pytest.mark.parametrize("name", ["puma560-bare", "puma560", "planar-2r-bare", "offset-3r", "iiwa14-urdf"])
+@pytest.mark.parametrize("name", ["puma560-bare", "puma560", "planar-2r-bare", "offset-3r", "puma560-torch",
+                                  "iiwa14-urdf"])
 def test_drake_plant_has_cgaplan_fk_and_distances(name):
     # "-bare": the paper's segments, which Drake sees as grown links and shrunk obstacles
     pytest.importorskip("pydrake")
@@ -231,6 +238,62 @@ def test_drake_finds_every_branch_and_keeps_the_safest(seed_problems, case):
     safest = [r.joint_path_rad for r in clear if r.criteria.dmin_all_m > best_m - box_m]
     # about box / 0.2 m of joint motion
     assert min(np.abs(res.joint_path_rad - path).max() for path in safest) < 2e-3
+
+
+def turning_problem(kind: str, n_knots: int = 12) -> Problem:
+    """The bent-torch PUMA following the tool frames of a straight joint-space move whose tool
+    turns by 73 deg, as a pose or an axis task, a sphere above the middle of the path."""
+    q0 = np.array([0.2, 0.6, -2.2, 0.3, 0.8, -0.4])
+    qs = q0 + np.linspace(0.0, 1.0, n_knots)[:, None] * np.array([0.3, -0.2, 0.25, 0.5, -0.4, 0.6])
+    frames = tool_frame(PUMA_TORCH, qs)
+    task = (OrientationTask("pose", rotations=frames[:, :3, :3]) if kind == "pose"
+            else OrientationTask("axis", axes=frames[:, :3, 2]))
+    centre = frames[n_knots // 2, :3, 3] + [0.0, 0.0, 0.3]
+    return Problem(f"turning-{kind}", PUMA_TORCH, frames[:, :3, 3], (0, 1, 2), centre[None], np.array([0.08]),
+                   orientation=task)
+
+
+def test_drake_target_frame_carries_each_knots_orientation():
+    # the target frame welded to the world is where the desired orientation lives: its rotation is the
+    # knot's rotation (pose) or has the knot's axis as its z column (axis)
+    pytest.importorskip("pydrake")
+    for kind in ("pose", "axis"):
+        problem = turning_problem(kind, n_knots=4)
+        targets = drake_ik.target_rotations(problem)
+        if kind == "pose":
+            np.testing.assert_array_equal(targets, problem.orientation.rotations)
+        else:
+            np.testing.assert_allclose(targets[:, :, 2], problem.orientation.axes, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(targets @ np.swapaxes(targets, 1, 2), np.broadcast_to(np.eye(3), targets.shape),
+                                       rtol=0, atol=1e-14)
+    assert drake_ik.target_rotations(drake_problem("puma560")) is None
+
+
+@pytest.mark.parametrize("kind", ["pose", "axis"])
+def test_drake_holds_a_turning_orientation_within_cgaplans_tolerance(kind):
+    # the desired orientation turns by 73 deg over 12 knots, so a constraint that kept its first
+    # knot's orientation could not follow; every knot of Drake's path is within the bound it was
+    # given, a share of the tolerance, and cgaplan's own assessment calls the path valid
+    pytest.importorskip("pydrake")
+    problem = turning_problem(kind)
+    assert drake_ik.unsupported(problem) == []
+    res = drake_ik.plan_drake(problem)
+    assert res.success and res.completed >= 1
+    assert res.joint_path_rad is not None and res.criteria is not None
+    assert assess(problem, res.joint_path_rad).criteria == res.criteria
+    c = res.criteria
+    assert c.valid and c.within_orientation_tolerance and c.max_deviation_m <= problem.tolerance
+    frames = tool_frame(problem.robot, res.joint_path_rad)
+    if kind == "pose":
+        angles = [rotation_angle(f[:3, :3], r) for f, r in zip(frames, problem.orientation.rotations)]
+    else:
+        angles = angle_between_axes(frames[:, :3, 2], problem.orientation.axes).tolist()
+    bound = drake_ik.ANGLE_BOUND_SHARE * problem.orientation.tolerance_rad
+    assert max(angles) <= bound * (1 + 1e-3)  # beyond it by SNOPT's feasibility tolerance, far below the 10 % left
+    assert math.degrees(max(angles)) == pytest.approx(c.max_orientation_error_deg, abs=1e-6)
+    # an axis task leaves the spin free: the 2^6 starts reach far more distinct first knots than a pose
+    if kind == "axis":
+        assert res.branches > drake_ik.plan_drake(turning_problem("pose")).branches
 
 
 def test_drake_peer_refuses_what_it_does_not_model(seed_problems):

@@ -13,6 +13,20 @@ once.  Every branch followed to the end is judged by
 limits, jumps, clearance at the knots and over the motion between them), and the
 valid one with the largest D_minAll is kept.
 
+An orientation task adds one constraint between the tool frame and a target frame
+welded to the world (:data:`TARGET_FRAME`): for a pose task
+``AddOrientationConstraint`` (the angle between the tool's rotation and the knot's
+desired one at most ``angle_bound_rad``), for an axis task
+``AddAngleBetweenVectorsConstraint`` (the tool's z axis within ``angle_bound_rad`` of
+the knot's axis, the target's z; the spin about it is free, so from the start grid
+the IK reaches many distinct first knots on the continuum and follows each).  The
+bound is :data:`ANGLE_BOUND_SHARE` of the problem's orientation tolerance unless
+given.  Neither constraint takes a new desired orientation once built (pydrake
+exposes only its bounds: those of the trace, or of the cosine), so the desired
+orientation lives in the target frame's pose instead: a ``FixedOffsetFrame``'s pose
+is a parameter of the plant context the IK evaluates in, and ``SetPoseInParentFrame``
+moves it from waypoint to waypoint, the IK, its constraints and SNOPT's program kept.
+
 Drake's capsules need a radius above zero, and the paper's links are segments
 (radius 0).  Growing every link by a margin ``mu`` and shrinking every obstacle by
 the same ``mu`` leaves each link–obstacle signed distance
@@ -30,6 +44,7 @@ import numpy as np
 
 from cgaplan.apps.peers.urdf_export import BASE_LINK, TOOL_LINK, robot_urdf
 from cgaplan.model.problem import Problem
+from cgaplan.model.robot import rotation_z_to
 from cgaplan.objective.criteria import Criteria
 from cgaplan.planner.plan import assess
 
@@ -37,6 +52,13 @@ POSITION_BOX_M = 1e-4  # half side of the tool-point box; ±1e-7 m costs the sam
 # two first-knot solutions this close (mean |dq|, radians) are one branch: the box lets the
 # solution move by about box / reach (2e-4 rad for the PUMA), distinct branches differ by > 0.1 rad
 SAME_BRANCH_RAD = 1e-2
+TARGET_FRAME = "target"  # welded to the world; its rotation is the knot's desired orientation
+# the orientation bound, a share of the problem's orientation tolerance: SNOPT meets a bound of
+# the whole tolerance only to its feasibility tolerance, which lands the angle 1e-7 to 1e-6 rad
+# beyond it (the pose case of the benchmark: 0.5000076 deg), and cgaplan's assessment then calls
+# the path invalid; 0.9 leaves 0.05 deg of the 0.5 deg default, as the position box leaves most
+# of the position tolerance (and costs no more time than 0.999 there)
+ANGLE_BOUND_SHARE = 0.9
 
 
 def radius_margin(link_radii_m, obstacle_radii_m) -> float:
@@ -84,6 +106,27 @@ def position_bounds(point_m, task, box_m: float) -> tuple[np.ndarray, np.ndarray
     return p - half, p + half
 
 
+def target_rotations(problem: Problem) -> np.ndarray | None:
+    """The target frame's rotation at each knot, ``(N_k, 3, 3)``: the desired rotations of a
+    pose task, for an axis task a rotation whose z column is the knot's axis
+    (:func:`~cgaplan.model.robot.rotation_z_to`; its spin does not matter); None for a
+    position task.
+
+    >>> from cgaplan.model.problem import OrientationTask
+    >>> from cgaplan.model.robot import planar_2r
+    >>> p = Problem("p", planar_2r(), np.zeros((1, 3)), (0, 1), np.zeros((0, 3)), [],
+    ...             orientation=OrientationTask("axis", axes=np.array([[0.0, 1.0, 0.0]])))
+    >>> target_rotations(p)[0, :, 2].tolist()
+    [0.0, 1.0, 0.0]
+    """
+    task = problem.orientation
+    if task.rotations is not None:
+        return task.rotations
+    if task.axes is not None:
+        return np.array([rotation_z_to(a) for a in task.axes])
+    return None
+
+
 def quadratic_error_coefficients(q_prev) -> tuple[np.ndarray, np.ndarray, float]:
     """``(Q, b, c)`` with ``0.5 q^T Q q + b^T q + c = ||q - q_prev||^2`` (Drake's QuadraticCost form).
 
@@ -117,6 +160,7 @@ class DrakeModel:
     context: Any
     plant_context: Any
     tool_frame: Any
+    target_frame: Any  # the FixedOffsetFrame of TARGET_FRAME on the world
     index: np.ndarray
     radius_margin_m: float
 
@@ -127,6 +171,7 @@ def build_model(problem: Problem) -> DrakeModel:
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+    from pydrake.multibody.tree import FixedOffsetFrame
     from pydrake.systems.framework import DiagramBuilder
 
     mu = radius_margin(problem.link_radii, problem.obstacle_radii)
@@ -137,6 +182,7 @@ def build_model(problem: Problem) -> DrakeModel:
     for i, (centre, radius) in enumerate(zip(problem.obstacle_centres, problem.obstacle_radii)):
         plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(centre), Sphere(radius - mu),
                                         f"obstacle{i}", CoulombFriction(0.0, 0.0))
+    target = plant.AddFrame(FixedOffsetFrame(TARGET_FRAME, plant.world_frame(), RigidTransform()))
     plant.Finalize()
     robot_geometry = [g for b in plant.GetBodyIndices(model)
                       for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
@@ -146,24 +192,36 @@ def build_model(problem: Problem) -> DrakeModel:
     context = diagram.CreateDefaultContext()
     index = np.array([plant.GetJointByName(n, model).position_start() for n in problem.robot.joint_names])
     return DrakeModel(plant, diagram, context, plant.GetMyMutableContextFromRoot(context),
-                      plant.GetFrameByName(TOOL_LINK, model), index, mu)
+                      plant.GetFrameByName(TOOL_LINK, model), target, index, mu)
 
 
 class WaypointIK:
-    """One ``InverseKinematics`` for one start, reused along the path: only the box and the
-    cost's centre change from waypoint to waypoint."""
+    """One ``InverseKinematics`` for one start, reused along the path: only the box, the
+    target frame's pose (an orientation task) and the cost's centre change from waypoint
+    to waypoint."""
 
-    def __init__(self, model: DrakeModel, problem: Problem, box_m: float) -> None:
+    def __init__(self, model: DrakeModel, problem: Problem, box_m: float,
+                 angle_bound_rad: float | None = None) -> None:
+        from pydrake.math import RotationMatrix
         from pydrake.multibody.inverse_kinematics import InverseKinematics
         from pydrake.solvers import SnoptSolver
 
         self.model, self.task, self.box_m = model, problem.task, box_m
+        self.desired, self.targets = problem.desired, target_rotations(problem)
         m = problem.n_joints
         # Any: pydrake's stubs type array arguments as ndarray[float64, ...], which no array matches
         self.ik = cast(Any, InverseKinematics(model.plant, model.plant_context))
         lo, hi = position_bounds(problem.desired[0], self.task, box_m)
         self.position = self.ik.AddPositionConstraint(model.tool_frame, np.zeros(3),
                                                       model.plant.world_frame(), lo, hi)
+        bound = (ANGLE_BOUND_SHARE * problem.orientation.tolerance_rad if angle_bound_rad is None
+                 else angle_bound_rad)
+        z = np.array([0.0, 0.0, 1.0])
+        if problem.orientation.kind == "pose":
+            self.ik.AddOrientationConstraint(model.target_frame, RotationMatrix(), model.tool_frame,
+                                             RotationMatrix(), bound)
+        elif problem.orientation.kind == "axis":
+            self.ik.AddAngleBetweenVectorsConstraint(model.target_frame, z, model.tool_frame, z, 0.0, bound)
         if len(problem.obstacle_radii):
             self.ik.AddMinimumDistanceLowerBoundConstraint(problem.safety_distance)
         self.cost = self.ik.prog().AddQuadraticErrorCost(np.eye(m), np.zeros(m), self.ik.q())
@@ -171,25 +229,31 @@ class WaypointIK:
         if not self.solver.available():
             raise RuntimeError("this Drake build has no SNOPT")
 
-    def solve(self, point_m: np.ndarray, q_prev: np.ndarray) -> np.ndarray | None:
-        """Joints (cgaplan's order) putting the tool in the box around ``point_m``, nearest
-        ``q_prev`` and started there; None when SNOPT finds no feasible point."""
+    def solve(self, knot: int, q_prev: np.ndarray) -> np.ndarray | None:
+        """Joints (cgaplan's order) putting the tool in the box around knot ``knot``'s point
+        (and within the angle bound of its orientation), nearest ``q_prev`` and started
+        there; None when SNOPT finds no feasible point."""
+        from pydrake.math import RigidTransform, RotationMatrix
+
         idx = self.model.index
         guess = np.empty_like(q_prev)
         guess[idx] = q_prev
-        self.position.evaluator().set_bounds(*position_bounds(point_m, self.task, self.box_m))
+        self.position.evaluator().set_bounds(*position_bounds(self.desired[knot], self.task, self.box_m))
+        if self.targets is not None:
+            pose = cast(Any, RigidTransform)(RotationMatrix(self.targets[knot]), np.zeros(3))
+            self.model.target_frame.SetPoseInParentFrame(self.model.plant_context, pose)
         self.cost.evaluator().UpdateCoefficients(*quadratic_error_coefficients(guess))
         result = self.solver.Solve(self.ik.prog(), guess, None)
         if not result.is_success():
             return None
         return np.asarray(result.GetSolution(self.ik.q()))[idx]
 
-    def follow(self, desired: np.ndarray, q1: np.ndarray) -> np.ndarray | None:
-        """The joint path ``(N_k, M)`` from first-knot joints ``q1`` along ``desired``, or None
+    def follow(self, q1: np.ndarray) -> np.ndarray | None:
+        """The joint path ``(N_k, M)`` from first-knot joints ``q1`` along the path, or None
         when a waypoint fails."""
         path = [q1]
-        for point in desired[1:]:
-            q = self.solve(point, path[-1])
+        for knot in range(1, len(self.desired)):
+            q = self.solve(knot, path[-1])
             if q is None:
                 return None
             path.append(q)
@@ -216,24 +280,25 @@ class DrakeResult:
 
 
 def unsupported(problem: Problem) -> list[str]:
-    """What of ``problem`` the peer does not model: it sees spheres and a position task only."""
+    """What of ``problem`` the peer does not model: it sees spheres, and a position, pose or
+    axis task from a free start."""
     out = []
     if problem.shapes or problem.meshes:
         out.append("obstacles other than spheres")
     if problem.self_collision:
         out.append("self-collision")
-    if problem.orientation.tracked:
-        out.append(f"a {problem.orientation.kind} task")
     if problem.start is not None:
         out.append("a start pose")
     return out
 
 
 def plan_drake(problem: Problem, box_m: float = POSITION_BOX_M,
-               same_branch_rad: float = SAME_BRANCH_RAD) -> DrakeResult:
+               same_branch_rad: float = SAME_BRANCH_RAD, angle_bound_rad: float | None = None) -> DrakeResult:
     """Plan ``problem`` with Drake's per-waypoint IK; the wall time covers building the
-    plant, every solve and the assessment.  A problem with more than the peer models is a
-    ValueError (:func:`unsupported`)."""
+    plant, every solve and the assessment.  ``angle_bound_rad`` bounds the orientation
+    error of a pose or axis task (None: :data:`ANGLE_BOUND_SHARE` of the problem's
+    orientation tolerance).  A problem with more than the peer models is a ValueError
+    (:func:`unsupported`)."""
     missing = unsupported(problem)
     if missing:
         raise ValueError(f"{problem.name}: the Drake peer does not model {', '.join(missing)}")
@@ -242,12 +307,12 @@ def plan_drake(problem: Problem, box_m: float = POSITION_BOX_M,
     firsts: list[np.ndarray] = []
     paths = []
     for start in grid_starts(problem.limits):
-        ik = WaypointIK(model, problem, box_m)
-        q1 = ik.solve(problem.desired[0], start)
+        ik = WaypointIK(model, problem, box_m, angle_bound_rad)
+        q1 = ik.solve(0, start)
         if q1 is None or not is_new_branch(q1, firsts, same_branch_rad):
             continue  # no first knot from here, or a branch already followed
         firsts.append(q1)
-        path = ik.follow(problem.desired, q1)
+        path = ik.follow(q1)
         if path is not None:
             paths.append(path)
     sols = [assess(problem, p) for p in paths]
