@@ -334,3 +334,55 @@ def test_bench_peers_table():
     lines = bench.markdown_peers({"rows": [row]})
     assert lines[-1] == ("| puma-path2 | 1.500 (3/3 valid) | 0.300 | 5.0x | 3.00 | 2.00 | 1.5x | "
                          "4 (4 followed to the end) | 3/3 | 412.20 | 412.23 |")
+
+
+def test_bench_peer_task_table():
+    # the orientation and redundancy rows: in-process only, D_minAll and the gap per seed, the optimum
+    # where the case is redundant and a dash where not
+    row = {"label": "planar 3R, x-y", "scenario": "3r-line-2-spheres", "task": "position", "redundant": True,
+           "n_k": 30, "n_joints": 3, "seeds": 3, "reps": 3, "cgaplan_s": 0.82, "cgaplan_successes": 3,
+           "cgaplan_dmin_all_m": [0.0577, 0.0581, 0.0581], "drake_s": 0.13, "drake_runs_s": [0.13] * 3,
+           "drake_success": True, "drake_branches": 5, "drake_completed": 1, "niche_radius_rad": 0.3,
+           "drake_dmin_all_m": 0.0186, "drake_max_deviation_m": 2e-4, "branch_gap_rad": [0.31] * 3,
+           "same_branch": 0, "in_process_ratio": 6.3077, "clearance_gap_m": [0.0391, 0.0395, 0.0395],
+           "oracle_dmin_all_m": 0.05815, "oracle": "planar 3R self-motion grid of 720"}
+    pose = {**row, "label": "PUMA-6 pose", "scenario": "puma6-pose-line", "task": "pose", "redundant": False,
+            "drake_success": False, "in_process_ratio": 0.2, "same_branch": 3}
+    del pose["oracle_dmin_all_m"], pose["oracle"]
+    lines = bench.markdown_peers({"rows": [], "task_rows": [pose, row]})
+    assert lines[-1] == ("| planar 3R, x-y (`3r-line-2-spheres`) | position, redundant | 0.820 (3/3 valid) | 0.130 "
+                         "| 6.31x | 5 (1 followed to the end) | 0/3 | 57.7 / 58.1 / 58.1 | 18.6 | +39.1 / +39.5 / +39.5 "
+                         "| 58.1 |")
+    assert lines[-2].startswith("| PUMA-6 pose (`puma6-pose-line`) | pose | 0.820 (3/3 valid) | 0.130 (no valid path) "
+                                "| 0.20x |") and lines[-2].endswith("| - |")
+    assert "no whole-process columns" in lines[-6] and lines[-4].startswith("| case | task |")
+    # without the second table the section is as it was
+    assert bench.markdown_peers({"rows": []})[-1].startswith("|---|")
+
+
+def test_bench_built_cases_are_the_redundancy_benchmarks_layouts():
+    planar, axis = bench.planar_3r_problem(), bench.axis_problem()
+    from cgaplan.planner.redundancy import is_redundant
+
+    assert is_redundant(planar) and planar.task == (0, 1) and planar.n_knots == 30
+    assert is_redundant(axis) and axis.task_kind == "axis" and axis.n_joints == 6 and len(axis.obstacle_radii) == 2
+    assert drake_ik.unsupported(planar) == drake_ik.unsupported(axis) == []
+    assert bench._case(bench.AXIS_CASE).name == bench.AXIS_CASE
+    from cgaplan.analysis.selfmotion import planar_3r_optimum
+
+    assert bench.exhaustive_optimum(planar) == {"oracle_dmin_all_m": planar_3r_optimum(planar).dmin_all_m,
+                                                "oracle": "planar 3R self-motion grid of 720"}
+    assert "oracle_error" in bench.exhaustive_optimum(bench.pose_problem(n_knots=5))  # neither oracle takes it
+
+
+def test_bench_peer_tasks_runs_drake_and_cgaplan_on_a_redundant_case():
+    # the real row of the planar 3R (a few seconds): both valid, the gap is cgaplan's minus Drake's, the
+    # optimum bounds cgaplan's clearance from above (to its grid), and the row renders
+    pytest.importorskip("pydrake")
+    (row,) = bench.bench_peer_tasks(cases=(("planar 3R, x-y", bench.PLANAR_3R_CASE),))
+    assert row["redundant"] and row["task"] == "position" and row["drake_success"]
+    assert row["cgaplan_successes"] == row["seeds"] == 3 and len(row["drake_runs_s"]) == row["reps"] == 3
+    assert row["clearance_gap_m"] == [d - row["drake_dmin_all_m"] for d in row["cgaplan_dmin_all_m"]]
+    assert max(row["cgaplan_dmin_all_m"]) <= row["oracle_dmin_all_m"] + 1e-3
+    assert row["in_process_ratio"] == row["cgaplan_s"] / row["drake_s"]
+    assert bench.markdown_peer_tasks([row])[-1].startswith("| planar 3R, x-y (`3r-line-2-spheres`) | position, redundant |")

@@ -13,7 +13,10 @@ against a baseline measured in the same run:
 (f) peak resident memory of a PUMA solve;
 (g) the strongest peer, Drake's per-waypoint IK with a minimum-distance constraint
     (:mod:`cgaplan.apps.peers.drake_ik`), against cgaplan on the four seed cases, in-process
-    and as whole processes (skipped without the ``peers`` extra);
+    and as whole processes, then in-process on :data:`PEER_TASK_CASES`: the pose case, and
+    two redundant cases where the clearance is the planner's to choose (a planar 3R on
+    x-y, a six-joint PUMA on an axis task), each with its exhaustive optimum (skipped
+    without the ``peers`` extra);
 (h) the checks of one solution (the certified swept clearance between knots and the
     rest of :meth:`~cgaplan.objective.objective.Objective.criteria`) against one evaluation;
 (i) a cold start: a whole ``solve`` process on a fresh numba cache (as after an install),
@@ -41,7 +44,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Callable, NotRequired, TypedDict
+from typing import Any, Callable, NotRequired, TypedDict
 
 import numpy as np
 
@@ -54,6 +57,12 @@ RTB_Q0 = (0.0, -np.pi / 4, np.pi / 2)  # fixed start of the ikine_LM baseline, r
 PEER_SEEDS = 3  # cgaplan seeds 0..2 per case in (g)
 PEER_REPS = 3  # Drake runs per case in (g), after one warm-up
 PEERS_MISSING = "skipped: pydrake is not installed (pip install 'cgaplan[peers]')"
+PLANAR_3R_CASE = "3r-line-2-spheres"  # built here (:func:`planar_3r_problem`)
+AXIS_CASE = "puma6-axis-line-2-spheres"  # built here (:func:`axis_problem`)
+# (g)'s second table: (label, case), in-process only; redundant ones also get their exhaustive optimum
+PEER_TASK_CASES = (("PUMA-6 pose", POSE_CASE), ("planar 3R, x-y", PLANAR_3R_CASE),
+                   ("PUMA-6 axis, bent torch", AXIS_CASE))
+AXIS_ORACLE_SPINS = 72  # the axis oracle's spin grid (as tests/test_redundancy.py)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,9 +112,59 @@ def pose_problem(n_knots: int = N_K):
                    orientation=OrientationTask("pose", rotations=rotations))
 
 
+def planar_3r_problem():
+    """A planar 3R (links 0.4, 0.35, 0.25 m, radius 0.02 m) tracking x-y along a line between
+    two spheres, 30 knots: one of the layouts of ``benchmarks/redundancy.py`` (and
+    ``tests/test_redundancy.py``), whose exhaustive optimum is
+    :func:`cgaplan.analysis.selfmotion.planar_3r_optimum`.  Redundant: one spare joint."""
+    from cgaplan.model.problem import Problem
+    from cgaplan.model.robot import DHRow, Robot
+
+    robot = Robot(name="planar-3r", rows=tuple(DHRow(a=a) for a in (0.4, 0.35, 0.25)), link_radius=(0.02,))
+    t = np.linspace(0.0, 1.0, 30)[:, None]
+    path = np.column_stack([(1 - t) * np.array([0.7, -0.2]) + t * np.array([0.3, 0.6]), np.zeros(30)])
+    return Problem(PLANAR_3R_CASE, robot, path, (0, 1), np.array([[0.35, 0.05, 0.0], [0.6, 0.35, 0.0]]),
+                   np.array([0.06, 0.05]))
+
+
+def axis_problem():
+    """The six-joint PUMA 560 with a bent torch (8 cm off the flange axis, rolled 0.4 rad) on an
+    axis task along a line, two spheres beside the circle its wrist sweeps as the free spin
+    turns, 20 knots: ``line-2-spheres`` of ``benchmarks/redundancy.py``, whose exhaustive
+    optimum is :func:`cgaplan.analysis.axis_spin.axis_optimum`.  Redundant: the spin is free."""
+    from cgaplan.analysis.axis_spin import axis_task_case
+    from cgaplan.model.robot import puma560_full
+
+    robot = puma560_full(link_radius=0.03, tool=(0.0, 0.08, 0.16), tool_rpy_rad=(0.4, 0.0, 0.0))
+    return axis_task_case(AXIS_CASE, robot, [-0.5, 0.4, -2.6, -0.6, 1.1, 0.5], [0.2, 0.1, 0.0], 20,
+                          [("sphere", 0.0, 60, 0.16, 0.05), ("sphere", 1.0, 240, 0.16, 0.05)])
+
+
+BUILT_CASES = {POSE_CASE: pose_problem, PLANAR_3R_CASE: planar_3r_problem, AXIS_CASE: axis_problem}
+
+
 def _case(name: str):
-    """A timed case's problem: a built-in scenario, or the pose case."""
-    return pose_problem() if name == POSE_CASE else _load(name)[1]
+    """A timed case's problem: a built-in scenario, or one of :data:`BUILT_CASES`."""
+    return BUILT_CASES[name]() if name in BUILT_CASES else _load(name)[1]
+
+
+def exhaustive_optimum(problem) -> dict:
+    """The best D_minAll of any step-limited path of a redundant case, from its oracle (a planar
+    3R's self-motion grid, an axis task's spin grid): ``{"oracle_dmin_all_m", "oracle"}``, or
+    ``{"oracle_error"}`` when there is none (roboticstoolbox missing for the axis oracle's
+    closed-form IK, or a case neither oracle takes)."""
+    try:
+        if problem.task_kind == "axis":
+            from cgaplan.analysis.axis_spin import axis_optimum
+
+            axis = axis_optimum(problem, AXIS_ORACLE_SPINS)
+            return {"oracle_dmin_all_m": axis.best_m, "oracle": f"axis spin grid of {AXIS_ORACLE_SPINS}"}
+        from cgaplan.analysis.selfmotion import planar_3r_optimum
+
+        planar = planar_3r_optimum(problem)
+        return {"oracle_dmin_all_m": planar.dmin_all_m, "oracle": f"planar 3R self-motion grid of {planar.n_phi}"}
+    except (ImportError, ValueError) as exc:
+        return {"oracle_error": f"{type(exc).__name__}: {exc}"}
 
 
 def _timeit(fn: Callable[[], object], reps: int) -> dict:
@@ -516,34 +575,10 @@ def bench_peers(threads: int | None = None) -> dict:
     """
     if not has_pydrake():
         return {"skipped": PEERS_MISSING}
-    from cgaplan.apps.peers.drake_ik import plan_drake
-    from cgaplan.cga.operators import curve_distance
-    from cgaplan.planner.plan import solve
-
     rows = []
     for name in SCENARIOS:
         sc, problem = _load(name)
-        config = sc.config("default")
-        ours = [solve(problem, config, seed=seed) for seed in range(PEER_SEEDS)]
-        plan_drake(problem)
-        peer = [plan_drake(problem) for _ in range(PEER_REPS)]
-        drake = peer[-1]
-        row = {"scenario": name, "seeds": PEER_SEEDS, "reps": PEER_REPS,
-               "cgaplan_s": statistics.median(r.run.wall_time_s for r in ours),
-               "cgaplan_successes": sum(r.success for r in ours),
-               "cgaplan_dmin_all_m": [r.selected.criteria.dmin_all_m for r in ours],
-               "drake_s": statistics.median(r.wall_time_s for r in peer),
-               "drake_runs_s": [r.wall_time_s for r in peer], "drake_success": drake.success,
-               "drake_branches": drake.branches, "drake_completed": drake.completed,
-               "niche_radius_rad": config.islands.niche_radius}
-        if drake.joint_path_rad is not None and drake.criteria is not None:
-            gaps = [float(curve_distance(r.joint_path[None], drake.joint_path_rad[None])[0, 0])
-                    for r in ours]
-            row.update(drake_dmin_all_m=drake.criteria.dmin_all_m,
-                       drake_max_deviation_m=drake.criteria.max_deviation_m,
-                       branch_gap_rad=gaps,
-                       same_branch=sum(g < config.islands.niche_radius for g in gaps))
-        rows.append(row)
+        rows.append(_peer_row(name, problem, sc.config("default"))[0])
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         ours_cmd = lambda n: _solve_cmd(n, 0, threads)  # noqa: E731
@@ -555,7 +590,71 @@ def bench_peers(threads: int | None = None) -> dict:
     for row in rows:
         row["in_process_ratio"] = row["cgaplan_s"] / row["drake_s"]
         row["process_ratio"] = row["cgaplan_process"]["process_s"] / row["drake_process"]["process_s"]
-    return {"rows": rows}
+    return {"rows": rows, "task_rows": bench_peer_tasks()}
+
+
+def _peer_row(name: str, problem, config) -> tuple[dict, list, Any]:
+    """One case of (g), in-process: cgaplan's seeds 0..2 and Drake's median of 3 after a warm-up,
+    the fields either table reads; with cgaplan's results and Drake's last."""
+    from cgaplan.apps.peers.drake_ik import plan_drake
+    from cgaplan.cga.operators import curve_distance
+    from cgaplan.planner.plan import solve
+
+    ours = [solve(problem, config, seed=seed) for seed in range(PEER_SEEDS)]
+    plan_drake(problem)
+    peer = [plan_drake(problem) for _ in range(PEER_REPS)]
+    drake = peer[-1]
+    row = {"scenario": name, "seeds": PEER_SEEDS, "reps": PEER_REPS,
+           "cgaplan_s": statistics.median(r.run.wall_time_s for r in ours),
+           "cgaplan_successes": sum(r.success for r in ours),
+           "cgaplan_dmin_all_m": [r.selected.criteria.dmin_all_m for r in ours],
+           "drake_s": statistics.median(r.wall_time_s for r in peer),
+           "drake_runs_s": [r.wall_time_s for r in peer], "drake_success": drake.success,
+           "drake_branches": drake.branches, "drake_completed": drake.completed,
+           "niche_radius_rad": config.islands.niche_radius}
+    if drake.joint_path_rad is not None and drake.criteria is not None:
+        gaps = [float(curve_distance(r.joint_path[None], drake.joint_path_rad[None])[0, 0]) for r in ours]
+        row.update(drake_dmin_all_m=drake.criteria.dmin_all_m,
+                   drake_max_deviation_m=drake.criteria.max_deviation_m,
+                   branch_gap_rad=gaps,
+                   same_branch=sum(g < config.islands.niche_radius for g in gaps))
+    return row, ours, drake
+
+
+def bench_peer_tasks(cases=PEER_TASK_CASES) -> list[dict]:
+    """(g)'s second table: the orientation and redundancy cases, in-process only (they are built
+    here, not scenarios a ``cgaplan solve`` or ``drake_process`` process can load by name).
+
+    As the seed cases, with the ``default`` preset; before the seeds, one short untimed
+    solve (30 generations) of the case, as Drake gets its warm-up run (cgaplan's kernels
+    are compiled outside its timer anyway).  Per row also the task kind, whether it is
+    redundant, the orientation errors, the clearance gap (each seed's selected D_minAll
+    minus Drake's) and, for a redundant case, the exhaustive optimum
+    (:func:`exhaustive_optimum`).
+    """
+    from cgaplan.cga import make_config
+    from cgaplan.planner.plan import solve
+    from cgaplan.planner.redundancy import is_redundant
+
+    config = make_config("default")
+    rows = []
+    for label, name in cases:
+        problem = _case(name)
+        solve(problem, make_config("default", max_generations=30), seed=0)
+        fields, ours, drake = _peer_row(name, problem, config)
+        row = {"label": label, "task": problem.task_kind, "redundant": bool(is_redundant(problem)),
+               "n_k": problem.n_knots, "n_joints": problem.n_joints, **fields,
+               "in_process_ratio": fields["cgaplan_s"] / fields["drake_s"]}
+        if problem.orientation.tracked:
+            row["cgaplan_max_orientation_error_deg"] = [r.selected.criteria.max_orientation_error_deg for r in ours]
+            if drake.criteria is not None:
+                row["drake_max_orientation_error_deg"] = drake.criteria.max_orientation_error_deg
+        if "drake_dmin_all_m" in row:
+            row["clearance_gap_m"] = [d - row["drake_dmin_all_m"] for d in row["cgaplan_dmin_all_m"]]
+        if row["redundant"]:
+            row.update(exhaustive_optimum(problem))
+        rows.append(row)
+    return rows
 
 
 # --- (h) the checks of one solution -----------------------------------------------------------
@@ -776,6 +875,39 @@ def markdown_peers(peers: dict) -> list[str]:
             f"{r['process_ratio']:.1f}x | {r['drake_branches']} ({r['drake_completed']} followed to "
             f"the end) | {r.get('same_branch', 0)}/{r['seeds']} | {ours:.2f} | "
             f"{_f(None if peer is None else peer * 1e3)} |")
+    if peers.get("task_rows"):
+        lines += ["", *markdown_peer_tasks(peers["task_rows"])]
+    return lines
+
+
+def markdown_peer_tasks(rows: list[dict]) -> list[str]:
+    """(g)'s second table, the orientation and redundancy cases, as Markdown lines."""
+    seeds = rows[0]["seeds"] if rows else 0
+    lines = ["Orientation and redundancy (in-process only: these cases are built in `cgaplan.apps.bench`, "
+             "not scenarios that `cgaplan solve` and `drake_process` load by name, so they have no "
+             f"whole-process columns). cgaplan: median of seeds 0–{seeds - 1} after one short untimed "
+             "solve; Drake: median of "
+             f"{rows[0]['reps'] if rows else 0} after a warm-up, pose and axis held within "
+             "0.9 of the orientation tolerance. D_minAll and the clearance gap (cgaplan's selected "
+             "D_minAll minus Drake's) per seed; optimum: the exhaustive oracle's best D_minAll of any "
+             "step-limited path (redundant cases).", "",
+             "| case | task | cgaplan in-process s | Drake in-process s | ratio | Drake branches | same branch "
+             "| D_minAll cgaplan mm | D_minAll Drake mm | clearance gap mm | optimum mm |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        peer = r.get("drake_dmin_all_m")
+        gap = r.get("clearance_gap_m")
+        optimum = r.get("oracle_dmin_all_m")
+        lines.append(
+            f"| {r['label']} (`{r['scenario']}`) | {r['task']}{', redundant' if r['redundant'] else ''} | "
+            f"{r['cgaplan_s']:.3f} ({r['cgaplan_successes']}/{r['seeds']} valid) | {r['drake_s']:.3f}"
+            f"{'' if r['drake_success'] else ' (no valid path)'} | {r['in_process_ratio']:.2f}x | "
+            f"{r['drake_branches']} ({r['drake_completed']} followed to the end) | "
+            f"{r.get('same_branch', 0)}/{r['seeds']} | "
+            f"{' / '.join(f'{d * 1e3:.1f}' for d in r['cgaplan_dmin_all_m'])} | "
+            f"{_f(None if peer is None else peer * 1e3, '{:.1f}')} | "
+            f"{'-' if gap is None else ' / '.join(f'{g * 1e3:+.1f}' for g in gap)} | "
+            f"{_f(None if optimum is None else optimum * 1e3, '{:.1f}')} |")
     return lines
 
 
