@@ -1,6 +1,6 @@
 """The peers: the URDF export against an independent URDF reader (yourdfpy, no Drake needed),
-then Drake's plant against cgaplan's FK and distances, and Drake's IK against the closed-form
-branches (skipped without pydrake), and the benchmark's peers section.
+then Drake's plant against cgaplan's FK and distances, Drake's IK against the closed-form
+branches and on pose and axis tasks (skipped without pydrake), and the benchmark's peers section.
 """
 
 from __future__ import annotations
@@ -25,7 +25,10 @@ from cgaplan.apps.peers.urdf_export import TOOL_LINK, body_link, link_segments, 
 from cgaplan.model.geometry import cylisphere_sphere_distance
 from cgaplan.model.kinematics import chain_points, tool_frame
 from cgaplan.model.problem import Problem
-from cgaplan.model.robot import ChainPoint, DHRow, Link, Robot, SerialChain, planar_2r, puma560, rpy_matrix
+from cgaplan.model.problem import OrientationTask
+from cgaplan.model.robot import (ChainPoint, DHRow, Link, Robot, SerialChain, planar_2r, puma560, puma560_full,
+                                 rpy_matrix)
+from cgaplan.model.task import angle_between_axes
 from cgaplan.planner.plan import assess
 from cgaplan.records import BranchRow
 
@@ -39,7 +42,8 @@ XACRO_URDFS = {  # rtbdata file, tip link, link radius of frame-origin segments
 def robot_named(name: str) -> Robot:
     """The built-ins with link radii ("-bare": the paper's radius 0) or an rtbdata URDF."""
     builtins = {"planar-2r": planar_2r(link_radius=0.01), "planar-2r-bare": planar_2r(),
-                "puma560": puma560(link_radius=0.02), "puma560-bare": puma560(), "offset-3r": OFFSET_3R}
+                "puma560": puma560(link_radius=0.02), "puma560-bare": puma560(), "offset-3r": OFFSET_3R,
+                "puma560-torch": PUMA_TORCH}
     if name in builtins:
         return builtins[name]
     rtbdata = pytest.importorskip("rtbdata")
@@ -57,7 +61,9 @@ OFFSET_3R = Robot("offset-3r", rows=(
     DHRow(alpha=0.3, a=0.05, fixed=0.6),
     DHRow(alpha=-math.pi / 2, a=0.05, d=0.1, offset=1.1, limits=(-1.0, 3.0))),
     tool=(0.02, 0.0, 0.08), tool_rpy_rad=(0.3, -0.2, 0.5), link_radius=(0.015,))
-ROBOTS = ["planar-2r", "puma560", "offset-3r", *XACRO_URDFS]
+# the six-joint PUMA with the bent torch of the axis benchmarks: a tool off the flange axis and rolled
+PUMA_TORCH = puma560_full(link_radius=0.03, tool=(0.0, 0.08, 0.16), tool_rpy_rad=(0.4, 0.0, 0.0))
+ROBOTS = ["planar-2r", "puma560", "offset-3r", "puma560-torch", *XACRO_URDFS]
 
 
 def random_q(robot: Robot, n: int, seed: int) -> np.ndarray:
@@ -164,7 +170,8 @@ def drake_problem(name: str) -> Problem:
     return Problem(name, robot, desired, (0, 1, 2), centres, np.array([0.05, 0.08, 0.1]) * reach)
 
 
-@pytest.mark.parametrize("name", ["puma560-bare", "puma560", "planar-2r-bare", "offset-3r", "iiwa14-urdf"])
+@pytest.mark.parametrize("name", ["puma560-bare", "puma560", "planar-2r-bare", "offset-3r", "puma560-torch",
+                                  "iiwa14-urdf"])
 def test_drake_plant_has_cgaplan_fk_and_distances(name):
     # "-bare": the paper's segments, which Drake sees as grown links and shrunk obstacles
     pytest.importorskip("pydrake")
@@ -233,6 +240,62 @@ def test_drake_finds_every_branch_and_keeps_the_safest(seed_problems, case):
     assert min(np.abs(res.joint_path_rad - path).max() for path in safest) < 2e-3
 
 
+def turning_problem(kind: str, n_knots: int = 12) -> Problem:
+    """The bent-torch PUMA following the tool frames of a straight joint-space move whose tool
+    turns by 73 deg, as a pose or an axis task, a sphere above the middle of the path."""
+    q0 = np.array([0.2, 0.6, -2.2, 0.3, 0.8, -0.4])
+    qs = q0 + np.linspace(0.0, 1.0, n_knots)[:, None] * np.array([0.3, -0.2, 0.25, 0.5, -0.4, 0.6])
+    frames = tool_frame(PUMA_TORCH, qs)
+    task = (OrientationTask("pose", rotations=frames[:, :3, :3]) if kind == "pose"
+            else OrientationTask("axis", axes=frames[:, :3, 2]))
+    centre = frames[n_knots // 2, :3, 3] + [0.0, 0.0, 0.3]
+    return Problem(f"turning-{kind}", PUMA_TORCH, frames[:, :3, 3], (0, 1, 2), centre[None], np.array([0.08]),
+                   orientation=task)
+
+
+def test_drake_target_frame_carries_each_knots_orientation():
+    # the target frame welded to the world is where the desired orientation lives: its rotation is the
+    # knot's rotation (pose) or has the knot's axis as its z column (axis)
+    pytest.importorskip("pydrake")
+    for kind in ("pose", "axis"):
+        problem = turning_problem(kind, n_knots=4)
+        targets = drake_ik.target_rotations(problem)
+        if kind == "pose":
+            np.testing.assert_array_equal(targets, problem.orientation.rotations)
+        else:
+            np.testing.assert_allclose(targets[:, :, 2], problem.orientation.axes, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(targets @ np.swapaxes(targets, 1, 2), np.broadcast_to(np.eye(3), targets.shape),
+                                       rtol=0, atol=1e-14)
+    assert drake_ik.target_rotations(drake_problem("puma560")) is None
+
+
+@pytest.mark.parametrize("kind", ["pose", "axis"])
+def test_drake_holds_a_turning_orientation_within_cgaplans_tolerance(kind):
+    # the desired orientation turns by 73 deg over 12 knots, so a constraint that kept its first
+    # knot's orientation could not follow; every knot of Drake's path is within the bound it was
+    # given, a share of the tolerance, and cgaplan's own assessment calls the path valid
+    pytest.importorskip("pydrake")
+    problem = turning_problem(kind)
+    assert drake_ik.unsupported(problem) == []
+    res = drake_ik.plan_drake(problem)
+    assert res.success and res.completed >= 1
+    assert res.joint_path_rad is not None and res.criteria is not None
+    assert assess(problem, res.joint_path_rad).criteria == res.criteria
+    c = res.criteria
+    assert c.valid and c.within_orientation_tolerance and c.max_deviation_m <= problem.tolerance
+    frames = tool_frame(problem.robot, res.joint_path_rad)
+    if kind == "pose":
+        angles = [rotation_angle(f[:3, :3], r) for f, r in zip(frames, problem.orientation.rotations)]
+    else:
+        angles = angle_between_axes(frames[:, :3, 2], problem.orientation.axes).tolist()
+    bound = drake_ik.ANGLE_BOUND_SHARE * problem.orientation.tolerance_rad
+    assert max(angles) <= bound * (1 + 1e-3)  # beyond it by SNOPT's feasibility tolerance, far below the 10 % left
+    assert math.degrees(max(angles)) == pytest.approx(c.max_orientation_error_deg, abs=1e-6)
+    # an axis task leaves the spin free: the 2^6 starts reach far more distinct first knots than a pose
+    if kind == "axis":
+        assert res.branches > drake_ik.plan_drake(turning_problem("pose")).branches
+
+
 def test_drake_peer_refuses_what_it_does_not_model(seed_problems):
     # checked before anything of Drake is imported
     problem = dataclasses.replace(seed_problems["puma-path1"], self_collision=True, start=(0.0, 0.0, 0.0))
@@ -271,3 +334,55 @@ def test_bench_peers_table():
     lines = bench.markdown_peers({"rows": [row]})
     assert lines[-1] == ("| puma-path2 | 1.500 (3/3 valid) | 0.300 | 5.0x | 3.00 | 2.00 | 1.5x | "
                          "4 (4 followed to the end) | 3/3 | 412.20 | 412.23 |")
+
+
+def test_bench_peer_task_table():
+    # the orientation and redundancy rows: in-process only, D_minAll and the gap per seed, the optimum
+    # where the case is redundant and a dash where not
+    row = {"label": "planar 3R, x-y", "scenario": "3r-line-2-spheres", "task": "position", "redundant": True,
+           "n_k": 30, "n_joints": 3, "seeds": 3, "reps": 3, "cgaplan_s": 0.82, "cgaplan_successes": 3,
+           "cgaplan_dmin_all_m": [0.0577, 0.0581, 0.0581], "drake_s": 0.13, "drake_runs_s": [0.13] * 3,
+           "drake_success": True, "drake_branches": 5, "drake_completed": 1, "niche_radius_rad": 0.3,
+           "drake_dmin_all_m": 0.0186, "drake_max_deviation_m": 2e-4, "branch_gap_rad": [0.31] * 3,
+           "same_branch": 0, "in_process_ratio": 6.3077, "clearance_gap_m": [0.0391, 0.0395, 0.0395],
+           "oracle_dmin_all_m": 0.05815, "oracle": "planar 3R self-motion grid of 720"}
+    pose = {**row, "label": "PUMA-6 pose", "scenario": "puma6-pose-line", "task": "pose", "redundant": False,
+            "drake_success": False, "in_process_ratio": 0.2, "same_branch": 3}
+    del pose["oracle_dmin_all_m"], pose["oracle"]
+    lines = bench.markdown_peers({"rows": [], "task_rows": [pose, row]})
+    assert lines[-1] == ("| planar 3R, x-y (`3r-line-2-spheres`) | position, redundant | 0.820 (3/3 valid) | 0.130 "
+                         "| 6.31x | 5 (1 followed to the end) | 0/3 | 57.7 / 58.1 / 58.1 | 18.6 | +39.1 / +39.5 / +39.5 "
+                         "| 58.1 |")
+    assert lines[-2].startswith("| PUMA-6 pose (`puma6-pose-line`) | pose | 0.820 (3/3 valid) | 0.130 (no valid path) "
+                                "| 0.20x |") and lines[-2].endswith("| - |")
+    assert "no whole-process columns" in lines[-6] and lines[-4].startswith("| case | task |")
+    # without the second table the section is as it was
+    assert bench.markdown_peers({"rows": []})[-1].startswith("|---|")
+
+
+def test_bench_built_cases_are_the_redundancy_benchmarks_layouts():
+    planar, axis = bench.planar_3r_problem(), bench.axis_problem()
+    from cgaplan.planner.redundancy import is_redundant
+
+    assert is_redundant(planar) and planar.task == (0, 1) and planar.n_knots == 30
+    assert is_redundant(axis) and axis.task_kind == "axis" and axis.n_joints == 6 and len(axis.obstacle_radii) == 2
+    assert drake_ik.unsupported(planar) == drake_ik.unsupported(axis) == []
+    assert bench._case(bench.AXIS_CASE).name == bench.AXIS_CASE
+    from cgaplan.analysis.selfmotion import planar_3r_optimum
+
+    assert bench.exhaustive_optimum(planar) == {"oracle_dmin_all_m": planar_3r_optimum(planar).dmin_all_m,
+                                                "oracle": "planar 3R self-motion grid of 720"}
+    assert "oracle_error" in bench.exhaustive_optimum(bench.pose_problem(n_knots=5))  # neither oracle takes it
+
+
+def test_bench_peer_tasks_runs_drake_and_cgaplan_on_a_redundant_case():
+    # the real row of the planar 3R (a few seconds): both valid, the gap is cgaplan's minus Drake's, the
+    # optimum bounds cgaplan's clearance from above (to its grid), and the row renders
+    pytest.importorskip("pydrake")
+    (row,) = bench.bench_peer_tasks(cases=(("planar 3R, x-y", bench.PLANAR_3R_CASE),))
+    assert row["redundant"] and row["task"] == "position" and row["drake_success"]
+    assert row["cgaplan_successes"] == row["seeds"] == 3 and len(row["drake_runs_s"]) == row["reps"] == 3
+    assert row["clearance_gap_m"] == [d - row["drake_dmin_all_m"] for d in row["cgaplan_dmin_all_m"]]
+    assert max(row["cgaplan_dmin_all_m"]) <= row["oracle_dmin_all_m"] + 1e-3
+    assert row["in_process_ratio"] == row["cgaplan_s"] / row["drake_s"]
+    assert bench.markdown_peer_tasks([row])[-1].startswith("| planar 3R, x-y (`3r-line-2-spheres`) | position, redundant |")
