@@ -567,9 +567,9 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
     floors += [("lightest", 0.0)] if config.front_points and np.isfinite(floor_m) and floor_m > 0 else []
     masks = np.stack([samples.clearance_m >= floor_m] + [samples.clearance_m > f for _, f in floors])
     # floors that let the same nodes through give the same path: one programme for each set of nodes
-    unique, which = np.unique(masks.reshape(len(masks), -1), axis=0, return_inverse=True)
-    found = least_travel_paths(samples.q_rad, unique.reshape((-1,) + masks.shape[1:]), ok)
-    light, *lower = [found[i] for i in np.ravel(which)]
+    unique, which = distinct_masks(masks)
+    found = least_travel_paths(samples.q_rad, unique, ok)
+    light, *lower = [found[i] for i in which]
     # the refined safest path may itself travel less than the samples' lightest: smooth both, keep the lighter
     starts = [safest] + ([samples.q_rad[light, knots]] if light is not None else [])
     smoothest = min((smooth(problem, q, free, floor_m, config.smoothing_iterations) for q in starts),
@@ -591,6 +591,24 @@ def redundancy_front(problem: Problem, seeds_rad: np.ndarray, rng: np.random.Gen
         paths.append((label, smooth(problem, samples.q_rad[at, knots], free, f, config.front_smoothing_iterations)))
     return tuple(FrontPoint(label, q, float(knot_clearance(problem, q[None])[0].min()), joint_travel(q))
                  for label, q in paths)
+
+
+def distinct_masks(masks: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """The distinct ones of boolean ``masks`` (F, ...), in order of first appearance, and each mask's
+    index among them (``np.unique(axis=0)`` sorts a few rows of thousands of entries, which cost more
+    than the programme it spares).
+
+    >>> m = np.array([[True, False], [False, False], [True, False]])
+    >>> u, which = distinct_masks(m)
+    >>> u.tolist(), which
+    ([[True, False], [False, False]], [0, 1, 0])
+    """
+    keys = [np.ascontiguousarray(mask).tobytes() for mask in masks]
+    first: dict[bytes, int] = {}
+    for i, key in enumerate(keys):
+        first.setdefault(key, i)
+    slot = {key: n for n, key in enumerate(first)}
+    return masks[list(first.values())], [slot[key] for key in keys]
 
 
 def front_floors(floor_m: float, safety_distance_m: float, n: int) -> np.ndarray:
