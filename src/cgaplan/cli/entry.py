@@ -4,23 +4,43 @@ Importing the command line (numpy, numba, pydantic, typer, rich) takes a second 
 more; a Ctrl-C then would print a KeyboardInterrupt traceback from deep inside an
 import.  This module imports nothing heavy itself, so the ``try`` below covers the
 whole start.
+
+The cyclic garbage collector, for this process only (a library caller's process is
+left as it is):
+
+* off while the command line and the command's module are imported: that start
+  allocates some 80 000 objects (modules, classes, functions, numba's and
+  pydantic's tables) that live until the process ends, and the collector would
+  walk them again and again (about 50 ms) without freeing any;
+* then those objects are frozen (:func:`gc.freeze`: never walked again) and the
+  collector is on for the command itself, so that a long run's garbage is collected
+  as ever, at the cost of walking only what the command allocates;
+* frozen again at exit, so that the interpreter's last collections do not walk
+  every object just before the process frees them all (another 50 ms or more).
 """
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 
 
 def entry() -> None:
     """Run ``cgaplan`` with the arguments of this process and exit with its status."""
+    gc.disable()
     try:
-        from cgaplan.cli.app import main
+        from cgaplan.cli.app import load_command, main
 
+        if len(sys.argv) > 1:
+            load_command(sys.argv[1])  # as running it would, while the collector is off
+        gc.freeze()
+        gc.enable()
         status = main()
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not interrupt the message
         sys.stderr.write("error: interrupted\n")
         sys.stderr.flush()
         status = 130
+    gc.freeze()
     sys.exit(status)
