@@ -113,6 +113,9 @@ Positive = Annotated[float, Field(gt=0)]
 
 
 class _Strict(BaseModel):
+    # defer_build: a model's validator is made on its first use, not at import; validating a
+    # Scenario makes the one validator of the whole schema, so the parts a file is checked with
+    # need no validators of their own (the same checks and messages, made once)
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True)
 
 
