@@ -17,17 +17,30 @@ left as it is):
   as ever, at the cost of walking only what the command allocates;
 * frozen again at exit, so that the interpreter's last collections do not walk
   every object just before the process frees them all (another 50 ms or more).
+
+OpenBLAS (numpy's, and scipy's, which numba loads with its first kernel): each of
+its threads busy-waits for work for a while after it starts and after each call
+it helps with: a core's worth of spinning for 50–130 ms per library at every
+start, taken from this process's own threads wherever cores are few or busy.
+Most of the command line's matrix products are small enough to stay on the
+calling thread, so here OpenBLAS's threads sleep at once instead
+(``OPENBLAS_THREAD_TIMEOUT``, its shortest wait): a larger product still has them
+do their share, woken from sleep; their number, and every result, stay as they
+were.  A value the user set is kept; child processes inherit it.
 """
 
 from __future__ import annotations
 
 import gc
+import os
 import signal
 import sys
 
 
 def entry() -> None:
     """Run ``cgaplan`` with the arguments of this process and exit with its status."""
+    # 2**4 cycles, OpenBLAS's least; read when numpy (and later scipy) loads it
+    os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
     gc.disable()
     try:
         from cgaplan.cli.app import load_command, main
