@@ -15,6 +15,12 @@ left as it is):
 * then those objects are frozen (:func:`gc.freeze`: never walked again) and the
   collector is on for the command itself, so that a long run's garbage is collected
   as ever, at the cost of walking only what the command allocates;
+* a young collection every ``YOUNG_THRESHOLD`` allocations (Python's default: 700):
+  loading the first kernel makes numba's typing and lowering tables, another
+  60 000 long-lived objects, which made some 130 collections (about 30 ms, with
+  full ones among them) and now make a few; the command's own garbage waits at
+  most that many allocations longer (its arrays and records are freed as ever,
+  when the last reference goes);
 * frozen again at exit, so that the interpreter's last collections do not walk
   every object just before the process frees them all (another 50 ms or more).
 
@@ -36,6 +42,8 @@ import os
 import signal
 import sys
 
+YOUNG_THRESHOLD = 10_000  # allocations between young collections while a command runs
+
 
 def entry() -> None:
     """Run ``cgaplan`` with the arguments of this process and exit with its status."""
@@ -48,6 +56,7 @@ def entry() -> None:
         if len(sys.argv) > 1:
             load_command(sys.argv[1])  # as running it would, while the collector is off
         gc.freeze()
+        gc.set_threshold(YOUNG_THRESHOLD, *gc.get_threshold()[1:])
         gc.enable()
         status = main()
     except KeyboardInterrupt:
