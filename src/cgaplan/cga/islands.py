@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from cgaplan.cga import operators as op
-from cgaplan.cga.archive import Archive, near
+from cgaplan.cga.archive import Archive
 from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
 from cgaplan.cga.state import Island, SearchState, settle, values, within_tolerance
@@ -123,20 +123,28 @@ def review(state: SearchState, patience: int) -> Review:
     """Each island's progress, and which to recycle, fittest leader first.
 
     An island is compared with the fitter islands kept before it and with every
-    solution but its own; a stale one's leader goes to the archive.
+    solution but its own; a stale one's leader goes to the archive.  The distances
+    (:func:`.archive.near`'s) of every leader to every leader and solution are taken
+    at once, each the number :func:`.archive.near` would take alone.
     """
     gen, pop, archive = state.generation, state.population, state.archive
     islands = list(state.islands)
     order = np.argsort([-v["fitness"] for v in state.leader_values], kind="stable")
+    n = len(islands)
+    knots = archive.knots
+    leaders = pop[list(state.leaders)][:, :, knots]
+    refs = np.concatenate([leaders, archive.solution_samples()]) if archive.solutions else leaders
+    close = op.curve_distance(leaders, refs) < archive.radius_rad
     retired: dict[int, str] = {}
-    kept: list[np.ndarray] = []
+    kept: list[int] = []
     for i in order:
         k, v = state.leaders[i], state.leader_values[i]
         islands[i] = progressed(islands[i], v["fitness"], gen)
-        others = kept + archive.solution_paths(excluding=islands[i].solution)
-        why = retirement(islands[i], near(pop[k], others, archive.radius_rad, archive.knots), gen, patience)
+        own = islands[i].solution
+        merged = bool(close[i, kept].any()) or any(close[i, n + j] for j in range(len(archive.solutions)) if j != own)
+        why = retirement(islands[i], merged, gen, patience)
         if why is None:
-            kept.append(pop[k])
+            kept.append(int(i))
             continue
         retired[int(i)] = why
         if why == "stale":

@@ -153,11 +153,12 @@ def discover(islands: Sequence[Island], leaders: Sequence[int], leader_values: S
     out = []
     for isl, k, v in zip(islands, leaders, leader_values):
         if not within_tolerance(v, tolerance_m, needs_clearance):
-            out.append(replace(isl, within_since=None))
+            out.append(isl if isl.within_since is None else replace(isl, within_since=None))
             continue
         archive, solution = archive.offer(population[k], v, generation, isl.solution)
-        out.append(replace(isl, within_since=generation if isl.within_since is None else isl.within_since,
-                           solution=solution))
+        since = generation if isl.within_since is None else isl.within_since
+        out.append(isl if (since, solution) == (isl.within_since, isl.solution) else
+                   replace(isl, within_since=since, solution=solution))
     return tuple(out), archive
 
 
