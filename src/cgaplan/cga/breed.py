@@ -206,29 +206,29 @@ def extend_branch(kids, err, picks, u, good_ratio: float = EXTEND_GOOD_RATIO):
 def _extend(kids, err, picks, u, good_ratio):
     for s in range(picks.shape[0]):
         c = picks[s]
-        _extend_one(kids, c, err[c], u[s], good_ratio)
+        _extend_one(kids, c, err, c, u[s], good_ratio)
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _extend_one(kids, c, err, u, good_ratio):
-    """:func:`extend_branch` on child ``c`` of ``kids``, ``err`` its first parent's error per knot."""
+def _extend_one(kids, c, e, k, u, good_ratio):
+    """:func:`extend_branch` on child ``c`` of ``kids``, ``e[k]`` its first parent's error per knot."""
     n_k = kids.shape[2]
     m = kids.shape[1]
     acc = 0.0
     for i in range(n_k):
-        acc += err[i] + 1e-300
+        acc += e[k, i] + 1e-300
     target = u * acc
     b = 0
-    run = err[0] + 1e-300
+    run = e[k, 0] + 1e-300
     while run < target and b < n_k - 1:
         b += 1
-        run += err[b] + 1e-300
-    thr = good_ratio * err[b]
+        run += e[k, b] + 1e-300
+    thr = good_ratio * e[k, b]
     gl = b - 1
-    while gl >= 1 and err[gl] > thr:
+    while gl >= 1 and e[k, gl] > thr:
         gl -= 1
     gr = b + 1
-    while gr <= n_k - 2 and err[gr] > thr:
+    while gr <= n_k - 2 and e[k, gr] > thr:
         gr += 1
     left_ok = gl >= 1
     right_ok = gr <= n_k - 2
@@ -238,14 +238,14 @@ def _extend_one(kids, c, err, u, good_ratio):
     if use_left:
         g = gl
         i = g + 1
-        while i < n_k and (i <= b or err[i] > thr):
+        while i < n_k and (i <= b or e[k, i] > thr):
             for h in range(m):
                 kids[c, h, i] = kids[c, h, g] + (i - g) * (kids[c, h, g] - kids[c, h, g - 1])
             i += 1
     else:
         g = gr
         i = g - 1
-        while i >= 0 and (i >= b or err[i] > thr):
+        while i >= 0 and (i >= b or e[k, i] > thr):
             for h in range(m):
                 kids[c, h, i] = kids[c, h, g] + (g - i) * (kids[c, h, g] - kids[c, h, g + 1])
             i -= 1
@@ -318,6 +318,17 @@ def _relu(v):
     return v if (v >= 0.0 or v != v) else 0.0
 
 
+@njit(cache=True, inline="always")
+def _hit(u_child, u_joint, c, p_mi, p_mj):
+    """Does mutation move any joint of child ``c`` (eq. 25: the child with ``p_mi``, each joint with ``p_mj``)?"""
+    if not u_child[c] < p_mi:
+        return False
+    for h in range(u_joint.shape[1]):
+        if u_joint[c, h] < p_mj:
+            return True
+    return False
+
+
 @njit(cache=True, nogil=True)
 def _breed(j0, j1, pop, dev, err, clear, safety, pa, pb, take, slots, slot_ptr, rows, draws, params, lo, hi,
            pick_of, u_ext, good_ratio, ranked, pool_lo, pool_hi, elite_row, start, decay, out):
@@ -363,9 +374,9 @@ def _breed(j0, j1, pop, dev, err, clear, safety, pa, pb, take, slots, slot_ptr, 
     wts = np.empty((m, n_k))
     raw = np.empty(n_k)
     rng_h = np.empty(m)
-    cdf = np.empty(n_k)
     bump = np.empty(n_k)
-    e = np.empty(n_k)
+    e2 = np.empty((2, n_k))  # the error per knot of a pair's two parents
+    cdf2 = np.empty((2, n_k))  # and its running sum
     for j in range(j0, j1):
         if j >= n_pairs:
             b = j - n_pairs
@@ -409,94 +420,127 @@ def _breed(j0, j1, pop, dev, err, clear, safety, pa, pb, take, slots, slot_ptr, 
                         else:
                             w = 0.5 * (1.0 + math.tanh(z))
                     wts[h, i] = w
+        # the error rows (and weighted, the cdf) of the pair's parents that its children need: the
+        # first parent of a first child is ia, of a second ib; both cdfs in one loop, two chains
+        need_e0 = need_e1 = need_c0 = need_c1 = False
+        for s in range(slot_ptr[j], slot_ptr[j + 1]):
+            c = slots[s]
+            if rows[c] < 0:
+                continue
+            hit = _hit(u_child, u_joint, c, p_mi, p_mj)
+            ne = pick_of[c] >= 0 or (aims and hit)
+            nc = weighted and hit
+            if take[c] < 0:
+                need_e1 = need_e1 or ne
+                need_c1 = need_c1 or nc
+            else:
+                need_e0 = need_e0 or ne
+                need_c0 = need_c0 or nc
+        for f in range(2):
+            if need_e1 if f else need_e0:
+                k = ib if f else ia
+                if derived:  # what mutation aims at (as :meth:`.offspring.Breeder.children`)
+                    for i in range(n_k):
+                        e2[f, i] = dev[k, i] + _relu(safety - clear[k, i])
+                else:
+                    for i in range(n_k):
+                        e2[f, i] = err[k, i]
+        acc0 = acc1 = 0.0
+        if need_c0 and need_c1:
+            for i in range(n_k):
+                acc0 += e2[0, i] + 1e-300
+                acc1 += e2[1, i] + 1e-300
+                cdf2[0, i] = acc0
+                cdf2[1, i] = acc1
+        elif need_c0:
+            for i in range(n_k):
+                acc0 += e2[0, i] + 1e-300
+                cdf2[0, i] = acc0
+        elif need_c1:
+            for i in range(n_k):
+                acc1 += e2[1, i] + 1e-300
+                cdf2[1, i] = acc1
         for s in range(slot_ptr[j], slot_ptr[j + 1]):
             c = slots[s]
             r = rows[c]
             if r < 0:
                 continue
             second = take[c] < 0
+            f = 1 if second else 0  # which of e2, cdf2 is the first parent's
+            acc = acc1 if second else acc0
             # eq. 22 (first child) or 23 (second)
             for h in range(m):
                 for i in range(n_k):
                     out[r, h, i] = _blend(wts[h, i], pop[ia, h, i], pop[ib, h, i], second)
             q_ext = pick_of[c]
-            if aims or q_ext >= 0:  # the first parent's error per knot
-                first = ib if second else ia
-                if derived:
-                    for i in range(n_k):
-                        e[i] = dev[first, i] + _relu(safety - clear[first, i])
-                else:
-                    for i in range(n_k):
-                        e[i] = err[first, i]
-            # --- mutation: eq. 25-26 ---
-            for h in range(m):
-                lo_h, hi_h = _extent(out, r, h)
-                rng_h[h] = hi_h - lo_h
-            if coupled:
-                top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
-                for h in range(1, m):
-                    top = rng_h[h] if rng_h[h] > top else top
-                for h in range(m):
-                    rng_h[h] = top
-            acc = 0.0
-            if weighted:
-                for i in range(n_k):
-                    acc += e[i] + 1e-300
-                    cdf[i] = acc
-            for q in range(k_n):
-                hq = q  # the joint whose range sets the step (coupled: all share it)
-                if weighted:
-                    # the knots whose normalised cdf[i] / acc is below the draw: the cdf never falls
-                    # (errors are not negative) nor does a correctly rounded division by acc, so
-                    # they are a prefix, found by bisection with the same divisions
-                    uc = u_centre[c, q]
-                    cnt = 0
-                    top_i = n_k
-                    while cnt < top_i:
-                        mid = (cnt + top_i) // 2
-                        if cdf[mid] / acc < uc:
-                            cnt = mid + 1
-                        else:
-                            top_i = mid
-                    knot = min(cnt, n_k - 1)
-                    mu = min(max(knot + (jitter[c, q] - 0.5), 0.0), n_k - 1.0)
-                else:
-                    mu = u_centre[c, q] * (n_k - 1)
-                if s_log and s_max > s_min:
-                    sigma = math.exp(log_smin + u_sigma[c, q] * (log_smax - log_smin))
-                else:
-                    sigma = s_min + u_sigma[c, q] * (max(s_min, s_max) - s_min)
-                u = u_mag[c, q]
-                if amp_mode == 0:
-                    mag = u * rng_h[hq]
-                elif amp_mode == 1:
-                    tp = max(rng_h[hq], min_amp)
-                    mag = math.exp(log_amp + u * (math.log(tp) - log_amp))
-                else:
-                    e_mu = e[int(np.rint(mu))]
-                    mag = max(e_mu / reach, min_amp) * 10.0 ** (dec_lo + (dec_hi - dec_lo) * u)
-                # beyond 9 sigma the bump is below 3e-18 of d: leave those knots alone
-                i0 = max(0, int(math.floor(mu - 9.0 * sigma)))
-                i1 = min(n_k, int(math.ceil(mu + 9.0 * sigma)) + 1)
-                shaped = False  # the bump's shape, computed for the first joint it moves
-                for h in range(m):
+            # --- mutation: eq. 25-26 (nothing to compute for a child none of whose joints it moves) ---
+            if _hit(u_child, u_joint, c, p_mi, p_mj):
+                if amp_mode != 2:  # the step scales with each joint's range
+                    for h in range(m):
+                        lo_h, hi_h = _extent(out, r, h)
+                        rng_h[h] = hi_h - lo_h
                     if coupled:
-                        if q != 0:
-                            break
-                    elif h != q:
-                        continue
-                    if not (u_child[c] < p_mi and u_joint[c, h] < p_mj):
-                        continue
-                    if coupled:
-                        d = mag * (2.0 * u_dir[c, h] - 1.0)
+                        top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
+                        for h in range(1, m):
+                            top = rng_h[h] if rng_h[h] > top else top
+                        for h in range(m):
+                            rng_h[h] = top
+                for q in range(k_n):
+                    if not coupled and not u_joint[c, q] < p_mj:
+                        continue  # joint q's own bump, which would move nothing
+                    hq = q  # the joint whose range sets the step (coupled: all share it)
+                    if weighted:
+                        # the knots whose normalised cdf[i] / acc is below the draw: the cdf never falls
+                        # (errors are not negative) nor does a correctly rounded division by acc, so
+                        # they are a prefix, found by bisection with the same divisions
+                        uc = u_centre[c, q]
+                        cnt = 0
+                        top_i = n_k
+                        while cnt < top_i:
+                            mid = (cnt + top_i) // 2
+                            if cdf2[f, mid] / acc < uc:
+                                cnt = mid + 1
+                            else:
+                                top_i = mid
+                        knot = min(cnt, n_k - 1)
+                        mu = min(max(knot + (jitter[c, q] - 0.5), 0.0), n_k - 1.0)
                     else:
-                        d = -mag if u_dir[c, h] < 0.5 else mag
-                    if not shaped:
+                        mu = u_centre[c, q] * (n_k - 1)
+                    if s_log and s_max > s_min:
+                        sigma = math.exp(log_smin + u_sigma[c, q] * (log_smax - log_smin))
+                    else:
+                        sigma = s_min + u_sigma[c, q] * (max(s_min, s_max) - s_min)
+                    u = u_mag[c, q]
+                    if amp_mode == 0:
+                        mag = u * rng_h[hq]
+                    elif amp_mode == 1:
+                        tp = max(rng_h[hq], min_amp)
+                        mag = math.exp(log_amp + u * (math.log(tp) - log_amp))
+                    else:
+                        e_mu = e2[f, int(np.rint(mu))]
+                        mag = max(e_mu / reach, min_amp) * 10.0 ** (dec_lo + (dec_hi - dec_lo) * u)
+                    # beyond 9 sigma the bump is below 3e-18 of d: leave those knots alone
+                    i0 = max(0, int(math.floor(mu - 9.0 * sigma)))
+                    i1 = min(n_k, int(math.ceil(mu + 9.0 * sigma)) + 1)
+                    shaped = False  # the bump's shape, computed for the first joint it moves
+                    for h in range(m):
+                        if coupled:
+                            if q != 0:
+                                break
+                        elif h != q:
+                            continue
+                        if not u_joint[c, h] < p_mj:
+                            continue
+                        if coupled:
+                            d = mag * (2.0 * u_dir[c, h] - 1.0)
+                        else:
+                            d = -mag if u_dir[c, h] < 0.5 else mag
+                        if not shaped:
+                            for i in range(i0, i1):
+                                bump[i] = math.exp(-((i - mu) ** 2) / (2.0 * sigma * sigma))
+                            shaped = True
                         for i in range(i0, i1):
-                            bump[i] = math.exp(-((i - mu) ** 2) / (2.0 * sigma * sigma))
-                        shaped = True
-                    for i in range(i0, i1):
-                        out[r, h, i] += d * bump[i]
+                            out[r, h, i] += d * bump[i]
             # --- keep the joints inside their limits ---
             if repair == 1:
                 for h in range(m):
@@ -514,10 +558,14 @@ def _breed(j0, j1, pop, dev, err, clear, safety, pa, pb, take, slots, slot_ptr, 
                             v = new_lo + (out[r, h, i] - cmin) * scale
                             out[r, h, i] = min(max(v, lo[h]), hi[h])
             if q_ext >= 0:
-                _extend_one(out, r, e, u_ext[q_ext], good_ratio)
+                _extend_one(out, r, e2, f, u_ext[q_ext], good_ratio)
                 _repair(out, r, repair, lo, hi)
             if restore:
-                _restore_start(out, r, start, decay, lo, hi)
+                for h in range(m):
+                    dlt = start[h] - out[r, h, 0]
+                    for i in range(n_k):
+                        out[r, h, i] = min(max(out[r, h, i] + dlt * decay[i], lo[h]), hi[h])
+                    out[r, h, 0] = start[h]
 
 
 @njit(cache=True, nogil=True, inline="always")
