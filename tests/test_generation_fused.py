@@ -125,7 +125,8 @@ def test_the_layout_follows_select_and_children():
     # 2 elites of 20 and 19, the lone member of the middle block; pools of 10
     assert lay.elite_dst.tolist() == [0, 1, 20, 21, 22]
     assert lay.n_pairs == 9 + 9 and lay.n_children == 18 + 17
-    assert set(lay.highs.tolist()) == {10} and len(lay.highs) == 2 * 9 + 2 * 18 + 2 * 9 + 2 * 17
+    assert lay.draw_runs == ((2 * 9 + 2 * 18 + 2 * 9 + 2 * 17, 10),)
+    assert block_layout([(0, 20), (20, 30)], ops).draw_runs == ((2 * 9 + 2 * 18, 10), (2 * 5 + 2 * 9, 5))
     # each block's last child slot is its knot-wise elite's row
     assert lay.elite_row.tolist() == [19, 39] and (lay.rows == -1).sum() == 2
     assert sorted(lay.rows[lay.rows >= 0].tolist() + lay.elite_row.tolist()) == list(range(2, 20)) + list(range(23, 40))

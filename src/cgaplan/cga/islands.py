@@ -134,14 +134,15 @@ def review(state: SearchState, patience: int) -> Review:
     knots = archive.knots
     leaders = pop[list(state.leaders)][:, :, knots]
     refs = np.concatenate([leaders, archive.solution_samples()]) if archive.solutions else leaders
-    close = op.curve_distance(leaders, refs) < archive.radius_rad
+    close = (op.curve_distance(leaders, refs) < archive.radius_rad).tolist()
     retired: dict[int, str] = {}
     kept: list[int] = []
     for i in order:
         k, v = state.leaders[i], state.leader_values[i]
         islands[i] = progressed(islands[i], v["fitness"], gen)
         own = islands[i].solution
-        merged = bool(close[i, kept].any()) or any(close[i, n + j] for j in range(len(archive.solutions)) if j != own)
+        near = close[i]
+        merged = any(near[o] for o in kept) or any(near[n + j] for j in range(len(archive.solutions)) if j != own)
         why = retirement(islands[i], merged, gen, patience)
         if why is None:
             kept.append(int(i))

@@ -113,8 +113,8 @@ class BlockLayout:
 
     members: np.ndarray  # every block's indices, block after block
     block_of: np.ndarray  # each member's block: the ranking's first key
-    highs: np.ndarray  # each selection draw's pool size
-    base: np.ndarray  # the rank of its block's best
+    draw_runs: tuple[tuple[int, int], ...]  # the selection draws: (how many, from a pool of how many), in turn
+    base: np.ndarray  # each selection draw's block's best's rank
     pa_pos: np.ndarray  # where each pair's two parents are among the selection draws
     pb_pos: np.ndarray
     take: np.ndarray  # :func:`child_order`, int64
@@ -146,7 +146,7 @@ def block_layout(blocks: Sequence[tuple[int, int]], ops: OperatorsConfig) -> Blo
     (7, [1, 2, 3, 4, 5, 6, 7, 8, -1, 11, 12, -1], [9, 13], [0, 10])
     """
     i64 = np.int64
-    members, block_of, highs, base, pa_pos, pb_pos, rows = [], [], [], [], [], [], []
+    members, block_of, runs, base, pa_pos, pb_pos, rows = [], [], [], [], [], [], []
     elite_dst, elite_src, pool_lo, pool_hi, pairs, children = [], [], [], [], [], []
     rank = draw = 0
     for b, (start, stop) in enumerate(blocks):
@@ -160,7 +160,10 @@ def block_layout(blocks: Sequence[tuple[int, int]], ops: OperatorsConfig) -> Blo
         if n_c > 0:
             n_pairs = (n_c + 1) // 2
             n_draws = 2 * n_pairs + 2 * n_c
-            highs.append(np.full(n_draws, k))
+            if runs and runs[-1][1] == k:  # blocks of one size draw from pools of one size: one call
+                runs[-1] = (runs[-1][0] + n_draws, k)
+            else:
+                runs.append((n_draws, k))
             base.append(np.full(n_draws, rank))
             pa_pos.append(draw + np.arange(n_pairs))
             pb_pos.append(draw + n_pairs + np.arange(n_pairs))
@@ -185,7 +188,7 @@ def block_layout(blocks: Sequence[tuple[int, int]], ops: OperatorsConfig) -> Blo
     else:
         lo = hi = elite_row
     slots, slot_ptr = pair_slots(take, sum(pairs))
-    return BlockLayout(cat(members), cat(block_of), cat(highs), cat(base), cat(pa_pos), cat(pb_pos), take, slots,
+    return BlockLayout(cat(members), cat(block_of), tuple(runs), cat(base), cat(pa_pos), cat(pb_pos), take, slots,
                        slot_ptr, row, cat(elite_dst), cat(elite_src), lo, hi, elite_row,
                        np.full(len(take), -1, dtype=i64))
 
@@ -314,8 +317,10 @@ class Breeder:
         n_pairs, n_kids = lay.n_pairs, lay.n_children
         if not n_kids:
             return
-        # rng.choice(pool, n) draws rng.integers(0, len(pool), n): every block's at once
-        chosen = ranked[lay.base + rng.integers(0, lay.highs)]
+        # rng.choice(pool, n) is pool[rng.integers(0, len(pool), n)], and calls one after the other draw
+        # what one call for all of them draws: pools of one size take one call
+        picked = [rng.integers(0, k, size=n) for n, k in lay.draw_runs]
+        chosen = ranked[lay.base + (picked[0] if len(picked) == 1 else np.concatenate(picked))]
         m, n_k = pop.shape[1], pop.shape[2]
         n_u = breeding_draws(n_pairs, n_kids, m, ops)
         extend = ops.extend_rate > 0

@@ -133,6 +133,25 @@ def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = Tru
                            orientation_tolerance_rad=values.get("orientation_tolerance")))
 
 
+def within_tolerance_each(values: Sequence[dict], tolerance: float, needs_clearance: bool = True) -> list[bool]:
+    """:func:`within_tolerance` of each of ``values``, from one call of the definition on arrays.
+
+    >>> within_tolerance_each([{"max_deviation": 0.0005, "n_col": 0, "jumps": 0},
+    ...                        {"max_deviation": 0.002, "n_col": 0, "jumps": 0}], 0.001)
+    [True, False]
+    """
+    if not values:
+        return []
+    def col(key: str, default: float | None = None) -> np.ndarray:
+        return np.array([v[key] if default is None else v.get(key, default) for v in values])
+    tol = [v.get("orientation_tolerance") for v in values]
+    if any(t != tol[0] for t in tol):  # mixed tasks: one at a time
+        return [within_tolerance(v, tolerance, needs_clearance) for v in values]
+    return acceptable(col("max_deviation"), col("n_col"), col("jumps"), tolerance, require_clearance=needs_clearance,
+                      max_orientation_error_rad=col("max_orientation_error", 0.0),
+                      orientation_tolerance_rad=tol[0]).tolist()
+
+
 def island_leaders(fitness: np.ndarray, islands: Sequence[Island]) -> tuple[int, ...]:
     """The index of each island's fittest individual (the first of equals).
 
@@ -151,8 +170,9 @@ def discover(islands: Sequence[Island], leaders: Sequence[int], leader_values: S
     that already found a solution updates it, another adds its leader if distinct.
     """
     out = []
-    for isl, k, v in zip(islands, leaders, leader_values):
-        if not within_tolerance(v, tolerance_m, needs_clearance):
+    within = within_tolerance_each(leader_values, tolerance_m, needs_clearance)
+    for isl, k, v, ok in zip(islands, leaders, leader_values, within):
+        if not ok:
             out.append(isl if isl.within_since is None else replace(isl, within_since=None))
             continue
         archive, solution = archive.offer(population[k], v, generation, isl.solution)
