@@ -130,3 +130,20 @@ def test_the_layout_follows_select_and_children():
     # each block's last child slot is its knot-wise elite's row
     assert lay.elite_row.tolist() == [19, 39] and (lay.rows == -1).sum() == 2
     assert sorted(lay.rows[lay.rows >= 0].tolist() + lay.elite_row.tolist()) == list(range(2, 20)) + list(range(23, 40))
+
+
+@pytest.mark.parametrize("repair", ["clip", "rescale"])
+def test_compiled_repair_is_the_numpy_repair_to_the_bit(repair):
+    from cgaplan.cga.breed import repair_fused
+    rng = np.random.default_rng(11)
+    m, n_k = 4, 33
+    limits = np.column_stack([np.full(m, -1.0), np.full(m, 2.0)])
+    pop = rng.uniform(-1.0, 2.0, (60, m, 1)) + np.cumsum(rng.normal(0, 0.3, (60, m, n_k)), axis=2)
+    pop[3, 1] = 5.0  # flat beyond the limit: no span to rescale
+    pop[4, 2] = np.linspace(-3.0, 4.0, n_k)  # beyond both limits
+    pop[5] = np.clip(pop[5], -1.0, 2.0)  # inside: untouched
+    keep = pop.copy()
+    got = repair_fused(pop, limits, repair)
+    want = op.REPAIRS[repair](pop, limits)
+    assert got.tobytes() == np.ascontiguousarray(want).tobytes()
+    assert np.array_equal(pop, keep)  # a new array

@@ -175,6 +175,21 @@ def breed_generation(out, pop, dev, clear, safety: float, pa, pb, take, slots, s
                start, decay, out)
 
 
+def repair_fused(pop: np.ndarray, limits: np.ndarray, repair: str) -> np.ndarray:
+    """:data:`.operators.REPAIRS`' ``repair`` of every curve of ``pop`` ``(n, M, N_k)``, from the kernel's
+    own repair (the same numbers to the bit); a new array, ``pop`` is left as it was."""
+    out = np.array(pop, dtype=float, order="C")
+    _repair_rows(out, REPAIR_CODES[repair], np.ascontiguousarray(limits[:, 0], dtype=float),
+                 np.ascontiguousarray(limits[:, 1], dtype=float))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _repair_rows(x, repair, lo, hi):
+    for r in range(x.shape[0]):
+        _repair(x, r, repair, lo, hi)
+
+
 def pair_slots(take: np.ndarray, n_pairs: int) -> tuple[np.ndarray, np.ndarray]:
     """Each pair's child slots of ``take``, pair by pair (CSR): the kernel works pair by pair.
 

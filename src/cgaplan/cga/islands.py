@@ -65,8 +65,8 @@ def anchored(breeder: Breeder, rng: np.random.Generator, n: int, known: Sequence
     th1 = rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
     pick = 0
     if known:
-        cand = op.tanh_curves(th0, th1, n_k / 2, breeder.sigma_max, n_k)[:, :, knots]
-        d = op.curve_distance(cand, np.stack([k[:, knots] for k in known])).min(axis=1)
+        cand = op.tanh_curves(th0, th1, n_k / 2, breeder.sigma_max, n_k, at=knots)
+        d = op.curve_distance(cand, np.stack(known)[:, :, knots]).min(axis=1)
         pick = int(np.argmax(d))
     spread = ANCHOR_SPREAD * (hi - lo)
     a0 = th0[pick] if start is not None else th0[pick] + rng.normal(size=(n, m)) * spread

@@ -25,7 +25,8 @@ import numpy as np
 
 from cgaplan.cga import operators as op
 from cgaplan.cga.breed import (BreedParams, breed_fused, breed_generation, breed_params, breed_reference,
-                               breeding_draws, draw_breeding, extend_branch, pair_slots, split_draws)
+                               breeding_draws, draw_breeding, extend_branch, pair_slots, repair_fused,
+                               split_draws)
 from cgaplan.cga.config import OperatorsConfig, PlannerConfig
 from cgaplan.model.problem import Problem
 from cgaplan.objective.reference import Evaluation
@@ -229,6 +230,9 @@ class Breeder:
         return (self.ops.mutation_sigma_min, self.sigma_max, self.ops.mutation_sigma_log)
 
     def repair(self, pop: np.ndarray) -> np.ndarray:
+        """``pop`` inside the limits (:data:`.operators.REPAIRS`; with the numba kernel, compiled)."""
+        if self.fused:
+            return repair_fused(pop, self.limits, self.ops.repair)
         return op.REPAIRS[self.ops.repair](pop, self.limits)
 
     def hold_start(self, pop: np.ndarray) -> np.ndarray:

@@ -13,8 +13,8 @@ specialised by the world's features) and the jump count when ``kernel`` is
 ``numba``, the compiled shape distances of the swept check when the world holds
 shapes other than spheres, the redundancy stage's kernels on a redundant task
 (:func:`main_share`); the fused breeding when the breeder uses it (the whole fused
-generation's kernel) and the branch extension when ``extend_rate > 0`` and the
-breeding takes the chain (:func:`worker_share`).
+generation's kernel, and its repair, for new curves) and the branch extension when
+``extend_rate > 0`` and the breeding takes the chain (:func:`worker_share`).
 Their draws come from a generator of their own, so the run's random stream is untouched.
 
 Compiling in two processes: numba compiles one function at a time in a process
@@ -296,6 +296,7 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
     if breeder.fused:
         draws = draw_breeding(np.random.default_rng(0), 1, 1, m, n_k, ops, breeder.sigma_max)
         breed_fused(pop, dev, dev, one, one + 1, one, draws, breeder.params, lim)
+        breeder.repair(pop)  # immigrants, anchored islands, mutants
     if ops.extend_rate > 0 and not breeder.fuses:  # the fused generation extends in its kernel
         extend_branch(pop.copy(), dev, one, np.zeros(1))
 
