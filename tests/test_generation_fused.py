@@ -147,3 +147,34 @@ def test_compiled_repair_is_the_numpy_repair_to_the_bit(repair):
     want = op.REPAIRS[repair](pop, limits)
     assert got.tobytes() == np.ascontiguousarray(want).tobytes()
     assert np.array_equal(pop, keep)  # a new array
+
+
+def test_population_buffers_hand_out_only_arrays_nothing_holds():
+    from cgaplan.cga.state import PopulationBuffers
+    buf = PopulationBuffers(keep=2)
+    like = np.zeros((4, 2, 3))
+    a = buf.like(like)
+    b = buf.like(like)
+    assert a is not b  # a is still held (here)
+    view = a[1:]
+    del a
+    assert buf.like(like) is not view.base  # a view holds its base
+    del view
+    c = buf.like(like)
+    assert c.shape == like.shape and buf.like(like) is not c
+    del b, c
+    assert buf.like(like).shape == like.shape and buf.like(np.zeros(3)).shape == (3,)
+
+
+def test_states_a_caller_keeps_are_never_bred_over(seed_problems):
+    from cgaplan.cga import CGA
+    cfg = make_config("default", population=40, niches=2, max_generations=10, continuation_share=0.0)
+    strategy = CGA(seed_problems["2r-path1"], cfg, np.random.default_rng(0)).strategy
+    states = [strategy.start()]
+    copies = [states[0].population.copy()]
+    for _ in range(6):
+        states.append(strategy.step(states[-1]))
+        copies.append(states[-1].population.copy())
+    assert len({id(s.population) for s in states}) == len(states)
+    for s, c in zip(states, copies):
+        assert np.array_equal(s.population, c)

@@ -391,11 +391,13 @@ def _breed(j0, j1, pop, dev, err, clear, safety, pa, pb, take, slots, slot_ptr, 
     rng_h = np.empty(m)
     bump = np.empty(n_k)
     e2 = np.empty((2, n_k))  # the error per knot of a pair's two parents
+    src_k = np.empty(n_k, dtype=np.int64)  # a knot-wise elite's source of each knot
     cdf2 = np.empty((2, n_k))  # and its running sum
     for j in range(j0, j1):
         if j >= n_pairs:
             b = j - n_pairs
-            _knotwise_elite(pop, dev, clear, safety, ranked, pool_lo[b], pool_hi[b], radius, out, elite_row[b])
+            _knotwise_elite(pop, dev, clear, safety, ranked, pool_lo[b], pool_hi[b], radius, out, elite_row[b],
+                            e2[0], src_k, cdf2[0])
             if restore:
                 _restore_start(out, elite_row[b], start, decay, lo, hi)
             continue
@@ -617,23 +619,30 @@ def _restore_start(x, r, start, decay, lo, hi):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _knotwise_elite(pop, dev, clear, eps, ranked, p0, p1, radius, out, r):
-    """:func:`.operators.knotwise_elite` of the pool ``ranked[p0:p1]`` (best first) into row ``r`` of ``out``."""
+def _knotwise_elite(pop, dev, clear, eps, ranked, p0, p1, radius, out, r, best, src, ok):
+    """:func:`.operators.knotwise_elite` of the pool ``ranked[p0:p1]`` (best first) into row ``r`` of ``out``;
+    ``best``, ``src`` and ``ok`` are work rows of ``N_k``.
+
+    Member by member, each knot's least score so far: np.argmin's choice, the first of the
+    least (or the first NaN), as members come in pool order; a member's row is read along
+    its knots, not a knot across the pool's rows.
+    """
     m = pop.shape[1]
-    best_k = ranked[p0]
-    for i in range(pop.shape[2]):
-        src = best_k
-        best = 0.0
-        for p in range(p0, p1):
-            k = ranked[p]
-            near = True
-            for h in range(m):
-                if not abs(pop[k, h, i] - pop[best_k, h, i]) <= radius:
-                    near = False
-            score = dev[k, i] + 1e6 * _relu(eps - clear[k, i]) if near else np.inf
-            # np.argmin: the first of the least, or the first NaN
-            if p == p0 or (best == best and (score != score or score < best)):
-                src = k
-                best = score
-        for h in range(m):
-            out[r, h, i] = pop[src, h, i]
+    n_k = pop.shape[2]
+    k0 = ranked[p0]
+    for p in range(p0, p1):
+        k = ranked[p]
+        for i in range(n_k):
+            ok[i] = 1.0
+        for h in range(m):  # within the radius of the pool's best at every joint
+            for i in range(n_k):
+                if not abs(pop[k, h, i] - pop[k0, h, i]) <= radius:
+                    ok[i] = 0.0
+        for i in range(n_k):
+            score = dev[k, i] + 1e6 * _relu(eps - clear[k, i]) if ok[i] != 0.0 else np.inf
+            if p == p0 or (best[i] == best[i] and (score != score or score < best[i])):
+                src[i] = k
+                best[i] = score
+    for h in range(m):
+        for i in range(n_k):
+            out[r, h, i] = pop[src[i], h, i]

@@ -8,6 +8,7 @@ and the traces the stopping rules read (:mod:`.termination`).
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Sequence
 
@@ -98,6 +99,32 @@ class SearchState:
     def best_leader(self) -> int:
         """Which island's leader is the population's best (the first of equals)."""
         return int(np.argmax([v["fitness"] for v in self.leader_values]))
+
+
+class PopulationBuffers:
+    """Arrays to breed the next population into, each used again once nothing else holds it.
+
+    A run keeps only its last state, so two or three arrays serve a whole run, and their memory is
+    not faulted in afresh every generation (an ``np.empty_like`` of the population, freed and
+    allocated again, cost ~200 page faults a generation at N_p = 500, N_k = 100).  Whether
+    anything holds an array is CPython's reference count of it (a view of it counts, being
+    held by its base): an array a state, a view or anyone else still holds is never handed out.
+    """
+
+    def __init__(self, keep: int = 3):
+        self.keep = keep
+        self._arrays: list[np.ndarray] = []
+
+    def like(self, pop: np.ndarray) -> np.ndarray:
+        """An array of ``pop``'s shape and type that nothing else holds (its content is anything)."""
+        for a in self._arrays:
+            # this list, the loop's name and getrefcount's own argument: held by no one else
+            if a.shape == pop.shape and a.dtype == pop.dtype and sys.getrefcount(a) <= 3:
+                return a
+        new = np.empty_like(pop, order="C")
+        if len(self._arrays) < self.keep:
+            self._arrays.append(new)
+        return new
 
 
 def values(ev: Evaluation, k: int) -> dict:
