@@ -114,6 +114,7 @@ class BlockLayout:
 
     members: np.ndarray  # every block's indices, block after block
     block_of: np.ndarray  # each member's block: the ranking's first key
+    block_size: int  # the blocks' one size, or 0 where they differ
     draw_runs: tuple[tuple[int, int], ...]  # the selection draws: (how many, from a pool of how many), in turn
     base: np.ndarray  # each selection draw's block's best's rank
     pa_pos: np.ndarray  # where each pair's two parents are among the selection draws
@@ -189,7 +190,8 @@ def block_layout(blocks: Sequence[tuple[int, int]], ops: OperatorsConfig) -> Blo
     else:
         lo = hi = elite_row
     slots, slot_ptr = pair_slots(take, sum(pairs))
-    return BlockLayout(cat(members), cat(block_of), tuple(runs), cat(base), cat(pa_pos), cat(pb_pos), take, slots,
+    sizes = {stop - start for start, stop in blocks}
+    return BlockLayout(cat(members), cat(block_of), sizes.pop() if len(sizes) == 1 else 0, tuple(runs), cat(base), cat(pa_pos), cat(pb_pos), take, slots,
                        slot_ptr, row, cat(elite_dst), cat(elite_src), lo, hi, elite_row,
                        np.full(len(take), -1, dtype=i64))
 
@@ -313,10 +315,14 @@ class Breeder:
         """:meth:`next_blocks_chain`'s generation, to the bit, with the same draws in the same order,
         from one ranking, one draw of every parent and one kernel call (:attr:`fuses` only)."""
         ops, lay = self.ops, self.layout(blocks)
+        # each block's members best first, equals in index order (the chain's stable argsort, block by block)
         fit = ev.fitness[lay.members]
-        # each block's members best first, equals in index order (the chain's stable argsort)
-        ranked = lay.members[np.argsort(-fit, kind="stable") if len(blocks) == 1 else
-                             np.lexsort((-fit, lay.block_of))]
+        if lay.block_size:  # blocks of one size: a row each
+            rows = lay.members.reshape(-1, lay.block_size)
+            order = np.argsort(-fit.reshape(rows.shape), axis=1, kind="stable")
+            ranked = np.take_along_axis(rows, order, axis=1).ravel()
+        else:
+            ranked = lay.members[np.lexsort((-fit, lay.block_of))]
         out[lay.elite_dst] = pop[ranked[lay.elite_src]]
         n_pairs, n_kids = lay.n_pairs, lay.n_children
         if not n_kids:

@@ -184,7 +184,16 @@ def island_leaders(fitness: np.ndarray, islands: Sequence[Island]) -> tuple[int,
 
     >>> island_leaders(np.array([0.1, 0.3, 0.3, 0.2]), [Island(0, 3, 0), Island(3, 4, 0)])
     (1, 3)
+    >>> island_leaders(np.array([0.1, 0.3, 0.3, 0.2, 0.5, 0.5]), [Island(0, 2, 0), Island(2, 4, 0), Island(4, 6, 0)])
+    (1, 2, 4)
     """
+    if not islands:
+        return ()
+    first, size = islands[0].start, islands[0].size
+    if all(isl.start == first + j * size and isl.size == size for j, isl in enumerate(islands)):
+        # islands of one size one after the other (the layout's): one argmax per row, the same choice
+        best = np.argmax(fitness[first:first + len(islands) * size].reshape(len(islands), size), axis=1)
+        return tuple(first + j * size + int(b) for j, b in enumerate(best.tolist()))
     return tuple(isl.start + int(np.argmax(fitness[isl.start:isl.stop])) for isl in islands)
 
 
