@@ -148,7 +148,8 @@ def block_layout(blocks: Sequence[tuple[int, int]], ops: OperatorsConfig) -> Blo
     (7, [1, 2, 3, 4, 5, 6, 7, 8, -1, 11, 12, -1], [9, 13], [0, 10])
     """
     i64 = np.int64
-    members, block_of, runs, base, pa_pos, pb_pos, rows = [], [], [], [], [], [], []
+    members, block_of, base, pa_pos, pb_pos, rows = [], [], [], [], [], []
+    runs: list[tuple[int, int]] = []
     elite_dst, elite_src, pool_lo, pool_hi, pairs, children = [], [], [], [], [], []
     rank = draw = 0
     for b, (start, stop) in enumerate(blocks):
