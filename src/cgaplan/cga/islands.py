@@ -129,7 +129,9 @@ def review(state: SearchState, patience: int) -> Review:
     """
     gen, pop, archive = state.generation, state.population, state.archive
     islands = list(state.islands)
-    order = np.argsort([-v["fitness"] for v in state.leader_values], kind="stable")
+    fit = [v["fitness"] for v in state.leader_values]
+    # fittest first, equals in island order, NaN last: np.argsort(-fit, kind="stable")'s order
+    order = sorted(range(len(fit)), key=lambda i: (fit[i] != fit[i], -fit[i]))
     n = len(islands)
     knots = archive.knots
     leaders = pop[list(state.leaders)][:, :, knots]
@@ -145,9 +147,9 @@ def review(state: SearchState, patience: int) -> Review:
         merged = any(near[o] for o in kept) or any(near[n + j] for j in range(len(archive.solutions)) if j != own)
         why = retirement(islands[i], merged, gen, patience)
         if why is None:
-            kept.append(int(i))
+            kept.append(i)
             continue
-        retired[int(i)] = why
+        retired[i] = why
         if why == "stale":
             archive = archive.retire(pop[k], v, gen)
     return Review(tuple(islands), retired, archive)

@@ -127,24 +127,33 @@ class PopulationBuffers:
         return new
 
 
+# a candidate's values: each field of the evaluation, as what (in this order)
+VALUE_FIELDS = (("fitness", float), ("total_deviation", float), ("max_deviation", float), ("penalty", float),
+                ("dmin_all", float), ("dmin_point", int), ("n_col", int), ("dcentre_all", float),
+                ("dcentre_point", int))
+
+
 def values(ev: Evaluation, k: int) -> dict:
     """Individual ``k``'s objective values as plain numbers (what a :class:`Candidate` holds)."""
-    out = {
-        "fitness": float(ev.fitness[k]),
-        "total_deviation": float(ev.total_deviation[k]),
-        "max_deviation": float(ev.max_deviation[k]),
-        "penalty": float(ev.penalty[k]),
-        "dmin_all": float(ev.dmin_all[k]),
-        "dmin_point": int(ev.dmin_point[k]),
-        "n_col": int(ev.n_col[k]),
-        "dcentre_all": float(ev.dcentre_all[k]),
-        "dcentre_point": int(ev.dcentre_point[k]),
-        "jumps": int(ev.jumps[k]) if ev.jumps is not None else 0,
-    }
-    if ev.orientation_tolerance_rad is not None:  # only then: position runs keep their values
-        out["max_orientation_error"] = float(ev.max_orientation_error[k])
-        out["orientation_tolerance"] = ev.orientation_tolerance_rad
-    return out
+    return values_of(ev, [k])[0]
+
+
+def values_of(ev: Evaluation, ks: Sequence[int]) -> tuple[dict, ...]:
+    """:func:`values` of each of the individuals ``ks``, one index of each field for them all."""
+    idx = [int(k) for k in ks]
+    cols = [(name, kind, getattr(ev, name)[idx].tolist()) for name, kind in VALUE_FIELDS]
+    jumps = ev.jumps[idx].tolist() if ev.jumps is not None else [0] * len(idx)
+    tracked = ev.orientation_tolerance_rad is not None  # only then: position runs keep their values
+    o_max = ev.max_orientation_error[idx].tolist() if tracked else None
+    out = []
+    for j in range(len(idx)):
+        v = {name: kind(col[j]) for name, kind, col in cols}
+        v["jumps"] = int(jumps[j])
+        if o_max is not None:
+            v["max_orientation_error"] = float(o_max[j])
+            v["orientation_tolerance"] = ev.orientation_tolerance_rad
+        out.append(v)
+    return tuple(out)
 
 
 def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = True) -> bool:
@@ -227,7 +236,7 @@ def settle(generation: int, population: np.ndarray, evaluation: Evaluation, isla
     distinct solution restarts the count of fresh islands retired.
     """
     leaders = island_leaders(evaluation.fitness, islands)
-    leader_values = tuple(values(evaluation, k) for k in leaders)
+    leader_values = values_of(evaluation, leaders)
     islands, archive = discover(islands, leaders, leader_values, population, archive, generation,
                                 tolerance_m, needs_clearance)
     if archive.last_new == generation:
