@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass, field, replace
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -147,7 +147,7 @@ def values_of(ev: Evaluation, ks: Sequence[int]) -> tuple[dict, ...]:
     o_max = ev.max_orientation_error[idx].tolist() if tracked else None
     out = []
     for j in range(len(idx)):
-        v = {name: kind(col[j]) for name, kind, col in cols}
+        v: dict[str, Any] = {name: kind(col[j]) for name, kind, col in cols}
         v["jumps"] = int(jumps[j])
         if o_max is not None:
             v["max_orientation_error"] = float(o_max[j])
