@@ -178,14 +178,14 @@ def within_tolerance_each(values: Sequence[dict], tolerance: float, needs_cleara
     """
     if not values:
         return []
-    def col(key: str, default: float | None = None) -> np.ndarray:
-        return np.array([v[key] if default is None else v.get(key, default) for v in values])
     tol = [v.get("orientation_tolerance") for v in values]
     if any(t != tol[0] for t in tol):  # mixed tasks: one at a time
         return [within_tolerance(v, tolerance, needs_clearance) for v in values]
-    return acceptable(col("max_deviation"), col("n_col"), col("jumps"), tolerance, require_clearance=needs_clearance,
-                      max_orientation_error_rad=col("max_orientation_error", 0.0),
-                      orientation_tolerance_rad=tol[0]).tolist()
+    ok = acceptable(np.array([v["max_deviation"] for v in values]), np.array([v["n_col"] for v in values]),
+                    np.array([v["jumps"] for v in values]), tolerance, require_clearance=needs_clearance,
+                    max_orientation_error_rad=np.array([v.get("max_orientation_error", 0.0) for v in values]),
+                    orientation_tolerance_rad=tol[0])
+    return [bool(b) for b in ok]
 
 
 def island_leaders(fitness: np.ndarray, islands: Sequence[Island]) -> tuple[int, ...]:
