@@ -344,7 +344,7 @@ def _hit(u_child, u_joint, c, p_mi, p_mj):
     return False
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # no zero-division checks: no divisor here can be 0
 def _breed(j0, j1, pop, dev, err, clear, safety, pa, pb, take, slots, slot_ptr, rows, draws, params, lo, hi,
            pick_of, u_ext, good_ratio, ranked, pool_lo, pool_hi, elite_row, start, decay, out):
     """Work items ``j0 .. j1 - 1`` (one kernel thread's share,
@@ -425,17 +425,21 @@ def _breed(j0, j1, pop, dev, err, clear, safety, pa, pb, take, slots, slot_ptr, 
                     wts[h, i] = w
         else:
             for h in range(m):
+                if not crossed[j, h]:
+                    for i in range(n_k):
+                        wts[h, i] = 1.0
+                    continue
+                mu_c = c_mu[j, h]
+                sig_c = c_sigma[j, h]
                 for i in range(n_k):
-                    w = 1.0
-                    if crossed[j, h]:
-                        z = (i - c_mu[j, h]) / c_sigma[j, h]
-                        # tanh is exactly +-1 in double precision beyond |z| = 19.1
-                        if z > 20.0:
-                            w = 1.0
-                        elif z < -20.0:
-                            w = 0.0
-                        else:
-                            w = 0.5 * (1.0 + math.tanh(z))
+                    z = (i - mu_c) / sig_c
+                    # tanh is exactly +-1 in double precision beyond |z| = 19.1
+                    if z > 20.0:
+                        w = 1.0
+                    elif z < -20.0:
+                        w = 0.0
+                    else:
+                        w = 0.5 * (1.0 + math.tanh(z))
                     wts[h, i] = w
         # the error rows (and weighted, the cdf) of the pair's parents that its children need: the
         # first parent of a first child is ia, of a second ib; both cdfs in one loop, two chains
@@ -536,9 +540,10 @@ def _breed(j0, j1, pop, dev, err, clear, safety, pa, pb, take, slots, slot_ptr, 
                     else:
                         e_mu = e2[f, int(np.rint(mu))]
                         mag = max(e_mu / reach, min_amp) * 10.0 ** (dec_lo + (dec_hi - dec_lo) * u)
-                    # beyond 9 sigma the bump is below 3e-18 of d: leave those knots alone
-                    i0 = max(0, int(math.floor(mu - 9.0 * sigma)))
-                    i1 = min(n_k, int(math.ceil(mu + 9.0 * sigma)) + 1)
+                    # beyond 9 sigma the bump is below 3e-18 of d: leave those knots alone (unsigned
+                    # knots: no index can be negative, so numba wraps none around)
+                    i0 = np.uint64(max(0, int(math.floor(mu - 9.0 * sigma))))
+                    i1 = np.uint64(min(n_k, int(math.ceil(mu + 9.0 * sigma)) + 1))
                     shaped = False  # the bump's shape, computed for the first joint it moves
                     for h in range(m):
                         if coupled:
