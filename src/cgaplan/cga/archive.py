@@ -8,7 +8,6 @@ on a subsample of knots (:func:`comparison_knots`).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -74,12 +73,6 @@ class Archive:
         Otherwise the copy is added if it is farther than ``radius_rad`` from every
         solution, and ignored if not.
         """
-        if finder is not None:
-            kept = self.solutions[finder]
-            # the same leader as before (elitism): the copy would be this one, to the bit (-0.0 and nan too)
-            if kept.origin == "solution" and repr(kept.values) == repr(values) and \
-                    kept.joint_path.tobytes() == np.ascontiguousarray(joint_path).tobytes():
-                return self, finder
         path = joint_path.copy()
         if finder is not None and near(joint_path, [self.solutions[finder].joint_path], self.radius_rad, self.knots):
             kept = self.solutions[finder]
@@ -109,15 +102,6 @@ class Archive:
         """The archive with the leader of an island given up without a solution."""
         gave_up = Candidate(joint_path.copy(), dict(values), generation, "archive")
         return replace(self, retired=self.retired + (gave_up,))
-
-    @cached_property
-    def _samples(self) -> np.ndarray:
-        return np.stack([s.joint_path[:, self.knots] for s in self.solutions])
-
-    def solution_samples(self) -> np.ndarray:
-        """The solutions' joint paths on :attr:`knots`, stacked ``(n, M, len(knots))`` (kept: an archive
-        never changes)."""
-        return self._samples
 
     def solution_paths(self, excluding: int | None = None) -> list[np.ndarray]:
         """The solutions' joint paths, but for the one at index ``excluding``."""

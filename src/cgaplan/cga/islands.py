@@ -19,16 +19,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import numpy as np
 
 from cgaplan.cga import operators as op
-from cgaplan.cga.archive import Archive
+from cgaplan.cga.archive import Archive, near
 from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
-from cgaplan.cga.state import Island, PopulationBuffers, SearchState, settle, values, within_tolerance
+from cgaplan.cga.state import Island, SearchState, settle, values, within_tolerance
 from cgaplan.objective.reference import Evaluation
 
 ANCHOR_CANDIDATES = 16  # random end-point pairs an anchor is picked from
@@ -65,8 +65,8 @@ def anchored(breeder: Breeder, rng: np.random.Generator, n: int, known: Sequence
     th1 = rng.uniform(lo, hi, size=(ANCHOR_CANDIDATES, m))
     pick = 0
     if known:
-        cand = op.tanh_curves(th0, th1, n_k / 2, breeder.sigma_max, n_k, at=knots)
-        d = op.curve_distance(cand, np.stack(known)[:, :, knots]).min(axis=1)
+        cand = op.tanh_curves(th0, th1, n_k / 2, breeder.sigma_max, n_k)[:, :, knots]
+        d = op.curve_distance(cand, np.stack([k[:, knots] for k in known])).min(axis=1)
         pick = int(np.argmax(d))
     spread = ANCHOR_SPREAD * (hi - lo)
     a0 = th0[pick] if start is not None else th0[pick] + rng.normal(size=(n, m)) * spread
@@ -123,33 +123,22 @@ def review(state: SearchState, patience: int) -> Review:
     """Each island's progress, and which to recycle, fittest leader first.
 
     An island is compared with the fitter islands kept before it and with every
-    solution but its own; a stale one's leader goes to the archive.  The distances
-    (:func:`.archive.near`'s) of every leader to every leader and solution are taken
-    at once, each the number :func:`.archive.near` would take alone.
+    solution but its own; a stale one's leader goes to the archive.
     """
     gen, pop, archive = state.generation, state.population, state.archive
     islands = list(state.islands)
-    fit = [v["fitness"] for v in state.leader_values]
-    # fittest first, equals in island order, NaN last: np.argsort(-fit, kind="stable")'s order
-    order = sorted(range(len(fit)), key=lambda i: (fit[i] != fit[i], -fit[i]))
-    n = len(islands)
-    knots = archive.knots
-    leaders = pop[list(state.leaders)][:, :, knots]
-    refs = np.concatenate([leaders, archive.solution_samples()]) if archive.solutions else leaders
-    close = (op.curve_distance(leaders, refs) < archive.radius_rad).tolist()
+    order = np.argsort([-v["fitness"] for v in state.leader_values], kind="stable")
     retired: dict[int, str] = {}
-    kept: list[int] = []
+    kept: list[np.ndarray] = []
     for i in order:
         k, v = state.leaders[i], state.leader_values[i]
         islands[i] = progressed(islands[i], v["fitness"], gen)
-        own = islands[i].solution
-        near = close[i]
-        merged = any(near[o] for o in kept) or any(near[n + j] for j in range(len(archive.solutions)) if j != own)
-        why = retirement(islands[i], merged, gen, patience)
+        others = kept + archive.solution_paths(excluding=islands[i].solution)
+        why = retirement(islands[i], near(pop[k], others, archive.radius_rad, archive.knots), gen, patience)
         if why is None:
-            kept.append(i)
+            kept.append(pop[k])
             continue
-        retired[i] = why
+        retired[int(i)] = why
         if why == "stale":
             archive = archive.retire(pop[k], v, gen)
     return Review(tuple(islands), retired, archive)
@@ -169,7 +158,6 @@ class Islands:
     tolerance_m: float
     needs_clearance: bool
     continuation: Continuation | None = None  # seeds a share of each fresh island on the task
-    buffers: PopulationBuffers = field(default_factory=PopulationBuffers, repr=False)  # to breed into
 
     def start(self) -> SearchState:
         """Each island anchored away from those before it, evaluated."""
@@ -187,7 +175,7 @@ class Islands:
         last_new = state.archive.last_new if state.archive.last_new is not None else -1
         fresh = state.fresh_retired + sum(rev.islands[i].born > last_new for i in rev.retired)
         kept = [i for i in range(len(rev.islands)) if i not in rev.retired]
-        new = self.buffers.like(pop)  # every row is written: kept islands bred, retired anchored
+        new = np.empty_like(pop)
         self.breeder.next_blocks(self.rng, pop, state.evaluation,
                                  [(rev.islands[i].start, rev.islands[i].stop) for i in kept], new)
         known = [pop[state.leaders[i]] for i in kept] + rev.archive.paths()

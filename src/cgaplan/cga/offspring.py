@@ -5,28 +5,18 @@ fills the rest with children of rank-selected parents; the children of every
 block bred in a generation are made in one batch (:func:`cgaplan.cga.breed`),
 so the random draws come block by block for the parents, then once for the
 crossover and mutation of them all.
-
-:meth:`Breeder.next_blocks` has two ways to the same generation: the chain
-(:meth:`Breeder.select` block by block, then :meth:`Breeder.children`: numpy
-operators around the breeding kernel, or around its numpy reference), and, with
-the numba kernel and no differential bump, the fused one: what the blocks fix is
-worked out once per set of blocks (:func:`block_layout`), the parents of every
-block come from one draw and the children, their branch extension, the knot-wise
-elites and the start pose from one kernel call (:func:`cgaplan.cga.breed.breed_generation`);
-the draws are the chain's, in its order, and the tests hold the two equal to the bit.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
 from cgaplan.cga import operators as op
-from cgaplan.cga.breed import (BreedParams, breed_fused, breed_generation, breed_params, breed_reference,
-                               breeding_draws, draw_breeding, extend_branch, pair_slots, repair_fused,
-                               split_draws)
+from cgaplan.cga.breed import (BreedParams, breed_fused, breed_params, breed_reference, draw_breeding,
+                               extend_branch)
 from cgaplan.cga.config import OperatorsConfig, PlannerConfig
 from cgaplan.model.problem import Problem
 from cgaplan.objective.reference import Evaluation
@@ -92,111 +82,6 @@ class Parents:
         return self.stop - self.start - len(self.elites)
 
 
-def elites_and_pool(size: int, ops: OperatorsConfig) -> tuple[int, int]:
-    """A block of ``size``: how many elites it keeps, and how many of its best form the
-    rank-based pool (:func:`.operators.rank_based_pool`).
-
-    >>> elites_and_pool(125, OperatorsConfig()), elites_and_pool(1, OperatorsConfig())
-    ((12, 63), (1, 1))
-    """
-    n_e = min(size, max(1, int(round(ops.elite_fraction * size))))
-    return n_e, max(1, int(np.ceil(ops.selection_ratio * size)))
-
-
-@dataclass(frozen=True, eq=False)
-class BlockLayout:
-    """What a generation's blocks fix before any draw (:func:`block_layout`), for the fused path.
-
-    The ranking is every block's members, best first, block after block; positions in it
-    are ranks.  The selection draws come block by block, as :meth:`Breeder.select` draws
-    them: each pair's first parents, their second, then two donors per child.
-    """
-
-    members: np.ndarray  # every block's indices, block after block
-    block_of: np.ndarray  # each member's block: the ranking's first key
-    block_size: int  # the blocks' one size, or 0 where they differ
-    draw_runs: tuple[tuple[int, int], ...]  # the selection draws: (how many, from a pool of how many), in turn
-    base: np.ndarray  # each selection draw's block's best's rank
-    pa_pos: np.ndarray  # where each pair's two parents are among the selection draws
-    pb_pos: np.ndarray
-    take: np.ndarray  # :func:`child_order`, int64
-    slots: np.ndarray  # :func:`cgaplan.cga.breed.pair_slots`
-    slot_ptr: np.ndarray
-    rows: np.ndarray  # each child slot's row in the next population; -1: a knot-wise elite's
-    elite_dst: np.ndarray  # the rows of the elites
-    elite_src: np.ndarray  # their ranks
-    pool_lo: np.ndarray  # per breeding block, with knot-wise elites: its pool's ranks [lo, hi),
-    pool_hi: np.ndarray
-    elite_row: np.ndarray  # and the row of its knot-wise elite
-    no_picks: np.ndarray  # -1 per child slot: none extended
-
-    @property
-    def n_pairs(self) -> int:
-        return len(self.pa_pos)
-
-    @property
-    def n_children(self) -> int:
-        return len(self.take)
-
-
-def block_layout(blocks: Sequence[tuple[int, int]], ops: OperatorsConfig) -> BlockLayout:
-    """The :class:`BlockLayout` of ``blocks``, as :meth:`Breeder.select` and :meth:`Breeder.children`
-    would lay them out; a block's knot-wise elite (``ops.knotwise_elite``) takes its last child slot.
-
-    >>> lay = block_layout([(0, 10), (10, 14)], OperatorsConfig(knotwise_elite=True))
-    >>> lay.n_pairs, lay.rows.tolist(), lay.elite_row.tolist(), lay.elite_dst.tolist()
-    (7, [1, 2, 3, 4, 5, 6, 7, 8, -1, 11, 12, -1], [9, 13], [0, 10])
-    """
-    i64 = np.int64
-    members, block_of, base, pa_pos, pb_pos, rows = [], [], [], [], [], []
-    runs: list[tuple[int, int]] = []
-    elite_dst, elite_src, pool_lo, pool_hi, pairs, children = [], [], [], [], [], []
-    rank = draw = 0
-    for b, (start, stop) in enumerate(blocks):
-        size = stop - start
-        n_e, k = elites_and_pool(size, ops)
-        n_c = size - n_e
-        members.append(np.arange(start, stop))
-        block_of.append(np.full(size, b))
-        elite_dst.append(np.arange(start, start + n_e))
-        elite_src.append(np.arange(rank, rank + n_e))
-        if n_c > 0:
-            n_pairs = (n_c + 1) // 2
-            n_draws = 2 * n_pairs + 2 * n_c
-            if runs and runs[-1][1] == k:  # blocks of one size draw from pools of one size: one call
-                runs[-1] = (runs[-1][0] + n_draws, k)
-            else:
-                runs.append((n_draws, k))
-            base.append(np.full(n_draws, rank))
-            pa_pos.append(draw + np.arange(n_pairs))
-            pb_pos.append(draw + n_pairs + np.arange(n_pairs))
-            rows.append(np.arange(start + n_e, stop))
-            pool_lo.append(rank)
-            pool_hi.append(rank + k)
-            pairs.append(n_pairs)
-            children.append(n_c)
-            draw += n_draws
-        rank += size
-
-    def cat(parts: list) -> np.ndarray:
-        return np.concatenate(parts).astype(i64) if parts else np.zeros(0, dtype=i64)
-
-    take = child_order(pairs, children).astype(i64) if pairs else np.zeros(0, dtype=i64)
-    row = cat(rows)
-    lo, hi, elite_row = np.array(pool_lo, dtype=i64), np.array(pool_hi, dtype=i64), np.zeros(0, dtype=i64)
-    if ops.knotwise_elite and pairs:
-        last = np.cumsum(children) - 1
-        elite_row = row[last].copy()
-        row[last] = -1
-    else:
-        lo = hi = elite_row
-    slots, slot_ptr = pair_slots(take, sum(pairs))
-    sizes = {stop - start for start, stop in blocks}
-    return BlockLayout(cat(members), cat(block_of), sizes.pop() if len(sizes) == 1 else 0, tuple(runs), cat(base), cat(pa_pos), cat(pb_pos), take, slots,
-                       slot_ptr, row, cat(elite_dst), cat(elite_src), lo, hi, elite_row,
-                       np.full(len(take), -1, dtype=i64))
-
-
 @dataclass(frozen=True, eq=False)
 class Breeder:
     """The operators of §4 with what a run derives once from its problem and config
@@ -212,20 +97,6 @@ class Breeder:
     params: BreedParams
     params_late: BreedParams  # the same, leaving the repair to after the differential bump
     start: np.ndarray | None = None  # (M,) radians: the robot's current joints, every curve's knot 0
-    layouts: dict = field(default_factory=dict, repr=False)  # blocks -> their BlockLayout, for the fused path
-
-    @property
-    def fuses(self) -> bool:
-        """Whether :meth:`next_blocks` takes the fused path: the numba kernel, no differential bump."""
-        return self.fused and not self.ops.differential_rate > 0
-
-    @property
-    def lo(self) -> np.ndarray:
-        return np.ascontiguousarray(self.limits[:, 0], dtype=float)
-
-    @property
-    def hi(self) -> np.ndarray:
-        return np.ascontiguousarray(self.limits[:, 1], dtype=float)
 
     @property
     def widths(self) -> tuple[float, float, bool]:
@@ -233,9 +104,6 @@ class Breeder:
         return (self.ops.mutation_sigma_min, self.sigma_max, self.ops.mutation_sigma_log)
 
     def repair(self, pop: np.ndarray) -> np.ndarray:
-        """``pop`` inside the limits (:data:`.operators.REPAIRS`; with the numba kernel, compiled)."""
-        if self.fused:
-            return repair_fused(pop, self.limits, self.ops.repair)
         return op.REPAIRS[self.ops.repair](pop, self.limits)
 
     def hold_start(self, pop: np.ndarray) -> np.ndarray:
@@ -267,7 +135,7 @@ class Breeder:
         idx = np.arange(start, stop)
         members = idx[np.argsort(-fitness[idx], kind="stable")]
         size = len(members)
-        n_e, _ = elites_and_pool(size, ops)
+        n_e = min(size, max(1, int(round(ops.elite_fraction * size))))
         n_c = size - n_e
         if n_c <= 0:
             none = np.empty(0, dtype=int)
@@ -283,14 +151,6 @@ class Breeder:
     def next_blocks(self, rng: np.random.Generator, pop: np.ndarray, ev: Evaluation,
                     blocks: Sequence[tuple[int, int]], out: np.ndarray) -> None:
         """Write into ``out`` the next generation of each block ``[start, stop)`` of ``pop``."""
-        if self.fuses:
-            self.next_blocks_fused(rng, pop, ev, blocks, out)
-        else:
-            self.next_blocks_chain(rng, pop, ev, blocks, out)
-
-    def next_blocks_chain(self, rng: np.random.Generator, pop: np.ndarray, ev: Evaluation,
-                          blocks: Sequence[tuple[int, int]], out: np.ndarray) -> None:
-        """:meth:`next_blocks` block by block: :meth:`select`, then :meth:`children`."""
         chosen = [self.select(rng, start, stop, ev.fitness) for start, stop in blocks]
         breeding = [p for p in chosen if p.n_children > 0]
         kids = self.children(rng, pop, ev, breeding) if breeding else np.empty((0,) + pop.shape[1:])
@@ -300,57 +160,6 @@ class Breeder:
             out[p.start:split] = pop[p.elites]
             out[split:p.stop] = kids[first_kid:first_kid + p.n_children]
             first_kid += p.n_children
-
-    def layout(self, blocks: Sequence[tuple[int, int]]) -> BlockLayout:
-        """:func:`block_layout` of ``blocks``, kept: a run breeds the same few sets of blocks again and again."""
-        key = tuple((int(a), int(b)) for a, b in blocks)
-        lay = self.layouts.get(key)
-        if lay is None:
-            if len(self.layouts) >= 64:
-                self.layouts.clear()
-            lay = self.layouts[key] = block_layout(key, self.ops)
-        return lay
-
-    def next_blocks_fused(self, rng: np.random.Generator, pop: np.ndarray, ev: Evaluation,
-                          blocks: Sequence[tuple[int, int]], out: np.ndarray) -> None:
-        """:meth:`next_blocks_chain`'s generation, to the bit, with the same draws in the same order,
-        from one ranking, one draw of every parent and one kernel call (:attr:`fuses` only)."""
-        ops, lay = self.ops, self.layout(blocks)
-        # each block's members best first, equals in index order (the chain's stable argsort, block by block)
-        fit = ev.fitness[lay.members]
-        if lay.block_size:  # blocks of one size: a row each
-            rows = lay.members.reshape(-1, lay.block_size)
-            order = np.argsort(-fit.reshape(rows.shape), axis=1, kind="stable")
-            ranked = np.take_along_axis(rows, order, axis=1).ravel()
-        else:
-            ranked = lay.members[np.lexsort((-fit, lay.block_of))]
-        out[lay.elite_dst] = pop[ranked[lay.elite_src]]
-        n_pairs, n_kids = lay.n_pairs, lay.n_children
-        if not n_kids:
-            return
-        # rng.choice(pool, n) is pool[rng.integers(0, len(pool), n)], and calls one after the other draw
-        # what one call for all of them draws: pools of one size take one call
-        picked = [rng.integers(0, k, size=n) for n, k in lay.draw_runs]
-        chosen = ranked[lay.base + (picked[0] if len(picked) == 1 else np.concatenate(picked))]
-        m, n_k = pop.shape[1], pop.shape[2]
-        n_u = breeding_draws(n_pairs, n_kids, m, ops)
-        extend = ops.extend_rate > 0
-        u = rng.random(n_u + (n_kids if extend else 0))
-        draws = split_draws(u[:n_u], n_pairs, n_kids, m, n_k, ops, self.sigma_max)
-        pick_of, u_ext = lay.no_picks, np.zeros(0)
-        if extend:
-            picks = np.flatnonzero(u[n_u:] < ops.extend_rate)
-            if len(picks):
-                u_ext = rng.random(len(picks))
-                pick_of = lay.no_picks.copy()
-                pick_of[picks] = np.arange(len(picks))
-        start = self.start if self.start is not None else np.zeros(0)
-        decay = op.start_decay(START_WIDTH_KNOTS, n_k) if self.start is not None else np.zeros(0)
-        dev = np.ascontiguousarray(ev.point_deviation, dtype=float)
-        breed_generation(out, np.ascontiguousarray(pop), dev, np.ascontiguousarray(ev.knot_clearance, dtype=float),
-                         float(self.safety_m), chosen[lay.pa_pos], chosen[lay.pb_pos], lay.take, lay.slots,
-                         lay.slot_ptr, lay.rows, draws, self.params, self.lo, self.hi, pick_of, u_ext, ranked,
-                         lay.pool_lo, lay.pool_hi, lay.elite_row, start, decay)
 
     def children(self, rng: np.random.Generator, pop: np.ndarray, ev: Evaluation,
                  parents: Sequence[Parents]) -> np.ndarray:

@@ -12,18 +12,15 @@ import numpy as np
 
 
 # --- initialisation (step 1) -------------------------------------------------
-def tanh_curves(theta_initial, theta_final, mu, sigma, n_knots: int, at=None) -> np.ndarray:
+def tanh_curves(theta_initial, theta_final, mu, sigma, n_knots: int) -> np.ndarray:
     """Eq. 21: ``theta_i + (theta_f - theta_i) * 0.5 * (1 + tanh((i - mu) / sigma))``.
 
-    Arguments broadcast to ``(..., M)``; the result is ``(..., M, N_k)``, or with ``at``
-    (knot indices) the curves at those knots only, the same numbers.
+    Arguments broadcast to ``(..., M)``; the result is ``(..., M, N_k)``.
 
     >>> tanh_curves(0.0, 2.0, 1.0, 1.0, 3).round(6).tolist()
     [0.238406, 1.0, 1.761594]
-    >>> tanh_curves(0.0, 2.0, 1.0, 1.0, 3, at=[2]).round(6).tolist()
-    [1.761594]
     """
-    i = np.arange(n_knots) if at is None else np.asarray(at)
+    i = np.arange(n_knots)
     th0, th1, mu, sigma = (np.asarray(v, dtype=float)[..., None] for v in
                            (theta_initial, theta_final, mu, sigma))
     return th0 + (th1 - th0) * 0.5 * (1.0 + np.tanh((i - mu) / sigma))

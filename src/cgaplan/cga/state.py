@@ -8,9 +8,8 @@ and the traces the stopping rules read (:mod:`.termination`).
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field, replace
-from typing import Any, Iterable, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -101,59 +100,24 @@ class SearchState:
         return int(np.argmax([v["fitness"] for v in self.leader_values]))
 
 
-class PopulationBuffers:
-    """Arrays to breed the next population into, each used again once nothing else holds it.
-
-    A run keeps only its last state, so two or three arrays serve a whole run, and their memory is
-    not faulted in afresh every generation (an ``np.empty_like`` of the population, freed and
-    allocated again, cost ~200 page faults a generation at N_p = 500, N_k = 100).  Whether
-    anything holds an array is CPython's reference count of it (a view of it counts, being
-    held by its base): an array a state, a view or anyone else still holds is never handed out.
-    """
-
-    def __init__(self, keep: int = 3):
-        self.keep = keep
-        self._arrays: list[np.ndarray] = []
-
-    def like(self, pop: np.ndarray) -> np.ndarray:
-        """An array of ``pop``'s shape and type that nothing else holds (its content is anything)."""
-        for a in self._arrays:
-            # this list, the loop's name and getrefcount's own argument: held by no one else
-            if a.shape == pop.shape and a.dtype == pop.dtype and sys.getrefcount(a) <= 3:
-                return a
-        new = np.empty_like(pop, order="C")
-        if len(self._arrays) < self.keep:
-            self._arrays.append(new)
-        return new
-
-
-# a candidate's values: each field of the evaluation, as what (in this order)
-VALUE_FIELDS = (("fitness", float), ("total_deviation", float), ("max_deviation", float), ("penalty", float),
-                ("dmin_all", float), ("dmin_point", int), ("n_col", int), ("dcentre_all", float),
-                ("dcentre_point", int))
-
-
 def values(ev: Evaluation, k: int) -> dict:
     """Individual ``k``'s objective values as plain numbers (what a :class:`Candidate` holds)."""
-    return values_of(ev, [k])[0]
-
-
-def values_of(ev: Evaluation, ks: Sequence[int]) -> tuple[dict, ...]:
-    """:func:`values` of each of the individuals ``ks``, one index of each field for them all."""
-    idx = [int(k) for k in ks]
-    cols = [(name, kind, getattr(ev, name)[idx].tolist()) for name, kind in VALUE_FIELDS]
-    jumps = ev.jumps[idx].tolist() if ev.jumps is not None else [0] * len(idx)
-    tracked = ev.orientation_tolerance_rad is not None  # only then: position runs keep their values
-    o_max = ev.max_orientation_error[idx].tolist() if tracked else None
-    out = []
-    for j in range(len(idx)):
-        v: dict[str, Any] = {name: kind(col[j]) for name, kind, col in cols}
-        v["jumps"] = int(jumps[j])
-        if o_max is not None:
-            v["max_orientation_error"] = float(o_max[j])
-            v["orientation_tolerance"] = ev.orientation_tolerance_rad
-        out.append(v)
-    return tuple(out)
+    out = {
+        "fitness": float(ev.fitness[k]),
+        "total_deviation": float(ev.total_deviation[k]),
+        "max_deviation": float(ev.max_deviation[k]),
+        "penalty": float(ev.penalty[k]),
+        "dmin_all": float(ev.dmin_all[k]),
+        "dmin_point": int(ev.dmin_point[k]),
+        "n_col": int(ev.n_col[k]),
+        "dcentre_all": float(ev.dcentre_all[k]),
+        "dcentre_point": int(ev.dcentre_point[k]),
+        "jumps": int(ev.jumps[k]) if ev.jumps is not None else 0,
+    }
+    if ev.orientation_tolerance_rad is not None:  # only then: position runs keep their values
+        out["max_orientation_error"] = float(ev.max_orientation_error[k])
+        out["orientation_tolerance"] = ev.orientation_tolerance_rad
+    return out
 
 
 def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = True) -> bool:
@@ -169,40 +133,12 @@ def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = Tru
                            orientation_tolerance_rad=values.get("orientation_tolerance")))
 
 
-def within_tolerance_each(values: Sequence[dict], tolerance: float, needs_clearance: bool = True) -> list[bool]:
-    """:func:`within_tolerance` of each of ``values``, from one call of the definition on arrays.
-
-    >>> within_tolerance_each([{"max_deviation": 0.0005, "n_col": 0, "jumps": 0},
-    ...                        {"max_deviation": 0.002, "n_col": 0, "jumps": 0}], 0.001)
-    [True, False]
-    """
-    if not values:
-        return []
-    tol = [v.get("orientation_tolerance") for v in values]
-    if any(t != tol[0] for t in tol):  # mixed tasks: one at a time
-        return [within_tolerance(v, tolerance, needs_clearance) for v in values]
-    ok = acceptable(np.array([v["max_deviation"] for v in values]), np.array([v["n_col"] for v in values]),
-                    np.array([v["jumps"] for v in values]), tolerance, require_clearance=needs_clearance,
-                    max_orientation_error_rad=np.array([v.get("max_orientation_error", 0.0) for v in values]),
-                    orientation_tolerance_rad=tol[0])
-    return [bool(b) for b in ok]
-
-
 def island_leaders(fitness: np.ndarray, islands: Sequence[Island]) -> tuple[int, ...]:
     """The index of each island's fittest individual (the first of equals).
 
     >>> island_leaders(np.array([0.1, 0.3, 0.3, 0.2]), [Island(0, 3, 0), Island(3, 4, 0)])
     (1, 3)
-    >>> island_leaders(np.array([0.1, 0.3, 0.3, 0.2, 0.5, 0.5]), [Island(0, 2, 0), Island(2, 4, 0), Island(4, 6, 0)])
-    (1, 2, 4)
     """
-    if not islands:
-        return ()
-    first, size = islands[0].start, islands[0].size
-    if all(isl.start == first + j * size and isl.size == size for j, isl in enumerate(islands)):
-        # islands of one size one after the other (the layout's): one argmax per row, the same choice
-        best = np.argmax(fitness[first:first + len(islands) * size].reshape(len(islands), size), axis=1)
-        return tuple(first + j * size + int(b) for j, b in enumerate(best.tolist()))
     return tuple(isl.start + int(np.argmax(fitness[isl.start:isl.stop])) for isl in islands)
 
 
@@ -215,15 +151,13 @@ def discover(islands: Sequence[Island], leaders: Sequence[int], leader_values: S
     that already found a solution updates it, another adds its leader if distinct.
     """
     out = []
-    within = within_tolerance_each(leader_values, tolerance_m, needs_clearance)
-    for isl, k, v, ok in zip(islands, leaders, leader_values, within):
-        if not ok:
-            out.append(isl if isl.within_since is None else replace(isl, within_since=None))
+    for isl, k, v in zip(islands, leaders, leader_values):
+        if not within_tolerance(v, tolerance_m, needs_clearance):
+            out.append(replace(isl, within_since=None))
             continue
         archive, solution = archive.offer(population[k], v, generation, isl.solution)
-        since = generation if isl.within_since is None else isl.within_since
-        out.append(isl if (since, solution) == (isl.within_since, isl.solution) else
-                   replace(isl, within_since=since, solution=solution))
+        out.append(replace(isl, within_since=generation if isl.within_since is None else isl.within_since,
+                           solution=solution))
     return tuple(out), archive
 
 
@@ -236,7 +170,7 @@ def settle(generation: int, population: np.ndarray, evaluation: Evaluation, isla
     distinct solution restarts the count of fresh islands retired.
     """
     leaders = island_leaders(evaluation.fitness, islands)
-    leader_values = values_of(evaluation, leaders)
+    leader_values = tuple(values(evaluation, k) for k in leaders)
     islands, archive = discover(islands, leaders, leader_values, population, archive, generation,
                                 tolerance_m, needs_clearance)
     if archive.last_new == generation:

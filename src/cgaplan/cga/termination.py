@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from cgaplan.cga.config import TerminationConfig
-from cgaplan.cga.state import SearchState, within_tolerance_each
+from cgaplan.cga.state import SearchState, within_tolerance
 
 
 class StoppingRule(Protocol):
@@ -67,8 +67,8 @@ def safer_pending(state: SearchState, tolerance_m: float, watch_m: float, needs_
     """Is a leader within ``watch_m`` of the path, not yet a solution, but clearer of the
     obstacles (D_minAll) than the safest solution?  Then it may yet become a safer one."""
     safest = state.archive.safest_clearance_m()
-    watched = [v for v in state.leader_values if v["max_deviation"] <= watch_m and v["dmin_all"] > safest]
-    return not all(within_tolerance_each(watched, tolerance_m, needs_clearance))
+    return any(v["max_deviation"] <= watch_m and v["dmin_all"] > safest
+               and not within_tolerance(v, tolerance_m, needs_clearance) for v in state.leader_values)
 
 
 @dataclass(frozen=True)

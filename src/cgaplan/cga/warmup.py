@@ -12,10 +12,9 @@ Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluato
 specialised by the world's features) and the jump count when ``kernel`` is
 ``numba``, the compiled shape distances of the swept check when the world holds
 shapes other than spheres, the redundancy stage's kernels on a redundant task
-(:func:`main_share`); the fused breeding when the breeder uses it (the whole fused
-generation's kernel, and its repair, for new curves), the branch extension when
-``extend_rate > 0`` and the breeding takes the chain, and chained IK where continuation
-seeds or the redundancy stage follow the task (:func:`worker_share`).
+(:func:`main_share`); the fused breeding when the breeder uses it, the branch
+extension when ``extend_rate > 0``, and chained IK's loop where continuation seeds or the
+redundancy stage follow the task (:func:`worker_share`).
 Their draws come from a generator of their own, so the run's random stream is untouched.
 
 Compiling in two processes: numba compiles one function at a time in a process
@@ -298,8 +297,7 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
     if breeder.fused:
         draws = draw_breeding(np.random.default_rng(0), 1, 1, m, n_k, ops, breeder.sigma_max)
         breed_fused(pop, dev, dev, one, one + 1, one, draws, breeder.params, lim)
-        breeder.repair(pop)  # immigrants, anchored islands, mutants
-    if ops.extend_rate > 0 and not breeder.fuses:  # the fused generation extends in its kernel
+    if ops.extend_rate > 0:
         extend_branch(pop.copy(), dev, one, np.zeros(1))
     seeded = config.kernel == "numba" and config.islands.continuation_share > 0
     if seeded or (config.redundancy.use_spare_joints and is_redundant(problem)):
