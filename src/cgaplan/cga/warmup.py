@@ -12,9 +12,9 @@ Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluato
 specialised by the world's features) and the jump count when ``kernel`` is
 ``numba``, the compiled shape distances of the swept check when the world holds
 shapes other than spheres, the redundancy stage's kernels on a redundant task
-(:func:`main_share`); the fused breeding when the breeder uses it, the branch
-extension when ``extend_rate > 0``, and chained IK's loop where continuation seeds or the
-redundancy stage follow the task (:func:`worker_share`).
+and chained IK where continuation seeds or the redundancy stage follow the task
+(:func:`main_share`); the fused breeding when the breeder uses it and the branch extension
+when ``extend_rate > 0`` (:func:`worker_share`).
 Their draws come from a generator of their own, so the run's random stream is untouched.
 
 Compiling in two processes: numba compiles one function at a time in a process
@@ -265,10 +265,17 @@ def _population(problem: Problem) -> np.ndarray:
 
 
 def main_share(problem: Problem, config: PlannerConfig) -> None:
-    """The first calls this process makes while a worker makes :func:`worker_share`'s: the
-    evaluation, the jump count, the shape distances (their folds are the evaluation's), and on a
-    redundant task the redundancy stage's kernels."""
+    """The first calls this process makes while a worker makes :func:`worker_share`'s: chained IK
+    (where the run follows the task), the evaluation, the jump count, the shape distances (their
+    folds are the evaluation's), and on a redundant task the redundancy stage's kernels.  Chained
+    IK compiles for about as long as the evaluation, and longer than the breeding: here, the two
+    processes end about together (measured: a cold puma-path1 took 12.8 s with it in the worker's
+    share, 9.9–10.4 s with it here)."""
     pop = _population(problem)
+    seeded = config.kernel == "numba" and config.islands.continuation_share > 0
+    if seeded or (config.redundancy.use_spare_joints and is_redundant(problem)):
+        # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
+        follow(problem, pop[:1, :, 0], problem.max_joint_step, first_iterations=1, next_iterations=1)
     if config.kernel == "numba":
         Objective(problem, config.objective.jump_penalty, config.kernel)(pop[:1])
     if problem.search_shapes:
@@ -299,10 +306,6 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
         breed_fused(pop, dev, dev, one, one + 1, one, draws, breeder.params, lim)
     if ops.extend_rate > 0:
         extend_branch(pop.copy(), dev, one, np.zeros(1))
-    seeded = config.kernel == "numba" and config.islands.continuation_share > 0
-    if seeded or (config.redundancy.use_spare_joints and is_redundant(problem)):
-        # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
-        follow(problem, pop[:1, :, 0], problem.max_joint_step, first_iterations=1, next_iterations=1)
 
 
 def _first_calls(problem: Problem, config: PlannerConfig) -> None:
