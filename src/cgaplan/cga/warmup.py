@@ -269,8 +269,8 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
     (where the run follows the task), the evaluation, the jump count, the shape distances (their
     folds are the evaluation's), and on a redundant task the redundancy stage's kernels.  Chained
     IK compiles for about as long as the evaluation, and longer than the breeding: here, the two
-    processes end about together (measured: a cold puma-path1 took 12.8 s with it in the worker's
-    share, 9.9–10.4 s with it here)."""
+    processes end about together (in one window a cold puma-path1 took 12.8 s with it in the
+    worker's share, 9.9–10.4 s with it here)."""
     pop = _population(problem)
     seeded = config.kernel == "numba" and config.islands.continuation_share > 0
     if seeded or (config.redundancy.use_spare_joints and is_redundant(problem)):

@@ -1,13 +1,14 @@
-"""The Levenberg–Marquardt loop of damped least squares on FK, compiled: one joint vector at a time.
+"""Chained IK compiled: each start followed along the task by damped least squares on FK, one at a time.
 
-The same maths as :func:`cgaplan.cga.continuation.converge` (its numpy reference,
-which tests hold it equal to), laid out for a few hundred small problems: numpy
-spends microseconds of call overhead on each 4x4 product of a stack of a few
-dozen joint vectors, which made chained IK most of a seeded run's time.  Here each
-joint vector runs its whole loop in registers and small scratch arrays:
+The same maths as :func:`cgaplan.cga.continuation.follow` and its Levenberg–Marquardt
+loop :func:`cgaplan.cga.continuation.converge` (their numpy references, which tests hold
+this equal to), laid out for a few hundred small problems: numpy spends microseconds of
+call overhead on each 4x4 product of a stack of a few dozen joint vectors, which made
+chained IK most of a seeded run's time.  Here each start runs its whole path in
+registers and small scratch arrays:
 
 * FK is the general chain ``C_0 Rz(q_1 + o_1) C_1 ... Rz(q_M + o_M) C_M T_tool``
-  (:func:`cgaplan.model.kinematics.tool_frame`), a 3x4 product per joint;
+  (:func:`cgaplan.model.kinematics.tool_frame`), a 3x4 product per joint, the same bits;
 * the residual is :func:`cgaplan.model.dls.knot_residual`: the tracked
   coordinates, then ``-scale`` times the orientation residual (a pose's rotation
   vector of ``R R_d^T``, an axis's ``B (z x a)`` in the normal basis ``B`` given per knot);
