@@ -31,7 +31,7 @@ import numpy as np
 from cgaplan.cga.offspring import START_WIDTH_KNOTS
 from cgaplan.cga.operators import restore_start
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
-from cgaplan.model.dls_kernel import ConvergeArrays, follow_rows
+from cgaplan.model.dls_kernel import FollowArrays, follow_rows
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import into_limits
 from cgaplan.objective.threads import run_chunks
@@ -144,7 +144,7 @@ def first_failure(ok: np.ndarray) -> np.ndarray:
 def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, stride: int = STRIDE,
            precision_m: float | None = None, first_iterations: int = FIRST_ITERATIONS,
            next_iterations: int = NEXT_ITERATIONS, kernel: str = "numba",
-           compiled: ConvergeArrays | None = None) -> Followed:
+           compiled: FollowArrays | None = None) -> Followed:
     """Chained IK from joint vectors ``q_start`` (n, M), up to the first knot that does not
     converge or that steps more than ``max_joint_step_rad`` in some joint from the one before.
 
@@ -169,7 +169,7 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
     precision_m = PRECISION_FRACTION * problem.tolerance if precision_m is None else precision_m
     if kernel == "numba":
         # each start is followed by itself, so the compiled twin follows them one at a time
-        arrays = ConvergeArrays(problem) if compiled is None else compiled
+        arrays = FollowArrays(problem) if compiled is None else compiled
         path = np.empty((n, m, n_k))
         count = np.empty(n, dtype=np.int64)
         _rows(follow_rows, n, np.ascontiguousarray(q_start, dtype=float), stride_knots(n_k, stride),
@@ -227,9 +227,9 @@ class Continuation:
     kernel: str = "numba"  # chained IK's loop compiled, or its numpy reference
 
     @cached_property
-    def arrays(self) -> ConvergeArrays | None:
+    def arrays(self) -> FollowArrays | None:
         """The problem in the compiled loop's layout, built once for the run."""
-        return ConvergeArrays(self.problem) if self.kernel == "numba" else None
+        return FollowArrays(self.problem) if self.kernel == "numba" else None
 
     def seed(self, pop: np.ndarray, blocks: Sequence[tuple[int, int]]) -> np.ndarray:
         """Write into ``pop`` (N_p, M, N_k), in place of the first ``round(share * size)`` individuals

@@ -36,7 +36,7 @@ from numba import njit
 from cgaplan.model.problem import Problem
 from cgaplan.model.task import normal_basis
 
-__all__ = ["ConvergeArrays", "follow_rows"]
+__all__ = ["FollowArrays", "follow_rows"]
 
 _JIT: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
 _SMALL_ANGLE_RAD = 1e-4  # as cgaplan.model.task.rotation_vector: t / sin(t) by its series below it
@@ -286,7 +286,7 @@ def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, nex
     below (:func:`cgaplan.cga.continuation.converge`'s, with the analytic Jacobian): a
     function holding it would take two dozen arrays, and passing them (each
     reference-counted) cost more than a knot's work.  ``damping`` is (start, floor, ceiling),
-    ``task`` the problem's arrays (:attr:`ConvergeArrays.task`)."""
+    ``task`` the problem's arrays (:attr:`FollowArrays.task`)."""
     consts, offsets, tool_end, task_idx, desired, rotations, axes, basis, scale = task
     damping_start, damping_lo, damping_hi = damping
     pose = rotations is not None
@@ -323,6 +323,7 @@ def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, nex
         j = 0
         ok = False
         reached = 0
+        interpolated = False  # the knots between filled in from the coarse ones
         for k in range(m):
             x[k] = q_start[row, k]
         while True:
@@ -404,7 +405,7 @@ def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, nex
                     x[k] = prev[k] + ratio * (prev[k] - before[k])
                 knot = coarse[j]
                 continue
-            if j >= 0:  # entering the knots between: every knot interpolated from the coarse ones
+            if not interpolated:  # entering the knots between: every knot interpolated from the coarse ones
                 last = coarse[max(reached - 1, 0)]
                 seg = 0
                 for i in range(n_k):
@@ -415,7 +416,7 @@ def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, nex
                     for k in range(m):
                         path[row, k, i] = at[k, seg] * (1.0 - w) + at[k, nxt] * w
                     on[i] = ok and i <= last
-                j = -1
+                interpolated = True
                 knot = -1
             knot += 1  # the next knot between to refine
             while knot < n_k and not (on[knot] and not is_coarse[knot]):
@@ -441,7 +442,7 @@ def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, nex
                 path[row, k, i] = path[row, k, keep]
 
 
-class ConvergeArrays:
+class FollowArrays:
     """A problem's arrays in :func:`follow_rows`'s layout (built once per problem)."""
 
     def __init__(self, problem: Problem):
