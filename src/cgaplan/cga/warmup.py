@@ -10,11 +10,11 @@ the user that it is compiling while it does.
 
 Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluator`,
 specialised by the world's features) and the jump count when ``kernel`` is
-``numba``, the compiled shape distances of the swept check when the world holds
-shapes other than spheres, the redundancy stage's kernels on a redundant task
-and chained IK where continuation seeds or the redundancy stage follow the task
-(:func:`main_share`); the fused breeding when the breeder uses it and the branch extension
-when ``extend_rate > 0`` (:func:`worker_share`).
+``numba``, the fused breeding when the breeder uses it, chained IK where
+continuation seeds or the redundancy stage follow the task, the branch extension
+when ``extend_rate > 0``, the compiled shape distances of the swept check when the
+world holds shapes other than spheres, and the redundancy stage's kernels on a
+redundant task.  :func:`main_share` and :func:`worker_share` split them.
 Their draws come from a generator of their own, so the run's random stream is untouched.
 
 Compiling in two processes: numba compiles one function at a time in a process
@@ -51,7 +51,7 @@ from cgaplan.cga.config import PlannerConfig
 from cgaplan.cga.continuation import follow
 from cgaplan.cga.offspring import make_breeder
 from cgaplan.model.problem import Problem, is_redundant
-from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_fused
+from cgaplan.objective.continuity import jump_counts_fused, least_travel_costs_fused, steps_within_fused
 from cgaplan.objective.kernel import FastEvaluator, shape_clearance_compiled
 from cgaplan.objective.objective import Objective
 
@@ -245,6 +245,8 @@ def warm_up(problem: Problem, config: PlannerConfig, notice: CompileNotice | Non
             t_main = time.perf_counter() - t0
             if workers:
                 ok = workers[0].wait(max(WORKER_TIMEOUT_S, WORKER_PATIENCE * t_main))
+                log.debug("warm-up: this process's share took %.2f s, then %.2f s waiting for the worker",
+                          t_main, time.perf_counter() - t0 - t_main)
                 with CompileWatch() as rest:
                     worker_share(problem, config)
                 outcome = "failed" if not ok else "recompiled" if rest.compiled else "used"
@@ -264,22 +266,34 @@ def _population(problem: Problem) -> np.ndarray:
     return np.broadcast_to(lim.mean(axis=1)[None, :, None], (2, problem.n_joints, problem.n_knots)).copy()
 
 
-def main_share(problem: Problem, config: PlannerConfig) -> None:
-    """The first calls this process makes while a worker makes :func:`worker_share`'s: chained IK
-    (where the run follows the task), the evaluation, the jump count, the shape distances (their
-    folds are the evaluation's), and on a redundant task the redundancy stage's kernels.  Chained
-    IK compiles for about as long as the evaluation, and longer than the breeding: here, the two
-    processes end about together (in one window a cold puma-path1 took 12.8 s with it in the
-    worker's share, 9.9–10.4 s with it here)."""
-    pop = _population(problem)
+def follows_task(problem: Problem, config: PlannerConfig) -> bool:
+    """Whether the run calls chained IK: continuation seeds (numba kernel), or the redundancy
+    stage's seeds (whatever the kernel)."""
     seeded = config.kernel == "numba" and config.islands.continuation_share > 0
-    if seeded or (config.redundancy.use_spare_joints and is_redundant(problem)):
-        # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
-        follow(problem, pop[:1, :, 0], problem.max_joint_step, first_iterations=1, next_iterations=1)
+    return seeded or (config.redundancy.use_spare_joints and is_redundant(problem))
+
+
+def main_share(problem: Problem, config: PlannerConfig) -> None:
+    """The first calls this process makes while a worker makes :func:`worker_share`'s.
+
+    The two shares are split to end about together.  Measured one by one on a cold puma-path1
+    (numba's compile events, each in a fresh process): chained IK compiled in 6.8 s with its
+    helpers, the evaluation in 5.2 s, the breeding in 4.1 s, the extension in 0.8 s and the jump
+    count in 0.5 s; the worker first spends a second or more starting.  So where the run follows
+    the task, this process compiles the evaluation, the jump count and the breeding, and the
+    worker chained IK and the extension; elsewhere the worker compiles the breeding and the
+    extension.  The shape distances (the swept check's; their folds are the evaluation's) and
+    the redundancy stage's kernels are always here.
+    """
+    pop = _population(problem)
+    follows = follows_task(problem, config)
     if config.kernel == "numba":
-        Objective(problem, config.objective.jump_penalty, config.kernel)(pop[:1])
+        if follows:
+            FastEvaluator(problem)(pop[:1])
+            _breeding(problem, config)
+        else:
+            Objective(problem, config.objective.jump_penalty, config.kernel)(pop[:1])
     if problem.search_shapes:
-        # the swept check measures the shapes with these
         shape_clearance_compiled(problem, np.zeros((1, problem.robot.n_points, 3)))
     if config.redundancy.use_spare_joints and is_redundant(problem):
         # the redundancy stage: the evaluation's knot clearances (whatever the run's kernel), its
@@ -292,20 +306,30 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
 
 
 def worker_share(problem: Problem, config: PlannerConfig) -> None:
-    """The breeding's first calls: functions disjoint from :func:`main_share`'s, so that the
-    two processes never write the same function's cache index."""
-    m, n_k = problem.n_joints, problem.n_knots
-    lim = problem.limits
-    pop = _population(problem)
+    """Chained IK's first calls or the breeding's (:func:`main_share` says which), and the
+    extension's: functions disjoint from :func:`main_share`'s, so that the two processes never
+    write the same function's cache index."""
+    if follows_task(problem, config):
+        pop = _population(problem)
+        # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
+        follow(problem, pop[:1, :, 0], problem.max_joint_step, first_iterations=1, next_iterations=1)
+        if config.kernel == "numba":
+            jump_counts_fused(np.ascontiguousarray(pop[:1]), problem.max_joint_step)
+    else:
+        _breeding(problem, config)
+    if config.operators.extend_rate > 0:
+        extend_branch(_population(problem), np.zeros((2, problem.n_knots)), np.zeros(1, dtype=np.int64),
+                      np.zeros(1))
+
+
+def _breeding(problem: Problem, config: PlannerConfig) -> None:
     breeder = make_breeder(problem, config)
-    ops = config.operators
-    dev = np.zeros((2, n_k))
-    one = np.zeros(1, dtype=np.int64)
     if breeder.fused:
-        draws = draw_breeding(np.random.default_rng(0), 1, 1, m, n_k, ops, breeder.sigma_max)
-        breed_fused(pop, dev, dev, one, one + 1, one, draws, breeder.params, lim)
-    if ops.extend_rate > 0:
-        extend_branch(pop.copy(), dev, one, np.zeros(1))
+        m, n_k = problem.n_joints, problem.n_knots
+        dev = np.zeros((2, n_k))
+        one = np.zeros(1, dtype=np.int64)
+        draws = draw_breeding(np.random.default_rng(0), 1, 1, m, n_k, config.operators, breeder.sigma_max)
+        breed_fused(_population(problem), dev, dev, one, one + 1, one, draws, breeder.params, problem.limits)
 
 
 def _first_calls(problem: Problem, config: PlannerConfig) -> None:
