@@ -29,18 +29,13 @@ import numpy as np
 
 from cgaplan.analysis.axis_spin import axis_optimum, axis_task_case
 from cgaplan.analysis.selfmotion import planar_3r_optimum
+from cgaplan.apps.bench import PLANAR_3R_LINE
 from cgaplan.cga import make_config
 from cgaplan.model.dh_models import robot_from_rtb
 from cgaplan.model.problem import Problem
-from cgaplan.model.robot import DHRow, Robot, puma560_full
+from cgaplan.model.robot import planar_3r, puma560_full
 from cgaplan.planner.plan import solve
 from cgaplan.planner.redundancy import joint_travel
-
-LINKS_M = (0.4, 0.35, 0.25)
-
-
-def planar_3r(link_radius_m: float = 0.02) -> Robot:
-    return Robot(name="planar-3r", rows=tuple(DHRow(a=a) for a in LINKS_M), link_radius=(link_radius_m,))
 
 
 def arc(centre, radius_m, start_rad, end_rad, n_knots=30):
@@ -58,14 +53,14 @@ def cases() -> dict[str, Problem]:
     spec = {
         "arc-3-spheres": (arc((0.0, 0.0), 0.6, -0.3, 1.2), [(0.25, 0.2, 0.04), (0.15, 0.45, 0.04), (0.45, -0.3, 0.04)]),
         "arc-2-spheres": (arc((0.1, 0.1), 0.45, 0.0, 1.5), [(0.3, 0.25, 0.04), (0.0, 0.45, 0.05)]),
-        "line-2-spheres": (line((0.7, -0.2), (0.3, 0.6)), [(0.35, 0.05, 0.06), (0.6, 0.35, 0.05)]),
+        "line-2-spheres": (line(*PLANAR_3R_LINE[0]), PLANAR_3R_LINE[1]),  # bench (g)'s planar 3R too
         "line-4-spheres": (line((0.75, 0.0), (0.0, 0.75)), [(0.2, -0.05, 0.04), (-0.05, 0.2, 0.04),
                                                             (0.6, 0.45, 0.04), (0.45, 0.6, 0.04)]),
     }
     out = {}
     for name, (path, spheres) in spec.items():
         s = np.asarray(spheres, dtype=float)
-        out[name] = Problem(name=name, robot=planar_3r(), desired=path, task=(0, 1),
+        out[name] = Problem(name=name, robot=planar_3r(link_radius=0.02), desired=path, task=(0, 1),
                             obstacle_centres=np.column_stack([s[:, :2], np.zeros(len(s))]),
                             obstacle_radii=s[:, 2])
     return out

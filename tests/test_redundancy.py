@@ -10,25 +10,26 @@ from cgaplan.cga import make_config
 from cgaplan.cga.config import RedundancyConfig
 from cgaplan.model.kinematics import end_effector, jacobian_position
 from cgaplan.model.problem import Problem
-from cgaplan.model.robot import DHRow, Robot
+from cgaplan.model.robot import DHRow, Robot, planar_3r
 from cgaplan.planner.plan import solve
 from cgaplan.planner.redundancy import (free_joints, is_redundant, joint_travel, least_travel_nodes, maxmin_nodes,
                                         null_space_basis, project_to_task, redundancy_front, steps_within)
 
 
 def planar(lengths, radius=0.02):
+    """A planar arm of any number of links (the four-link one has a joint about the tool point)."""
     return Robot(name="planar", rows=tuple(DHRow(a=a) for a in lengths), link_radius=(radius,))
 
 
 def line_case(robot=None, n_knots=12):
     t = np.linspace(0, 1, n_knots)[:, None]
     path = np.column_stack([(1 - t) * [0.7, -0.2] + t * [0.3, 0.6], np.zeros(n_knots)])
-    return Problem(name="line", robot=robot or planar((0.4, 0.35, 0.25)), desired=path, task=(0, 1),
+    return Problem(name="line", robot=robot or planar_3r(link_radius=0.02), desired=path, task=(0, 1),
                    obstacle_centres=[[0.35, 0.05, 0.0], [0.6, 0.35, 0.0]], obstacle_radii=[0.06, 0.05])
 
 
 def test_null_space_basis_is_orthonormal_and_annihilated(rng):
-    robot = planar((0.4, 0.35, 0.25))
+    robot = planar_3r(link_radius=0.02)
     q = rng.uniform(-2, 2, (5, 3))
     jac = jacobian_position(robot, q)[:, :2, :]
     b = null_space_basis(jac, np.ones(3, dtype=bool))

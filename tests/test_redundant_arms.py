@@ -129,9 +129,9 @@ def test_the_stage_keeps_front_points_below_the_slack_that_nothing_dominates(mon
 
 def test_planar_3r_selected_path_within_95_percent_of_the_oracle():
     """The selected path itself (not only the safest) against the exhaustive self-motion oracle."""
-    from cgaplan.model.robot import DHRow, Robot
+    from cgaplan.model.robot import planar_3r
 
-    robot = Robot(name="planar", rows=tuple(DHRow(a=a) for a in (0.4, 0.35, 0.25)), link_radius=(0.02,))
+    robot = planar_3r(link_radius=0.02)
     a = np.linspace(0.0, 1.5, 14)
     path = np.column_stack([0.1 + 0.45 * np.cos(a), 0.1 + 0.45 * np.sin(a), 0 * a])  # an arc, two spheres
     prob = Problem(name="arc", robot=robot, desired=path, task=(0, 1),

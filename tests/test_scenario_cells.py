@@ -186,3 +186,18 @@ def test_capabilities_come_from_the_factory_not_the_name(tmp_path, capsys):
     moved = parse_scenario({"robot": {"builtin": "puma560", "base": [0.1, 0, 0]},
                             "path": {"points": [[0.5, 0.2, 0.1], [0.6, 0.3, 0.1]]}}).compile()
     assert moved.robot.closed_form is None  # the formula knows the factory's base only
+
+
+def test_the_builtin_planar_3r_is_a_redundant_arm_by_name():
+    from cgaplan.model.problem import is_redundant
+    from cgaplan.model.robot import planar_3r
+
+    problem = parse_scenario({"robot": "planar-3r", "task": ["x", "y"],
+                              "path": {"points": [[0.7, -0.2], [0.3, 0.6]], "samples": 5}}).compile()
+    assert problem.robot.n_joints == 3 and is_redundant(problem)
+    q = np.array([0.3, -0.4, 0.5])  # the tool of a planar 3R, by hand: the sum of its links' vectors
+    by_hand = sum(a * np.array([np.cos(t), np.sin(t), 0.0]) for a, t in zip((0.4, 0.35, 0.25), np.cumsum(q)))
+    np.testing.assert_allclose(tool_frame(planar_3r(), q)[:3, 3], by_hand, atol=1e-12)
+    thick = parse_scenario({"robot": {"builtin": "planar-3r", "link_radius": 0.02}, "task": ["x", "y"],
+                            "path": {"points": [[0.7, -0.2], [0.3, 0.6]], "samples": 5}}).compile()
+    assert thick.robot.link_radius == (0.02, 0.02, 0.02)  # one radius, every link

@@ -10,11 +10,7 @@ from cgaplan.analysis.selfmotion import (configuration_clearance, into_limits, m
                                          planar_3r_configurations, planar_3r_optimum)
 from cgaplan.model.kinematics import end_effector
 from cgaplan.model.problem import Problem
-from cgaplan.model.robot import DHRow, Robot
-
-
-def planar_3r(lengths, link_radius=0.0):
-    return Robot(name="planar-3r", rows=tuple(DHRow(a=a) for a in lengths), link_radius=(link_radius,))
+from cgaplan.model.robot import DHRow, Robot, planar_3r
 
 
 def hexagon_problem(n_knots=3):
@@ -26,7 +22,7 @@ def hexagon_problem(n_knots=3):
     half hexagon q = (60, -60, -60) degrees.  D_minAll = sqrt(3)/2 - 0.1 - 0.05.
     """
     desired = np.tile([2.0, 0.0, 0.0], (n_knots, 1))
-    return Problem(name="hexagon", robot=planar_3r((1.0, 1.0, 1.0), 0.05), desired=desired, task=(0, 1),
+    return Problem(name="hexagon", robot=planar_3r(1.0, 1.0, 1.0, link_radius=0.05), desired=desired, task=(0, 1),
                    obstacle_centres=[[1.0, 0.0, 0.0]], obstacle_radii=[0.1])
 
 
@@ -61,7 +57,7 @@ def test_into_limits():
 
 def test_finer_grid_is_never_worse():
     """Every path on the 180-value grid is a path on the 360-value grid (it holds those values)."""
-    robot = planar_3r((0.4, 0.35, 0.25), 0.02)
+    robot = planar_3r(link_radius=0.02)
     a = np.linspace(0.2, 1.2, 12)
     desired = np.column_stack([0.6 * np.cos(a), 0.6 * np.sin(a), 0 * a])
     prob = Problem(name="arc", robot=robot, desired=desired, task=(0, 1),

@@ -237,7 +237,7 @@ class RobotSpec(_MotionLimits):
             raise ScenarioError(f"robot.{exc}") from None
 
 
-BuiltinName = Literal["planar-2r", "puma560", "puma560-full"]
+BuiltinName = Literal["planar-2r", "planar-3r", "puma560", "puma560-full"]
 
 
 class BuiltinRobotSpec(_MotionLimits):

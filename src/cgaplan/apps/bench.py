@@ -58,6 +58,9 @@ PEER_SEEDS = 3  # cgaplan seeds 0..2 per case in (g)
 PEER_REPS = 3  # Drake runs per case in (g), after one warm-up
 PEERS_MISSING = "skipped: pydrake is not installed (pip install 'cgaplan[peers]')"
 PLANAR_3R_CASE = "3r-line-2-spheres"  # built here (:func:`planar_3r_problem`)
+# its line (from, to) in the x-y plane and its spheres (x, y, radius), metres: benchmarks/redundancy.py's
+# line-2-spheres layout too
+PLANAR_3R_LINE = (((0.7, -0.2), (0.3, 0.6)), ((0.35, 0.05, 0.06), (0.6, 0.35, 0.05)))
 AXIS_CASE = "puma6-axis-line-2-spheres"  # built here (:func:`axis_problem`)
 # (g)'s second table: (label, case), in-process only; redundant ones also get their exhaustive optimum
 PEER_TASK_CASES = (("PUMA-6 pose", POSE_CASE), ("planar 3R, x-y", PLANAR_3R_CASE),
@@ -118,13 +121,14 @@ def planar_3r_problem():
     ``tests/test_redundancy.py``), whose exhaustive optimum is
     :func:`cgaplan.analysis.selfmotion.planar_3r_optimum`.  Redundant: one spare joint."""
     from cgaplan.model.problem import Problem
-    from cgaplan.model.robot import DHRow, Robot
+    from cgaplan.model.robot import planar_3r
 
-    robot = Robot(name="planar-3r", rows=tuple(DHRow(a=a) for a in (0.4, 0.35, 0.25)), link_radius=(0.02,))
+    (p0, p1), spheres = PLANAR_3R_LINE
     t = np.linspace(0.0, 1.0, 30)[:, None]
-    path = np.column_stack([(1 - t) * np.array([0.7, -0.2]) + t * np.array([0.3, 0.6]), np.zeros(30)])
-    return Problem(PLANAR_3R_CASE, robot, path, (0, 1), np.array([[0.35, 0.05, 0.0], [0.6, 0.35, 0.0]]),
-                   np.array([0.06, 0.05]))
+    path = np.column_stack([(1 - t) * np.array(p0) + t * np.array(p1), np.zeros(30)])
+    s = np.asarray(spheres, dtype=float)
+    return Problem(PLANAR_3R_CASE, planar_3r(link_radius=0.02), path, (0, 1),
+                   np.column_stack([s[:, :2], np.zeros(len(s))]), s[:, 2])
 
 
 def axis_problem():

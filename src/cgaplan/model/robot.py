@@ -561,6 +561,17 @@ def planar_2r(l1: float = 0.5, l2: float = 0.5, link_radius: float = 0.0) -> Rob
     )
 
 
+def planar_3r(l1: float = 0.4, l2: float = 0.35, l3: float = 0.25, link_radius: float = 0.0) -> Robot:
+    """A planar 3R arm, standard D-H, limits ±180°: on an x-y task one joint is spare (the
+    redundancy benchmarks' arm, with its exhaustive oracle :mod:`cgaplan.analysis.selfmotion`).
+
+    >>> planar_3r().reach_m, planar_3r().n_joints
+    (1.0, 3)
+    """
+    return Robot(name="planar-3r", rows=tuple(DHRow(a=a) for a in (l1, l2, l3)), convention="standard",
+                 link_radius=(link_radius,))
+
+
 def puma560(link_radius: float = 0.0) -> Robot:
     """PUMA 560 rows 1-4 of the paper's Table 3, modified D-H.
 
@@ -654,5 +665,6 @@ def puma560_full(link_radius: float = 0.0, tool: tuple[float, float, float] = (0
                  tool=tool, tool_rpy_rad=tool_rpy_rad, analytic_ik=ik)
 
 
-BUILTIN_ROBOTS: dict[str, Callable[..., Robot]] = {"planar-2r": planar_2r, "puma560": puma560,
+BUILTIN_ROBOTS: dict[str, Callable[..., Robot]] = {"planar-2r": planar_2r, "planar-3r": planar_3r,
+                                                   "puma560": puma560,
                                                    "puma560-full": puma560_full}
