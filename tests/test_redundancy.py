@@ -85,7 +85,7 @@ def test_compiled_steps_are_the_numpy_reference(rng):
     from cgaplan.objective.continuity import steps_within as reference_steps
     from cgaplan.objective.continuity import steps_within_fused
 
-    for shape in ((1, 2, 1), (7, 5, 3), (40, 9, 6)):
+    for shape in ((1, 2, 1), (7, 5, 3), (40, 9, 6), (333, 4, 3)):  # the last: vector loops and their tails
         q = rng.uniform(-1.0, 1.0, shape)
         q[rng.random(shape[:2]) < 0.1] = np.nan  # nodes off the task are never within a step
         for step in (0.05, 0.5, 3.0):
@@ -104,7 +104,7 @@ def test_compiled_least_travel_is_the_numpy_reference_bit_for_bit(rng):
     from cgaplan.objective.continuity import least_travel_costs, least_travel_costs_fused
     from cgaplan.objective.continuity import steps_within as reference_steps
 
-    for s, n_k, m, n_f in ((1, 2, 1, 1), (12, 5, 3, 2), (60, 8, 7, 4), (40, 6, 9, 3)):
+    for s, n_k, m, n_f in ((1, 2, 1, 1), (12, 5, 3, 2), (60, 8, 7, 4), (40, 6, 9, 3), (333, 4, 3, 6)):
         for q in (rng.uniform(-1.0, 1.0, (s, n_k, m)), rng.integers(-2, 3, (s, n_k, m)) * 0.25):  # the second: ties
             q = q.astype(float)
             q[rng.random((s, n_k)) < 0.1] = np.nan

@@ -89,20 +89,27 @@ def steps_within(q_rad: np.ndarray, max_step_rad) -> np.ndarray:
 @njit(cache=True, nogil=True)
 def steps_within_fused(q_rad, max_step_rad):
     """:func:`steps_within`, compiled, with one limit per joint ``max_step_rad`` (M,): the redundancy
-    stage asks it of thousands of self-motion samples, whose (N_k - 1) S^2 pairs mostly differ
-    already in their first joint, where the loop stops (numpy must compare every joint of every pair)."""
+    stage asks it of hundreds of self-motion samples a knot, (N_k - 1) S^2 pairs.  Each knot's
+    joints are copied out joint by joint (M, S), and each node's test runs joint by joint over
+    every node of the knot before, without branches: a loop the compiler vectorises (a loop that
+    stopped at the first joint out of reach mispredicted a branch on every other pair)."""
     s, n_k, m = q_rad.shape
-    ok = np.zeros((max(n_k - 1, 0), s, s), dtype=np.bool_)
+    ok = np.empty((max(n_k - 1, 0), s, s), dtype=np.bool_)
+    before = np.empty((m, s))
     for k in range(n_k - 1):
-        for i in range(s):
+        for h in range(m):
             for j in range(s):
-                near = True
-                for h in range(m):
-                    # written as "not within" so that a NaN (a node off the task) is never within
-                    if not abs(q_rad[i, k + 1, h] - q_rad[j, k, h]) <= max_step_rad[h]:
-                        near = False
-                        break
-                ok[k, i, j] = near
+                before[h, j] = q_rad[j, k, h]
+        for i in range(s):
+            row = ok[k, i]
+            # "within" as a comparison that a NaN (a node off the task) never passes
+            a, step = q_rad[i, k + 1, 0], max_step_rad[0]
+            for j in range(s):
+                row[j] = abs(a - before[0, j]) <= step
+            for h in range(1, m):
+                a, step = q_rad[i, k + 1, h], max_step_rad[h]
+                for j in range(s):
+                    row[j] &= abs(a - before[h, j]) <= step
     return ok
 
 
@@ -145,9 +152,11 @@ def least_travel_costs(q_rad: np.ndarray, allowed: np.ndarray, ok: np.ndarray) -
 
 @njit(cache=True, nogil=True)
 def least_travel_costs_fused(q_rad, allowed, ok):
-    """:func:`least_travel_costs`, compiled: the same sums in the same order (so the same bits), but
-    only over the steps ``ok`` allows, a small share of the S^2 pairs, each step's travel worked out
-    once for all the sets."""
+    """:func:`least_travel_costs`, compiled: the same sums in the same order (so the same bits), each
+    step's travel worked out once for all the sets.  The knot before's joints are copied out joint
+    by joint (M, S); the steps ``ok`` allows into each node, a small share of the S, are listed
+    in order without a branch, and only their travel is summed and compared (ties go to the
+    lowest-numbered predecessor, as before)."""
     n_f, s, n_k = allowed.shape
     m = q_rad.shape[2]
     cost = np.empty((n_f, s))
@@ -156,29 +165,38 @@ def least_travel_costs_fused(q_rad, allowed, ok):
             cost[f, i] = 0.0 if allowed[f, i, 0] else np.inf
     back = np.zeros((n_f, n_k, s), dtype=np.int64)
     new = np.empty((n_f, s))
-    best = np.empty(n_f)
-    arg = np.empty(n_f, dtype=np.int64)
+    before = np.empty((m, s))
+    move = np.empty(s)
+    came = np.empty(s, dtype=np.int64)
     for k in range(1, n_k):
-        for i in range(s):
-            for f in range(n_f):
-                best[f] = np.inf
-                arg[f] = 0
+        for h in range(m):
             for j in range(s):
-                if not ok[k - 1, i, j]:
-                    continue
-                move = abs(q_rad[i, k, 0] - q_rad[j, k - 1, 0])
-                for h in range(1, m):
-                    move += abs(q_rad[i, k, h] - q_rad[j, k - 1, h])
-                for f in range(n_f):
-                    total = cost[f, j] + move
-                    if total < best[f]:
-                        best[f] = total
-                        arg[f] = j
+                before[h, j] = q_rad[j, k - 1, h]
+        for i in range(s):
+            # the nodes a step may come from, in order, listed without a branch, and the travel from each
+            steps = ok[k - 1, i]
+            n_from = 0
+            for j in range(s):
+                came[n_from] = j
+                n_from += steps[j]
+            for t in range(n_from):
+                move[t] = abs(q_rad[i, k, 0] - before[0, came[t]])
+            for h in range(1, m):
+                a = q_rad[i, k, h]
+                for t in range(n_from):
+                    move[t] += abs(a - before[h, came[t]])
             for f in range(n_f):
-                if allowed[f, i, k]:
-                    new[f, i] = best[f]
-                    back[f, k, i] = arg[f]
-                else:
+                if not allowed[f, i, k]:
                     new[f, i] = np.inf
+                    continue
+                best = np.inf
+                arg = 0
+                for t in range(n_from):
+                    total = cost[f, came[t]] + move[t]
+                    if total < best:
+                        best = total
+                        arg = came[t]
+                new[f, i] = best
+                back[f, k, i] = arg
         cost[:, :] = new
     return cost, back
