@@ -154,6 +154,14 @@ def analytic_jacobian(problem: Problem, q: np.ndarray, knots) -> tuple[np.ndarra
     >>> r.round(12).tolist(), J.round(12).tolist()
     ([0.0, 0.0], [[0.0, 0.0], [1.0, 0.5]])
     """
+    _, r, jac = tool_residual_and_jacobian(problem, q, knots)
+    return r, jac
+
+
+def tool_residual_and_jacobian(problem: Problem, q: np.ndarray, knots) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`analytic_jacobian` with the tool frame it comes from (``(..., 4, 4)``, the bits of
+    :func:`cgaplan.model.kinematics.tool_frame`): a caller that also needs the frame at ``q``
+    makes one FK call, not two."""
     q = np.asarray(q, dtype=float)
     chain = problem.robot.chain
     frames = list(joint_frames(problem.robot, q))  # G_0 .. G_M
@@ -172,4 +180,4 @@ def analytic_jacobian(problem: Problem, q: np.ndarray, knots) -> tuple[np.ndarra
         a = task.axes[knots]
         dz = np.cross(z, tool[..., None, :3, 2])  # how the tool axis turns with each joint
         rows.append(scale * np.einsum("...ij,...mj->...mi", normal_basis(a), np.cross(dz, a[..., None, :])))
-    return r, np.swapaxes(np.concatenate(rows, axis=-1), -1, -2)
+    return tool, r, np.swapaxes(np.concatenate(rows, axis=-1), -1, -2)

@@ -41,7 +41,7 @@ import numpy as np
 from cgaplan.cga.config import IslandsConfig, RedundancyConfig
 from cgaplan.cga.continuation import follow
 from cgaplan.cga.operators import curve_distance, distinct
-from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
+from cgaplan.model.dls import damped_least_squares, residual_and_jacobian, tool_residual_and_jacobian
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
@@ -61,7 +61,11 @@ WALK_DISTINCT_RAD = IslandsConfig().niche_radius
 def task_error(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
     """E(i) of configurations ``(K, M)``, each at its knot ``knots`` (K,): eq. 13's deviation, plus the
     orientation term where the task tracks it (the objective's own functions, :mod:`cgaplan.objective.reference`)."""
-    frames = tool_frame(problem.robot, q_rad)
+    return task_error_of(problem, tool_frame(problem.robot, q_rad), knots)
+
+
+def task_error_of(problem: Problem, frames: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """:func:`task_error` from the tool frames ``(K, 4, 4)`` of the configurations."""
     e = reference.point_deviation(problem.desired_task[knots], frames[..., list(problem.task), 3])
     if not problem.orientation.tracked:
         return e
@@ -131,19 +135,21 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
     knots = np.asarray(knots)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     q = np.clip(np.array(q_rad, dtype=float), lo, hi)
-    err = task_error(problem, q, knots)
+    # one FK call an iteration: a trial's frames give its E(i) and, if it is kept, the next step's
+    # residual and Jacobian (a refused trial leaves the row's as they were)
+    tool, r, jac = tool_residual_and_jacobian(problem, q, knots)
+    err = task_error_of(problem, tool, knots)
     lam = np.full(len(q), 1e-2)
     for _ in range(iterations):
         active = np.flatnonzero(err > precision_m)
         if not active.size:
             break
-        qa = q[active]
-        r, jac = residual_and_jacobian(problem, qa, knots[active], analytic=True)
-        trial = np.clip(qa + damped_least_squares(jac * free, r, lam[active]), lo, hi)
-        new_err = task_error(problem, trial, knots[active])
+        trial = np.clip(q[active] + damped_least_squares(jac[active] * free, r[active], lam[active]), lo, hi)
+        tool_t, r_t, jac_t = tool_residual_and_jacobian(problem, trial, knots[active])
+        new_err = task_error_of(problem, tool_t, knots[active])
         better = new_err < err[active]
-        q[active[better]] = trial[better]
-        err[active[better]] = new_err[better]
+        kept = active[better]
+        q[kept], r[kept], jac[kept], err[kept] = trial[better], r_t[better], jac_t[better], new_err[better]
         lam[active] = np.clip(np.where(better, lam[active] * 0.3, lam[active] * 10.0), 1e-9, 1e3)
     return q, err
 
