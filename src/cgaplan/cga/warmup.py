@@ -273,26 +273,37 @@ def follows_task(problem: Problem, config: PlannerConfig) -> bool:
     return seeded or (config.redundancy.use_spare_joints and is_redundant(problem))
 
 
+def breeding_in_worker(problem: Problem, config: PlannerConfig) -> bool:
+    """Whether the worker compiles the breeding: where the run does not follow the task, or where
+    the world holds shapes other than spheres (their distances compile with the evaluation, in
+    this process: 2.4 s more for boxes on the weld cell)."""
+    return not follows_task(problem, config) or bool(problem.search_shapes)
+
+
 def main_share(problem: Problem, config: PlannerConfig) -> None:
     """The first calls this process makes while a worker makes :func:`worker_share`'s.
 
-    The two shares are split to end about together.  Measured one by one on a cold puma-path1
-    (numba's compile events, each in a fresh process): chained IK compiled in 6.8 s with its
-    helpers, the evaluation in 5.2 s, the breeding in 4.1 s, the extension in 0.8 s and the jump
-    count in 0.5 s; the worker first spends a second or more starting.  So where the run follows
-    the task, this process compiles the evaluation, the jump count and the breeding, and the
-    worker chained IK and the extension; elsewhere the worker compiles the breeding and the
-    extension.  The shape distances (the swept check's; their folds are the evaluation's) and
-    the redundancy stage's kernels are always here.
+    The two shares are split to end about together.  Measured one by one on a cold cache (numba's
+    compile events, each share in a fresh process): on puma-path1 chained IK compiled in 6.8 s with
+    its helpers, the evaluation in 5.2 s, the breeding in 4.1 s, the extension in 0.8 s and the jump
+    count in 0.5 s; the worker first spends a second or more starting.  So this process always
+    compiles the evaluation, the shape distances (the swept check's; their folds are the
+    evaluation's) and the redundancy stage's kernels, and the worker chained IK with the jump
+    count where the run follows the task, and the extension.  The breeding goes where it evens
+    them out (:func:`breeding_in_worker`): here where the run follows the task in a world of
+    spheres (on a cold puma-path1 7.4 s against 10.0 s with chained IK here, in alternating
+    pairs), to the worker elsewhere (the weld cell's boxes and planes, 11.1 s here against 5.7 s
+    in the worker with it here).
     """
     pop = _population(problem)
     follows = follows_task(problem, config)
     if config.kernel == "numba":
         if follows:
             FastEvaluator(problem)(pop[:1])
-            _breeding(problem, config)
         else:
             Objective(problem, config.objective.jump_penalty, config.kernel)(pop[:1])
+        if not breeding_in_worker(problem, config):
+            _breeding(problem, config)
     if problem.search_shapes:
         shape_clearance_compiled(problem, np.zeros((1, problem.robot.n_points, 3)))
     if config.redundancy.use_spare_joints and is_redundant(problem):
@@ -306,16 +317,16 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
 
 
 def worker_share(problem: Problem, config: PlannerConfig) -> None:
-    """Chained IK's first calls or the breeding's (:func:`main_share` says which), and the
-    extension's: functions disjoint from :func:`main_share`'s, so that the two processes never
-    write the same function's cache index."""
+    """Chained IK's first calls and the jump count's (where the run follows the task), the
+    breeding's (where :func:`breeding_in_worker`) and the extension's: functions disjoint from
+    :func:`main_share`'s, so that the two processes never write the same function's cache index."""
     if follows_task(problem, config):
         pop = _population(problem)
         # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
         follow(problem, pop[:1, :, 0], problem.max_joint_step, first_iterations=1, next_iterations=1)
         if config.kernel == "numba":
             jump_counts_fused(np.ascontiguousarray(pop[:1]), problem.max_joint_step)
-    else:
+    if breeding_in_worker(problem, config):
         _breeding(problem, config)
     if config.operators.extend_rate > 0:
         extend_branch(_population(problem), np.zeros((2, problem.n_knots)), np.zeros(1, dtype=np.int64),

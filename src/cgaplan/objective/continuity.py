@@ -198,5 +198,6 @@ def least_travel_costs_fused(q_rad, allowed, ok):
                         arg = came[t]
                 new[f, i] = best
                 back[f, k, i] = arg
-        cost[:, :] = new
+        # swapped, not copied: an array assignment compiles numba's shape-mismatch message, seconds of it
+        cost, new = new, cost
     return cost, back
