@@ -12,7 +12,7 @@ Each distance comes twice:
 * a numpy reference, vectorised over the leading axes of the end points
   ``p1, p2`` of shape ``(..., 3)``, against one obstacle record;
 * a compiled scalar ``*_nb`` version (plain floats in, one float out, no
-  allocation, inlined into the caller) for a kernel loop over links, obstacles,
+  allocation) for a kernel loop over links, obstacles,
   knots and individuals.  Its obstacle arguments are the record's
   :meth:`packed` floats.  It runs the same algorithm (with divisions and square
   roots shared where that is faster), and a test holds the two equal to 1e-12.
@@ -32,9 +32,12 @@ from numba import njit
 from cgaplan.model.geometry import centre_distance, cylisphere_sphere_distance
 from cgaplan.model.task import rpy_to_matrix
 
-# inline="always": the kernel's loop over obstacles gets the body, not a call;
+# Each compiled once and called; LLVM inlines them into the kernel's loop where it pays.  Not
+# numba's inline="always": that pasted the box distance's dozen candidate evaluations into the
+# caller's typed code, 1.3-1.6 s more compile for a world with boxes (the weld cell), for the
+# same evaluation time (33.5 against 33.8 ms for 500 individuals).
 # error_model="numpy": no zero-division checks, as in the kernel (none can trigger here).
-_inline = njit(cache=True, inline="always", error_model="numpy", nogil=True)
+_scalar = njit(cache=True, error_model="numpy", nogil=True)
 
 # Below this sin^2 of the angle between two segments the common-normal formula is
 # skipped and the end-point candidates alone give the segment-segment distance.  The
@@ -656,12 +659,12 @@ def capsule_cylinder_distance(p1, p2, link_radius_m, cylinder: Cylinder) -> np.n
 # expressions become selects): on random poses a mispredicted branch costs more than
 # computing both sides.
 
-@_inline
+@_scalar
 def _sign_nb(x):
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
 
-@_inline
+@_scalar
 def _point_segment_distance_nb(ax, ay, az, bx, by, bz, px, py, pz):
     """Eq. 5–9 (``centre_distance``) for one point and segment ``a b``."""
     ux, uy, uz = bx - ax, by - ay, bz - az
@@ -672,14 +675,14 @@ def _point_segment_distance_nb(ax, ay, az, bx, by, bz, px, py, pz):
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@_inline
+@_scalar
 def capsule_sphere_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m, cx, cy, cz, radius_m):
     """Compiled :func:`capsule_sphere_distance` (eq. 10)."""
     return (_point_segment_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, cx, cy, cz)
             - (link_radius_m + radius_m))
 
 
-@_inline
+@_scalar
 def _point_segment_sq_nb(ax, ay, az, ux, uy, uz, inv_uu, px, py, pz):
     """Squared eq. 5–9 for the segment ``a + t u``, given ``1 / |u|^2`` (0 for a point)."""
     t = min(max((ux * (px - ax) + uy * (py - ay) + uz * (pz - az)) * inv_uu, 0.0), 1.0)
@@ -687,7 +690,7 @@ def _point_segment_sq_nb(ax, ay, az, ux, uy, uz, inv_uu, px, py, pz):
     return dx * dx + dy * dy + dz * dz
 
 
-@_inline
+@_scalar
 def _segment_segment_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, q1x, q1y, q1z, q2x, q2y, q2z):
     """:func:`segment_segment_distance` for one pair: the same five candidates, compared
     squared so that one square root and three divisions serve them all."""
@@ -714,7 +717,7 @@ def _segment_segment_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, q1x, q1y, q1z, q2
     return math.sqrt(min(wn * wn * inv_n2 if interior else math.inf, ends))
 
 
-@_inline
+@_scalar
 def capsule_capsule_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
                                 ax, ay, az, bx, by, bz, radius_m):
     """Compiled :func:`capsule_capsule_distance`."""
@@ -722,7 +725,7 @@ def capsule_capsule_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
             - (link_radius_m + radius_m))
 
 
-@_inline
+@_scalar
 def capsule_plane_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m, ox, oy, oz, nx, ny, nz):
     """Compiled :func:`capsule_plane_distance`."""
     s1 = (p1x - ox) * nx + (p1y - oy) * ny + (p1z - oz) * nz
@@ -730,7 +733,7 @@ def capsule_plane_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m, ox, o
     return min(s1, s2) - link_radius_m
 
 
-@_inline
+@_scalar
 def _crossings_nb(a, b, h):
     """:func:`slab_crossings` for one axis (one division, not two)."""
     inv_b = 1.0 / b
@@ -738,7 +741,7 @@ def _crossings_nb(a, b, h):
     return (min(t1, t2) if b != 0 else -math.inf), (max(t1, t2) if b != 0 else math.inf)
 
 
-@_inline
+@_scalar
 def _box_slope_nb(in0, out0, w0, in1, out1, w1, in2, out2, w2, t):
     """:func:`box_outside_slope` for one parameter (``w_i = b_i^2``)."""
     return (w0 * (min(t - in0, 0.0) + max(t - out0, 0.0))
@@ -746,7 +749,7 @@ def _box_slope_nb(in0, out0, w0, in1, out1, w1, in2, out2, w2, t):
             + w2 * (min(t - in2, 0.0) + max(t - out2, 0.0)))
 
 
-@_inline
+@_scalar
 def _box_point_nb(a0, a1, a2, b0, b1, b2, h0, h1, h2, t):
     """:func:`point_box_distance` of ``a + t b``."""
     e0, e1, e2 = abs(a0 + t * b0) - h0, abs(a1 + t * b1) - h1, abs(a2 + t * b2) - h2
@@ -754,7 +757,7 @@ def _box_point_nb(a0, a1, a2, b0, b1, b2, h0, h1, h2, t):
     return math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) + min(max(max(e0, e1), e2), 0.0)
 
 
-@_inline
+@_scalar
 def _narrow_nb(lo, s_lo, hi, s_hi, tau, s):
     """Move ``lo`` (``hi``) to a face crossing ``tau`` in (0, 1) with slope ``s <= 0`` (``>= 0``)
     that lies beyond it."""
@@ -764,12 +767,12 @@ def _narrow_nb(lo, s_lo, hi, s_hi, tau, s):
     return tau if up else lo, s if up else s_lo, tau if down else hi, s if down else s_hi
 
 
-@_inline
+@_scalar
 def _sigma_nb(a, b):
     return 1.0 if b > 0 else (-1.0 if b < 0 else (1.0 if a >= 0 else -1.0))
 
 
-@_inline
+@_scalar
 def _kink_nb(sig_i, ai, bi, hi, sig_j, aj, bj, hj):
     """One :func:`box_depth_candidates` entry: rising line of axis i meets falling line of j."""
     den = abs(bi) + abs(bj)
@@ -777,7 +780,7 @@ def _kink_nb(sig_i, ai, bi, hi, sig_j, aj, bj, hj):
     return min(max(t, 0.0), 1.0)
 
 
-@_inline
+@_scalar
 def capsule_box_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
                             cx, cy, cz, hx, hy, hz,
                             r00, r01, r02, r10, r11, r12, r20, r21, r22):
@@ -818,7 +821,7 @@ def capsule_box_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
     return best - link_radius_m
 
 
-@_inline
+@_scalar
 def _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r, t):
     """:func:`_cylinder_value_slope` for one parameter."""
     wx, wy, wz = w0x + t * dx, w0y + t * dy, w0z + t * dz
@@ -835,14 +838,14 @@ def _cylinder_value_slope_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r, t):
     return f, smooth if out > 0 else (drho if d_r >= d_z else dzt)
 
 
-@_inline
+@_scalar
 def _quadratic_roots_nb(a, b_half, c):
     """:func:`quadratic_roots` for one equation."""
     q = -(b_half + math.copysign(math.sqrt(max(b_half * b_half - a * c, 0.0)), b_half))
     return (q / a if a != 0 else 0.0), (c / q if q != 0 else 0.0)
 
 
-@_inline
+@_scalar
 def _cylinder_depth_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r):
     """The least signed distance over :func:`cylinder_depth_candidates` and the two ends."""
     z0 = w0x * ux + w0y * uy + w0z * uz
@@ -866,7 +869,7 @@ def _cylinder_depth_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r):
     return best
 
 
-@_inline
+@_scalar
 def _cylinder_bracket_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r, f0, h0, f1, h1):
     """The bracketing search of :func:`segment_cylinder_distance`, from ``h0 < 0 < h1``."""
     lo, hi, flo, fhi, hlo, hhi = 0.0, 1.0, f0, f1, h0, h1
@@ -895,7 +898,7 @@ def _cylinder_bracket_nb(w0x, w0y, w0z, dx, dy, dz, ux, uy, uz, hl, r, f0, h0, f
             return best
 
 
-@_inline
+@_scalar
 def capsule_cylinder_distance_nb(p1x, p1y, p1z, p2x, p2y, p2z, link_radius_m,
                                  cx, cy, cz, ux, uy, uz, half_length_m, radius_m):
     """Compiled :func:`capsule_cylinder_distance` (same iteration, same stopping rules)."""
