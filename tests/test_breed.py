@@ -91,3 +91,30 @@ def test_fused_breeding_does_not_depend_on_thread_count():
     finally:
         numba.set_num_threads(before)
     np.testing.assert_array_equal(one, many)
+
+
+@pytest.mark.parametrize("n_k", [100, 1000])
+@pytest.mark.parametrize("sigma", [1.0, 7.3, "max"])
+def test_fused_crossover_weights_stay_near_eq_24_on_long_curves(n_k, sigma):
+    # the kernel's eq. 24 is a recurrence from knot to knot, re-anchored by an exact exp
+    rng = np.random.default_rng(n_k)
+    m, n_p, n_pairs = 3, 20, 12
+    limits = np.column_stack([np.full(m, -2.0), np.full(m, 2.5)])
+    pop = rng.uniform(-2.0, 2.5, size=(n_p, m, n_k))
+    dev = rng.random((n_p, n_k))
+    cfg = make_config("default", knotwise_rate=0.0, p_ci=1.0, p_cj=1.0, p_mi=0.0)
+    pa, pb = rng.integers(0, n_p, n_pairs), rng.integers(0, n_p, n_pairs)
+    take = np.stack([np.arange(n_pairs), -1 - np.arange(n_pairs)], axis=1).ravel()
+    draws = draw_breeding(rng, n_pairs, 2 * n_pairs, m, n_k, cfg.operators, n_k / 6)
+    s = np.full((n_pairs, m), n_k / 6 if sigma == "max" else sigma)
+    draws = draws._replace(c_sigma=s)
+    params = breed_params(cfg.operators, n_k / 6, 0.9)
+    ref = breed_reference(pop, dev, dev, pa, pb, take, draws, params, limits)
+    fast = breed_fused(pop, dev, dev, pa, pb, take, draws, params, limits)
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
+    # and the weights themselves, through a pair of parents 0 and 1 on every joint
+    from cgaplan.cga import operators as op
+    zero, one = np.zeros((1, m, n_k)), np.ones((1, m, n_k))
+    w = breed_fused(np.concatenate([one, zero]), dev[:2], dev[:2], np.zeros(n_pairs, int), np.ones(n_pairs, int),
+                    np.arange(n_pairs), draws, params._replace(repair=0), limits)
+    np.testing.assert_allclose(w, op.tanh_weights(draws.c_mu, s, n_k), rtol=0, atol=4e-15)

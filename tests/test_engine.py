@@ -21,38 +21,41 @@ from cgaplan.objective.reference import Evaluation
 # Fingerprints of runs of the engine as it was before it was split into strategies,
 # stopping rules, archive and recorder (commit d9ea363), on this checkout's objective.
 # (The numpy case was taken again with the old engine after the numpy FK began walking the
-# general chain, which moved its results by about 1e-16; the compiled kernel did not move.)
+# general chain, which moved its results by about 1e-16; the compiled kernel did not move.
+# The compiled cases were taken again when the breeding kernel's eq. 24 became a recurrence,
+# a few ulp off the tanh, which a run's selection soon turns into another run; single-target
+# moved to the first seed whose run still ends on the target fitness.)
 # Together they go through extinction and immigration, both initialisations and
 # repairs, islands merged, done and stale, every stopping rule, both kernels.
 FINGERPRINTS = {
     "paper-extinction": ("2r-path1", "paper", dict(population=40, max_generations=40, immigration_window=4,
                                                    immigration_threshold=1.0, stall_window=15), 0,
-                         "stall", 37, "88b57ecdfc4fc56c"),
+                         "stall", 37, "f6d65b264146b343"),
     "paper-mixed-clip": ("puma-path1", "paper", dict(population=30, max_generations=12, init="mixed",
                                                      repair="clip", immigration_window=5,
                                                      immigration_threshold=1.0), 3,
-                         "max-generations", 12, "644d1e9969806705"),
+                         "max-generations", 12, "e06ba8c7a2c75fb4"),
     "single-tolerance": ("puma-path1", "default", dict(population=80, max_generations=200, niches=1,
                                                        immigration_window=10, immigration_threshold=0.5), 0,
-                         "tolerance", 148, "98077d5f63975c3b"),
+                         "tolerance", 138, "71e9f36e9447d157"),
     "single-target": ("2r-path2", "default", dict(population=80, max_generations=300, niches=1,
-                                                  target_fitness=0.99), 0,
-                      "target-fitness", 56, "be61dbd057995f50"),
+                                                  target_fitness=0.99), 8,
+                      "target-fitness", 57, "8ff07aadf0a7139e"),
     "islands-tolerance": ("2r-path2", "default", dict(population=100, max_generations=300, niche_patience=8), 0,
-                          "tolerance", 161, "996b60b7ebbdec76"),
+                          "tolerance", 132, "a24488ccd3b91709"),
     "islands-stall": ("2r-path1", "default", dict(population=100, max_generations=300, niche_patience=6,
                                                   stall_window=40), 1,
-                      "stall", 126, "7796826213a03fec"),
+                      "stall", 137, "e1bff5cb58d2ce46"),
     "islands-numpy-differential": ("puma-path2", "default", dict(population=40, max_generations=25, niches=3,
                                                                  niche_patience=3, differential_rate=0.3,
                                                                  kernel="numpy"), 1,
                                    "max-generations", 25, "78ea3467cc6432f2"),
     "islands-three-solutions": ("puma-path2", "default", dict(population=100, max_generations=300,
                                                               niche_patience=10), 0,
-                                "max-generations", 300, "c2b5d7264717c5ff"),
+                                "max-generations", 300, "96f5ec3d334583a3"),
     "no-early-stop": ("2r-path1", "default", dict(population=30, max_generations=20, early_stop=False,
                                                   knotwise_elite=False), 5,
-                      "max-generations", 20, "c4571a15131568b9"),
+                      "max-generations", 20, "faec180557dd666a"),
 }
 
 

@@ -3,8 +3,9 @@
 :func:`breed_reference` chains the numpy operators of :mod:`.operators`;
 :func:`breed_fused` computes the same children with a numba kernel that makes
 each child in place, without the ``(n, M, N_k)`` temporaries of every step.
-Both consume the same draws (:func:`draw_breeding`), so a run is the same
-whichever is used, and the tests hold the two equal.
+Both consume the same draws (:func:`draw_breeding`), and the tests hold the two
+within 1e-12: the kernel is the chain to the bit but for eq. 24's weights, which
+it takes by a recurrence a few ulp off the tanh (:func:`_tanh_weights`).
 """
 
 from __future__ import annotations
@@ -112,7 +113,7 @@ def breed_reference(pop, dev, err, pa, pb, take, draws: BreedDraws, params: Bree
 
 
 def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits):
-    """The same children as :func:`breed_reference`, from one numba kernel."""
+    """The children of :func:`breed_reference` (within a few ulp), from one numba kernel."""
     out = np.empty((len(take), pop.shape[1], pop.shape[2]))
     take = take.astype(np.int64)
     # each pair's child slots, pair by pair (CSR): the kernel works pair by pair
@@ -204,6 +205,41 @@ def _extent(curve):
     return lo, hi
 
 
+# knots between exact exponentials in :func:`_tanh_weights`' recurrence: its error grows by
+# about an ulp per knot, so it stays a few ulp
+REANCHOR_KNOTS = 8
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _tanh_weights(mu, sigma, w, h):
+    """Eq. 24 into row ``h`` of ``w``: 0.5 (1 + tanh(z)) = 1 / (1 + exp(-2 z)), z = (i - mu) / sigma.
+
+    exp(-2 z) goes from knot to knot by one product with exp(-2 / sigma), an exact
+    exponential every :data:`REANCHOR_KNOTS` knots: one exp where there were a tanh
+    per knot, within a few ulp of :func:`.operators.tanh_weights`.
+    """
+    step = math.exp(-2.0 / sigma)
+    e = 0.0
+    left = 0  # knots before the next exact exp
+    for i in range(w.shape[1]):
+        z = (i - mu) / sigma
+        # tanh is exactly +-1 in double precision beyond |z| = 19.1
+        if z > 20.0:
+            w[h, i] = 1.0
+            left = 0
+        elif z < -20.0:
+            w[h, i] = 0.0
+            left = 0
+        else:
+            if left == 0:
+                e = math.exp(-2.0 * z)
+                left = REANCHOR_KNOTS
+            else:
+                e *= step
+            left -= 1
+            w[h, i] = 1.0 / (1.0 + e)
+
+
 @njit(cache=True, nogil=True)
 def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, draws, params, lo, hi, out):
     """The children of pairs ``j0 .. j1 - 1`` (one kernel thread's share,
@@ -211,8 +247,9 @@ def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, draws, params, 
     ``slots[slot_ptr[j]:slot_ptr[j + 1]]`` of ``out``.
 
     A pair's crossover weights W (eq. 24, or the knot-wise ones) serve both its children,
-    and a coupled mutation's bump all the joints it moves: each is computed once, with the
-    same operations as :func:`breed_reference`, so the children are the same to the bit.
+    and a coupled mutation's bump all the joints it moves: each is computed once.  All but
+    eq. 24's weights (:func:`_tanh_weights`, a few ulp off) are computed with the same
+    operations as :func:`breed_reference`, to the bit.
     """
     kw, c_mu, c_sigma, crossed = draws.knotwise, draws.c_mu, draws.c_sigma, draws.crossed
     radius = params.knotwise_radius
@@ -245,18 +282,11 @@ def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, draws, params, 
                     wts[h, i] = w
         else:
             for h in range(m):
-                for i in range(n_k):
-                    w = 1.0
-                    if crossed[j, h]:
-                        z = (i - c_mu[j, h]) / c_sigma[j, h]
-                        # tanh is exactly +-1 in double precision beyond |z| = 19.1
-                        if z > 20.0:
-                            w = 1.0
-                        elif z < -20.0:
-                            w = 0.0
-                        else:
-                            w = 0.5 * (1.0 + math.tanh(z))
-                    wts[h, i] = w
+                if crossed[j, h]:
+                    _tanh_weights(c_mu[j, h], c_sigma[j, h], wts, h)
+                else:
+                    for i in range(n_k):
+                        wts[h, i] = 1.0
         for s in range(slot_ptr[j], slot_ptr[j + 1]):
             c = slots[s]
             second = take[c] < 0
