@@ -112,21 +112,38 @@ def breed_reference(pop, dev, err, pa, pb, take, draws: BreedDraws, params: Bree
     return op.REPAIRS[_REPAIR_NAMES[params.repair]](kids, limits) if params.repair else kids
 
 
-def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits):
-    """The children of :func:`breed_reference` (within a few ulp), from one numba kernel."""
-    out = np.empty((len(take), pop.shape[1], pop.shape[2]))
-    take = take.astype(np.int64)
-    # each pair's child slots, pair by pair (CSR): the kernel works pair by pair
+def pair_slots(take: np.ndarray, n_pairs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each pair's child slots of ``take``, pair by pair (CSR: ``slots[ptr[j]:ptr[j + 1]]``):
+    the kernel works pair by pair.
+
+    >>> [a.tolist() for a in pair_slots(np.array([0, -1, 1, -3]), 3)]
+    [[0, 1, 2, 3], [0, 2, 3, 4]]
+    """
     pair = np.where(take >= 0, take, -1 - take)
     slots = np.argsort(pair, kind="stable").astype(np.int64)
-    slot_ptr = np.searchsorted(pair[slots], np.arange(len(pa) + 1)).astype(np.int64)
+    return slots, np.searchsorted(pair[slots], np.arange(n_pairs + 1)).astype(np.int64)
+
+
+def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits,
+                out=None, rows=None, slots=None):
+    """The children of :func:`breed_reference` (within a few ulp), from one numba kernel.
+
+    With ``out``, child ``t`` is written into its row ``rows[t]`` and ``out`` returned
+    (a generation's children go straight into the next population); ``slots`` is
+    :func:`pair_slots` of ``take``, where the caller keeps it."""
+    take = np.asarray(take, dtype=np.int64)
+    if out is None:
+        out = np.empty((len(take), pop.shape[1], pop.shape[2]))
+        rows = np.arange(len(take), dtype=np.int64)
+    slots, slot_ptr = pair_slots(take, len(pa)) if slots is None else slots
     run_chunks(_breed, len(pa), np.ascontiguousarray(pop), np.ascontiguousarray(dev),
-               np.ascontiguousarray(err), pa.astype(np.int64), pb.astype(np.int64), take, slots, slot_ptr,
-               draws, params, np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
+               np.ascontiguousarray(err), np.asarray(pa, dtype=np.int64), np.asarray(pb, dtype=np.int64), take,
+               slots, slot_ptr, np.asarray(rows, dtype=np.int64), draws, params,
+               np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
     return out
 
 
-def extend_branch(kids, err, picks, u, good_ratio: float = 0.1):
+def extend_branch(kids, err, picks, u, good_ratio: float = 0.1, err_rows=None):
     """Continuation: in each picked child, re-grow a badly tracked run of knots from the branch.
 
     A knot ``b`` is drawn with probability proportional to ``err`` (the first
@@ -135,33 +152,37 @@ def extend_branch(kids, err, picks, u, good_ratio: float = 0.1):
     replaced by a linear extrapolation of the curve at the anchor.  A solution
     branch is continuous, so this puts a tail or a segment that fell into another
     basin back near the branch in one step, which no small bump can.  Works in
-    place on ``kids``; ``picks`` are child indices, ``u`` one uniform draw each.
+    place on ``kids``; ``picks`` are child indices, ``u`` one uniform draw each;
+    pick ``s``'s error is row ``err_rows[s]`` of ``err`` (default: ``picks[s]``).
     """
-    _extend(kids, np.ascontiguousarray(err), picks.astype(np.int64), u, good_ratio)
+    picks = np.asarray(picks, dtype=np.int64)
+    err_rows = picks if err_rows is None else np.asarray(err_rows, dtype=np.int64)
+    _extend(kids, np.ascontiguousarray(err), picks, err_rows, u, good_ratio)
     return kids
 
 
 @njit(cache=True)
-def _extend(kids, err, picks, u, good_ratio):
+def _extend(kids, err, picks, err_rows, u, good_ratio):
     n_k = kids.shape[2]
     m = kids.shape[1]
     for s in range(picks.shape[0]):
         c = picks[s]
+        e = err_rows[s]
         acc = 0.0
         for i in range(n_k):
-            acc += err[c, i] + 1e-300
+            acc += err[e, i] + 1e-300
         target = u[s] * acc
         b = 0
-        run = err[c, 0] + 1e-300
+        run = err[e, 0] + 1e-300
         while run < target and b < n_k - 1:
             b += 1
-            run += err[c, b] + 1e-300
-        thr = good_ratio * err[c, b]
+            run += err[e, b] + 1e-300
+        thr = good_ratio * err[e, b]
         gl = b - 1
-        while gl >= 1 and err[c, gl] > thr:
+        while gl >= 1 and err[e, gl] > thr:
             gl -= 1
         gr = b + 1
-        while gr <= n_k - 2 and err[c, gr] > thr:
+        while gr <= n_k - 2 and err[e, gr] > thr:
             gr += 1
         left_ok = gl >= 1
         right_ok = gr <= n_k - 2
@@ -171,14 +192,14 @@ def _extend(kids, err, picks, u, good_ratio):
         if use_left:
             g = gl
             i = g + 1
-            while i < n_k and (i <= b or err[c, i] > thr):
+            while i < n_k and (i <= b or err[e, i] > thr):
                 for h in range(m):
                     kids[c, h, i] = kids[c, h, g] + (i - g) * (kids[c, h, g] - kids[c, h, g - 1])
                 i += 1
         else:
             g = gr
             i = g - 1
-            while i >= 0 and (i >= b or err[c, i] > thr):
+            while i >= 0 and (i >= b or err[e, i] > thr):
                 for h in range(m):
                     kids[c, h, i] = kids[c, h, g] + (g - i) * (kids[c, h, g] - kids[c, h, g + 1])
                 i -= 1
@@ -241,10 +262,10 @@ def _tanh_weights(mu, sigma, w, h):
 
 
 @njit(cache=True, nogil=True)
-def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, draws, params, lo, hi, out):
+def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, params, lo, hi, out):
     """The children of pairs ``j0 .. j1 - 1`` (one kernel thread's share,
     :func:`cgaplan.objective.threads.run_chunks`): pair ``j``'s children are the slots
-    ``slots[slot_ptr[j]:slot_ptr[j + 1]]`` of ``out``.
+    ``slots[slot_ptr[j]:slot_ptr[j + 1]]``, child ``c`` row ``rows[c]`` of ``out``.
 
     A pair's crossover weights W (eq. 24, or the knot-wise ones) serve both its children,
     and a coupled mutation's bump all the joints it moves: each is computed once.  All but
@@ -290,7 +311,7 @@ def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, draws, params, 
         for s in range(slot_ptr[j], slot_ptr[j + 1]):
             c = slots[s]
             second = take[c] < 0
-            x = out[c]
+            x = out[rows[c]]
             # eq. 22 (first child) or 23 (second)
             for h in range(m):
                 for i in range(n_k):
