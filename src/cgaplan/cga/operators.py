@@ -327,19 +327,24 @@ def rescale_to_limits(pop: np.ndarray, limits: np.ndarray) -> np.ndarray:
     >>> rescale_to_limits(np.array([[[0.0, 1.0, 3.0]]]), np.array([[0.0, 2.0]])).tolist()
     [[[0.0, 0.6666666666666666, 2.0]]]
     """
-    lo = limits[None, :, 0, None]
-    hi = limits[None, :, 1, None]
-    cmin = pop.min(axis=2, keepdims=True)
-    cmax = pop.max(axis=2, keepdims=True)
-    bad = (cmin < lo) | (cmax > hi)
+    cmin = pop.min(axis=2)
+    cmax = pop.max(axis=2)
+    bad = (cmin < limits[:, 0]) | (cmax > limits[:, 1])
     if not bad.any():
         return pop
+    # only the offending curves change (and are clipped, as a curve with a NaN is): the others are inside
+    who, joint = np.nonzero(bad | np.isnan(cmin))
+    lo, hi = limits[joint, :1], limits[joint, 1:]
+    rows = pop[who, joint]
+    cmin, cmax = cmin[who, joint, None], cmax[who, joint, None]
     new_lo = np.minimum(np.maximum(cmin, lo), hi)
     new_hi = np.maximum(np.minimum(cmax, hi), lo)
     span = cmax - cmin
     scale = np.divide(new_hi - new_lo, span, out=np.zeros_like(span), where=span > 0)
-    squeezed = new_lo + (pop - cmin) * scale
-    return np.clip(np.where(bad, squeezed, pop), lo, hi)
+    squeezed = new_lo + (rows - cmin) * scale
+    out = pop.copy()
+    out[who, joint] = np.clip(np.where(bad[who, joint, None], squeezed, rows), lo, hi)
+    return out
 
 
 REPAIRS = {"clip": clip_to_limits, "rescale": rescale_to_limits}
