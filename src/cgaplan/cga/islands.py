@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from cgaplan.cga import operators as op
-from cgaplan.cga.archive import Archive, near
+from cgaplan.cga.archive import Archive
 from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
 from cgaplan.cga.state import Island, SearchState, settle, values, within_tolerance
@@ -127,18 +127,27 @@ def review(state: SearchState, patience: int) -> Review:
     """
     gen, pop, archive = state.generation, state.population, state.archive
     islands = list(state.islands)
-    order = np.argsort([-v["fitness"] for v in state.leader_values], kind="stable")
+    order = np.argsort([-v["fitness"] for v in state.leader_values], kind="stable").tolist()
+    # every leader's distance to every leader and solution at once: the numbers :func:`.archive.near`
+    # takes one by one (retiring a stale leader changes no solution)
+    n, knots = len(islands), archive.knots
+    leaders = pop[list(state.leaders)][:, :, knots]
+    solutions = [s.joint_path[:, knots] for s in archive.solutions]
+    close = (op.curve_distance(leaders, np.concatenate([leaders, np.stack(solutions)]) if solutions else leaders)
+             < archive.radius_rad).tolist()
     retired: dict[int, str] = {}
-    kept: list[np.ndarray] = []
+    kept: list[int] = []
     for i in order:
         k, v = state.leaders[i], state.leader_values[i]
         islands[i] = progressed(islands[i], v["fitness"], gen)
-        others = kept + archive.solution_paths(excluding=islands[i].solution)
-        why = retirement(islands[i], near(pop[k], others, archive.radius_rad, archive.knots), gen, patience)
+        own = islands[i].solution
+        merged = any(close[i][o] for o in kept) or \
+            any(close[i][n + j] for j in range(len(solutions)) if j != own)
+        why = retirement(islands[i], merged, gen, patience)
         if why is None:
-            kept.append(pop[k])
+            kept.append(i)
             continue
-        retired[int(i)] = why
+        retired[i] = why
         if why == "stale":
             archive = archive.retire(pop[k], v, gen)
     return Review(tuple(islands), retired, archive)

@@ -100,24 +100,33 @@ class SearchState:
         return int(np.argmax([v["fitness"] for v in self.leader_values]))
 
 
+# a candidate's values: each field of the evaluation, as what (in this order)
+VALUE_FIELDS = (("fitness", float), ("total_deviation", float), ("max_deviation", float), ("penalty", float),
+                ("dmin_all", float), ("dmin_point", int), ("n_col", int), ("dcentre_all", float),
+                ("dcentre_point", int))
+
+
 def values(ev: Evaluation, k: int) -> dict:
     """Individual ``k``'s objective values as plain numbers (what a :class:`Candidate` holds)."""
-    out = {
-        "fitness": float(ev.fitness[k]),
-        "total_deviation": float(ev.total_deviation[k]),
-        "max_deviation": float(ev.max_deviation[k]),
-        "penalty": float(ev.penalty[k]),
-        "dmin_all": float(ev.dmin_all[k]),
-        "dmin_point": int(ev.dmin_point[k]),
-        "n_col": int(ev.n_col[k]),
-        "dcentre_all": float(ev.dcentre_all[k]),
-        "dcentre_point": int(ev.dcentre_point[k]),
-        "jumps": int(ev.jumps[k]) if ev.jumps is not None else 0,
-    }
-    if ev.orientation_tolerance_rad is not None:  # only then: position runs keep their values
-        out["max_orientation_error"] = float(ev.max_orientation_error[k])
-        out["orientation_tolerance"] = ev.orientation_tolerance_rad
-    return out
+    return values_of(ev, [k])[0]
+
+
+def values_of(ev: Evaluation, ks: Sequence[int]) -> tuple[dict, ...]:
+    """:func:`values` of each of the individuals ``ks``, from one index of each field for them all."""
+    idx = [int(k) for k in ks]
+    cols = [(name, kind, getattr(ev, name)[idx].tolist()) for name, kind in VALUE_FIELDS]
+    jumps = ev.jumps[idx].tolist() if ev.jumps is not None else [0] * len(idx)
+    tol = ev.orientation_tolerance_rad  # only with one: position runs keep their values
+    o_max = ev.max_orientation_error[idx].tolist() if tol is not None else []
+    out = []
+    for j in range(len(idx)):
+        v: dict = {name: kind(col[j]) for name, kind, col in cols}
+        v["jumps"] = int(jumps[j])
+        if tol is not None:
+            v["max_orientation_error"] = float(o_max[j])
+            v["orientation_tolerance"] = tol
+        out.append(v)
+    return tuple(out)
 
 
 def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = True) -> bool:
@@ -131,6 +140,24 @@ def within_tolerance(values: dict, tolerance: float, needs_clearance: bool = Tru
                            require_clearance=needs_clearance,
                            max_orientation_error_rad=values.get("max_orientation_error", 0.0),
                            orientation_tolerance_rad=values.get("orientation_tolerance")))
+
+
+def within_tolerance_each(values: Sequence[dict], tolerance: float, needs_clearance: bool = True) -> list[bool]:
+    """:func:`within_tolerance` of each of ``values``, from one call of the definition on arrays.
+
+    >>> within_tolerance_each([{"max_deviation": 0.0005, "n_col": 0, "jumps": 0},
+    ...                        {"max_deviation": 0.002, "n_col": 0, "jumps": 0}], 0.001)
+    [True, False]
+    """
+    tol = {v.get("orientation_tolerance") for v in values}
+    if len(tol) != 1:  # none, or tasks of several tolerances: one at a time
+        return [within_tolerance(v, tolerance, needs_clearance) for v in values]
+
+    def col(key: str) -> np.ndarray:
+        return np.array([v.get(key, 0.0) for v in values])
+    return acceptable(col("max_deviation"), col("n_col"), col("jumps"), tolerance, require_clearance=needs_clearance,
+                      max_orientation_error_rad=col("max_orientation_error"),
+                      orientation_tolerance_rad=tol.pop()).tolist()
 
 
 def island_leaders(fitness: np.ndarray, islands: Sequence[Island]) -> tuple[int, ...]:
@@ -151,13 +178,15 @@ def discover(islands: Sequence[Island], leaders: Sequence[int], leader_values: S
     that already found a solution updates it, another adds its leader if distinct.
     """
     out = []
-    for isl, k, v in zip(islands, leaders, leader_values):
-        if not within_tolerance(v, tolerance_m, needs_clearance):
-            out.append(replace(isl, within_since=None))
+    within = within_tolerance_each(leader_values, tolerance_m, needs_clearance)
+    for isl, k, v, ok in zip(islands, leaders, leader_values, within):
+        if not ok:
+            out.append(isl if isl.within_since is None else replace(isl, within_since=None))
             continue
         archive, solution = archive.offer(population[k], v, generation, isl.solution)
-        out.append(replace(isl, within_since=generation if isl.within_since is None else isl.within_since,
-                           solution=solution))
+        since = generation if isl.within_since is None else isl.within_since
+        out.append(isl if (since, solution) == (isl.within_since, isl.solution) else
+                   replace(isl, within_since=since, solution=solution))
     return tuple(out), archive
 
 
@@ -170,7 +199,7 @@ def settle(generation: int, population: np.ndarray, evaluation: Evaluation, isla
     distinct solution restarts the count of fresh islands retired.
     """
     leaders = island_leaders(evaluation.fitness, islands)
-    leader_values = tuple(values(evaluation, k) for k in leaders)
+    leader_values = values_of(evaluation, leaders)
     islands, archive = discover(islands, leaders, leader_values, population, archive, generation,
                                 tolerance_m, needs_clearance)
     if archive.last_new == generation:
