@@ -118,3 +118,24 @@ def test_fused_crossover_weights_stay_near_eq_24_on_long_curves(n_k, sigma):
     w = breed_fused(np.concatenate([one, zero]), dev[:2], dev[:2], np.zeros(n_pairs, int), np.ones(n_pairs, int),
                     np.arange(n_pairs), draws, params._replace(repair=0), limits)
     np.testing.assert_allclose(w, op.tanh_weights(draws.c_mu, s, n_k), rtol=0, atol=4e-15)
+
+
+@pytest.mark.parametrize("n_k", [100, 1000])
+@pytest.mark.parametrize("amplitude", ["range", "deviation"])
+def test_fused_mutation_bumps_stay_near_eq_26_on_long_curves(n_k, amplitude):
+    # the kernel's eq. 26 is a recurrence from knot to knot, re-anchored by exact exps
+    rng = np.random.default_rng(n_k + 1)
+    m, n_p, n_pairs = 3, 20, 30
+    limits = np.column_stack([np.full(m, -20.0), np.full(m, 20.0)])
+    pop = rng.uniform(-2.0, 2.5, size=(n_p, m, n_k))
+    dev = rng.random((n_p, n_k))
+    cfg = make_config("default", p_ci=0.0, knotwise_rate=0.0, p_mi=1.0, p_mj=1.0, mutation_sigma_min=0.3,
+                      mutation_amplitude=amplitude, mutation_coupled=amplitude == "deviation")
+    pa, pb = rng.integers(0, n_p, n_pairs), rng.integers(0, n_p, n_pairs)
+    take = np.stack([np.arange(n_pairs), -1 - np.arange(n_pairs)], axis=1).ravel()
+    draws = draw_breeding(rng, n_pairs, 2 * n_pairs, m, n_k, cfg.operators, n_k / 6)
+    params = breed_params(cfg.operators, n_k / 6, 0.9)
+    ref = breed_reference(pop, dev, dev, pa, pb, take, draws, params, limits)
+    fast = breed_fused(pop, dev, dev, pa, pb, take, draws, params, limits)
+    assert np.abs(ref - np.concatenate([pop[pa], pop[pb][::-1]])[take]).max() > 0.1  # the bumps moved them
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)

@@ -22,40 +22,40 @@ from cgaplan.objective.reference import Evaluation
 # stopping rules, archive and recorder (commit d9ea363), on this checkout's objective.
 # (The numpy case was taken again with the old engine after the numpy FK began walking the
 # general chain, which moved its results by about 1e-16; the compiled kernel did not move.
-# The compiled cases were taken again when the breeding kernel's eq. 24 became a recurrence,
-# a few ulp off the tanh, which a run's selection soon turns into another run; single-target
-# moved to the first seed whose run still ends on the target fitness.)
+# The compiled cases were taken again when the breeding kernel's eq. 24 and 26 became
+# recurrences, a few ulp off the tanh and the exp, which a run's selection soon turns into
+# another run; single-target moved to the first seed whose run still ends on the target fitness.)
 # Together they go through extinction and immigration, both initialisations and
 # repairs, islands merged, done and stale, every stopping rule, both kernels.
 FINGERPRINTS = {
     "paper-extinction": ("2r-path1", "paper", dict(population=40, max_generations=40, immigration_window=4,
                                                    immigration_threshold=1.0, stall_window=15), 0,
-                         "stall", 37, "f6d65b264146b343"),
+                         "stall", 37, "4e7de55cb8fb3a44"),
     "paper-mixed-clip": ("puma-path1", "paper", dict(population=30, max_generations=12, init="mixed",
                                                      repair="clip", immigration_window=5,
                                                      immigration_threshold=1.0), 3,
-                         "max-generations", 12, "e06ba8c7a2c75fb4"),
+                         "max-generations", 12, "9e0751244ec7306c"),
     "single-tolerance": ("puma-path1", "default", dict(population=80, max_generations=200, niches=1,
                                                        immigration_window=10, immigration_threshold=0.5), 0,
-                         "tolerance", 138, "71e9f36e9447d157"),
+                         "tolerance", 127, "82b5ea2f07f9e3f1"),
     "single-target": ("2r-path2", "default", dict(population=80, max_generations=300, niches=1,
                                                   target_fitness=0.99), 8,
-                      "target-fitness", 57, "8ff07aadf0a7139e"),
+                      "target-fitness", 57, "ea87276200cb0e48"),
     "islands-tolerance": ("2r-path2", "default", dict(population=100, max_generations=300, niche_patience=8), 0,
-                          "tolerance", 132, "a24488ccd3b91709"),
+                          "tolerance", 134, "47d885db3cb0afa2"),
     "islands-stall": ("2r-path1", "default", dict(population=100, max_generations=300, niche_patience=6,
                                                   stall_window=40), 1,
-                      "stall", 137, "e1bff5cb58d2ce46"),
+                      "stall", 155, "eb781d3e1291223c"),
     "islands-numpy-differential": ("puma-path2", "default", dict(population=40, max_generations=25, niches=3,
                                                                  niche_patience=3, differential_rate=0.3,
                                                                  kernel="numpy"), 1,
                                    "max-generations", 25, "78ea3467cc6432f2"),
     "islands-three-solutions": ("puma-path2", "default", dict(population=100, max_generations=300,
                                                               niche_patience=10), 0,
-                                "max-generations", 300, "96f5ec3d334583a3"),
+                                "max-generations", 300, "892df0c49a75d396"),
     "no-early-stop": ("2r-path1", "default", dict(population=30, max_generations=20, early_stop=False,
                                                   knotwise_elite=False), 5,
-                      "max-generations", 20, "faec180557dd666a"),
+                      "max-generations", 20, "2e8406532b803462"),
 }
 
 

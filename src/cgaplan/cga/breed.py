@@ -4,8 +4,9 @@
 :func:`breed_fused` computes the same children with a numba kernel that makes
 each child in place, without the ``(n, M, N_k)`` temporaries of every step.
 Both consume the same draws (:func:`draw_breeding`), and the tests hold the two
-within 1e-12: the kernel is the chain to the bit but for eq. 24's weights, which
-it takes by a recurrence a few ulp off the tanh (:func:`_tanh_weights`).
+within 1e-12: the kernel is the chain to the bit but for eq. 24's weights and
+eq. 26's bumps, which it takes by recurrences from knot to knot, a few ulp off
+the tanh and the exp (:func:`_tanh_weights`, :func:`_gaussian_bump`).
 """
 
 from __future__ import annotations
@@ -226,8 +227,8 @@ def _extent(curve):
     return lo, hi
 
 
-# knots between exact exponentials in :func:`_tanh_weights`' recurrence: its error grows by
-# about an ulp per knot, so it stays a few ulp
+# knots between exact exponentials in the recurrences of :func:`_tanh_weights` and
+# :func:`_gaussian_bump`: their error grows from knot to knot, so it stays small
 REANCHOR_KNOTS = 8
 
 
@@ -261,6 +262,32 @@ def _tanh_weights(mu, sigma, w, h):
             w[h, i] = 1.0 / (1.0 + e)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _gaussian_bump(mu, sigma, i0, i1, bump):
+    """Eq. 26 on knots ``i0 .. i1 - 1`` into ``bump``: M(i) = exp(-(i - mu)^2 / 2 sigma^2).
+
+    From knot to knot M is multiplied by r(i) = M(i + 1) / M(i) = exp(-(2 (i - mu) + 1) / 2 sigma^2),
+    and r by exp(-1 / sigma^2); both are exact exponentials every :data:`REANCHOR_KNOTS` knots:
+    two exp per that many knots where there was one per knot, within 2e-14 of
+    :func:`.operators.gaussian_bumps` (widths 0.2 to 200 knots, N_k = 1000).
+    """
+    two_var = 2.0 * sigma * sigma
+    step = math.exp(-2.0 / two_var)
+    g = 0.0
+    r = 0.0
+    left = 0
+    for i in range(i0, i1):
+        if left == 0:
+            g = math.exp(-((i - mu) ** 2) / two_var)
+            r = math.exp(-(2.0 * (i - mu) + 1.0) / two_var)
+            left = REANCHOR_KNOTS
+        else:
+            g *= r
+            r *= step
+        left -= 1
+        bump[i] = g
+
+
 @njit(cache=True, nogil=True)
 def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, params, lo, hi, out):
     """The children of pairs ``j0 .. j1 - 1`` (one kernel thread's share,
@@ -269,8 +296,8 @@ def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, pa
 
     A pair's crossover weights W (eq. 24, or the knot-wise ones) serve both its children,
     and a coupled mutation's bump all the joints it moves: each is computed once.  All but
-    eq. 24's weights (:func:`_tanh_weights`, a few ulp off) are computed with the same
-    operations as :func:`breed_reference`, to the bit.
+    eq. 24's weights and eq. 26's bump (:func:`_tanh_weights`, :func:`_gaussian_bump`, a few
+    ulp off) are computed with the same operations as :func:`breed_reference`, to the bit.
     """
     kw, c_mu, c_sigma, crossed = draws.knotwise, draws.c_mu, draws.c_sigma, draws.crossed
     radius = params.knotwise_radius
@@ -332,15 +359,16 @@ def _mutate_repair(x, c, first, err, draws, params, lo, hi, rng_h, cdf, bump):
     n_k = x.shape[1]
     # --- mutation: eq. 25-26 ---
     k_n = 1 if coupled else m
-    for h in range(m):
-        lo_h, hi_h = _extent(x[h])
-        rng_h[h] = hi_h - lo_h
-    if coupled:
-        top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
-        for h in range(1, m):
-            top = rng_h[h] if rng_h[h] > top else top
+    if amp_mode != 2:  # the step scales with the joints' range (the deviation rule's does not)
         for h in range(m):
-            rng_h[h] = top
+            lo_h, hi_h = _extent(x[h])
+            rng_h[h] = hi_h - lo_h
+        if coupled:
+            top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
+            for h in range(1, m):
+                top = rng_h[h] if rng_h[h] > top else top
+            for h in range(m):
+                rng_h[h] = top
     if weighted:
         acc = 0.0
         for i in range(n_k):
@@ -389,8 +417,7 @@ def _mutate_repair(x, c, first, err, draws, params, lo, hi, rng_h, cdf, bump):
             else:
                 d = -mag if u_dir[c, h] < 0.5 else mag
             if not shaped:
-                for i in range(i0, i1):
-                    bump[i] = math.exp(-((i - mu) ** 2) / (2.0 * sigma * sigma))
+                _gaussian_bump(mu, sigma, i0, i1, bump)
                 shaped = True
             for i in range(i0, i1):
                 x[h, i] += d * bump[i]
