@@ -245,3 +245,17 @@ def test_a_new_solution_restarts_the_count_and_raises_the_best_so_far():
                before, 2, 0.001, True)
     assert s.archive.last_new == 1 and s.fresh_retired == 0 and len(s.archive.solutions) == 2
     assert [s.best_fitness[i] for i in (0, 1)] == [0.4, 0.6] and s.best_so_far[-1] == 0.95
+
+
+def test_population_buffers_hand_out_only_arrays_no_one_holds():
+    from cgaplan.cga.state import PopulationBuffers
+    buffers, pop = PopulationBuffers(), np.zeros((4, 2, 3))
+    a, b = buffers.like(pop), buffers.like(pop)
+    first, second = id(a), id(b)
+    view = a[0]
+    del a
+    held = id(buffers.like(pop)) == first  # a's memory is still held by its view
+    del view
+    again = id(buffers.like(pop)) == first  # and now by no one: handed out again
+    assert (first != second, held, again) == (True, False, True)
+    assert buffers.like(np.zeros((2, 2, 3))).shape == (2, 2, 3)

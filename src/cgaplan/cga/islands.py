@@ -19,7 +19,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -28,7 +28,7 @@ from cgaplan.cga import operators as op
 from cgaplan.cga.archive import Archive
 from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
-from cgaplan.cga.state import Island, SearchState, settle, values, within_tolerance
+from cgaplan.cga.state import Island, PopulationBuffers, SearchState, settle, values, within_tolerance
 from cgaplan.objective.reference import Evaluation
 
 ANCHOR_CANDIDATES = 16  # random end-point pairs an anchor is picked from
@@ -167,6 +167,7 @@ class Islands:
     tolerance_m: float
     needs_clearance: bool
     continuation: Continuation | None = None  # seeds a share of each fresh island on the task
+    buffers: PopulationBuffers = field(default_factory=PopulationBuffers, repr=False)  # to breed into
 
     def start(self) -> SearchState:
         """Each island anchored away from those before it, evaluated."""
@@ -184,7 +185,7 @@ class Islands:
         last_new = state.archive.last_new if state.archive.last_new is not None else -1
         fresh = state.fresh_retired + sum(rev.islands[i].born > last_new for i in rev.retired)
         kept = [i for i in range(len(rev.islands)) if i not in rev.retired]
-        new = np.empty_like(pop)
+        new = self.buffers.like(pop)  # every row is written: kept islands bred, retired anchored
         self.breeder.next_blocks(self.rng, pop, state.evaluation,
                                  [(rev.islands[i].start, rev.islands[i].stop) for i in kept], new)
         known = [pop[state.leaders[i]] for i in kept] + rev.archive.paths()

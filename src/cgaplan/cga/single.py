@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -10,7 +10,7 @@ import numpy as np
 from cgaplan.cga.archive import Archive
 from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
-from cgaplan.cga.state import Island, SearchState, Trace, settle
+from cgaplan.cga.state import Island, PopulationBuffers, SearchState, Trace, settle
 from cgaplan.objective.reference import Evaluation
 
 
@@ -43,6 +43,7 @@ class SinglePopulation:
     immigration_window: int
     immigration_threshold: float
     continuation: Continuation | None = None  # seeds a share of the first population on the task
+    buffers: PopulationBuffers = field(default_factory=PopulationBuffers, repr=False)  # to breed into
 
     def start(self) -> SearchState:
         """Step 1 and 2: a random population, evaluated."""
@@ -54,7 +55,7 @@ class SinglePopulation:
     def step(self, state: SearchState) -> SearchState:
         """Steps 3–7 once: elites and children; on stagnation, extinction and immigration."""
         pop = state.population
-        new = np.empty_like(pop)
+        new = self.buffers.like(pop)  # every row is written by next_blocks
         # bred even when extinction replaces them: the random draws stay in the order runs were recorded with
         self.breeder.next_blocks(self.rng, pop, state.evaluation, [(0, self.population)], new)
         if stagnant(state.best_fitness, state.generation, self.immigration_window, self.immigration_threshold):

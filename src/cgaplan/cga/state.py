@@ -8,6 +8,7 @@ and the traces the stopping rules read (:mod:`.termination`).
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Sequence
 
@@ -98,6 +99,33 @@ class SearchState:
     def best_leader(self) -> int:
         """Which island's leader is the population's best (the first of equals)."""
         return int(np.argmax([v["fitness"] for v in self.leader_values]))
+
+
+class PopulationBuffers:
+    """Arrays to breed the next population into, each handed out again once nothing else holds it.
+
+    A run keeps only its last state, so two arrays serve it all, and their memory is not
+    faulted in afresh every generation (a fresh ``np.empty_like`` of the population cost
+    ~300 page faults a generation at N_p = 500, N_k = 100, M = 3: glibc gives memory of
+    that size back to the system when it is freed).  Whether anything holds an array is
+    CPython's reference count of it (a view counts, holding its base): an array that a
+    state, a view or anyone else still holds is never handed out.
+    """
+
+    def __init__(self, keep: int = 3):
+        self.keep = keep
+        self.arrays: list[np.ndarray] = []
+
+    def like(self, pop: np.ndarray) -> np.ndarray:
+        """An array of ``pop``'s shape and type that nothing else holds (its content is anything)."""
+        for a in self.arrays:
+            # held by this list, the loop's name and getrefcount's argument only: by no one else
+            if a.shape == pop.shape and a.dtype == pop.dtype and sys.getrefcount(a) <= 3:
+                return a
+        new = np.empty_like(pop, order="C")
+        if len(self.arrays) < self.keep:
+            self.arrays.append(new)
+        return new
 
 
 # a candidate's values: each field of the evaluation, as what (in this order)
