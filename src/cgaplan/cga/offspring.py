@@ -249,9 +249,8 @@ class Breeder:
                         out=out, rows=rows, slots=lay.slots)
         else:
             out[rows] = breed_reference(pop, ev.point_deviation, err, pa, pb, lay.take, draws, params, self.limits)
-        first = first_parents(pa, pb, lay.take)  # each child's first parent
         if late:
-            weights = err[first] if ops.mutation_centre == "deviation" else None
+            weights = err[first_parents(pa, pb, lay.take)] if ops.mutation_centre == "deviation" else None
             donors_a = ranked[lay.child_rank + picked[lay.donor_a_pos]]
             donors_b = ranked[lay.child_rank + picked[lay.donor_b_pos]]
             out[rows] = self.repair(op.differential_bump(rng, out[rows], pop[donors_a], pop[donors_b],
@@ -260,7 +259,7 @@ class Breeder:
             picks = np.flatnonzero(rng.random(len(rows)) < ops.extend_rate)
             if len(picks):
                 at = rows[picks]
-                extend_branch(out, err, at, rng.random(len(picks)), err_rows=first[picks])
+                extend_branch(out, err, at, rng.random(len(picks)), err_rows=first_parents(pa, pb, lay.take[picks]))
                 out[at] = self.repair(out[at])
         if ops.knotwise_elite:
             # each block's last child is its knot-by-knot best instead
