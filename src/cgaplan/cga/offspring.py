@@ -115,7 +115,7 @@ def block_layout(blocks: Sequence[tuple[int, int]], ops: OperatorsConfig) -> Blo
     sizes = np.array([b - a for a, b in blocks], dtype=i64)
     n_e = np.array([min(n, max(1, int(round(ops.elite_fraction * n)))) for n in sizes.tolist()], dtype=i64)
     n_c = sizes - n_e
-    pool = np.array([max(1, int(np.ceil(ops.selection_ratio * n))) for n in sizes.tolist()], dtype=i64)
+    pool = np.array([len(op.rank_based_pool(np.arange(n), ops.selection_ratio)) for n in sizes.tolist()], dtype=i64)
     n_pairs = np.where(n_c > 0, (n_c + 1) // 2, 0)
     rank_of = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(i64)
     runs: list[tuple[int, int]] = []
