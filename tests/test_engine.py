@@ -21,38 +21,41 @@ from cgaplan.objective.reference import Evaluation
 # Fingerprints of runs of the engine as it was before it was split into strategies,
 # stopping rules, archive and recorder (commit d9ea363), on this checkout's objective.
 # (The numpy case was taken again with the old engine after the numpy FK began walking the
-# general chain, which moved its results by about 1e-16; the compiled kernel did not move.)
+# general chain, which moved its results by about 1e-16; the compiled kernel did not move.
+# The compiled cases were taken again when the breeding kernel's eq. 24 and 26 became
+# recurrences, a few ulp off the tanh and the exp, which a run's selection soon turns into
+# another run; single-target moved to the first seed whose run still ends on the target fitness.)
 # Together they go through extinction and immigration, both initialisations and
 # repairs, islands merged, done and stale, every stopping rule, both kernels.
 FINGERPRINTS = {
     "paper-extinction": ("2r-path1", "paper", dict(population=40, max_generations=40, immigration_window=4,
                                                    immigration_threshold=1.0, stall_window=15), 0,
-                         "stall", 37, "88b57ecdfc4fc56c"),
+                         "stall", 37, "4e7de55cb8fb3a44"),
     "paper-mixed-clip": ("puma-path1", "paper", dict(population=30, max_generations=12, init="mixed",
                                                      repair="clip", immigration_window=5,
                                                      immigration_threshold=1.0), 3,
-                         "max-generations", 12, "644d1e9969806705"),
+                         "max-generations", 12, "9e0751244ec7306c"),
     "single-tolerance": ("puma-path1", "default", dict(population=80, max_generations=200, niches=1,
                                                        immigration_window=10, immigration_threshold=0.5), 0,
-                         "tolerance", 148, "98077d5f63975c3b"),
+                         "tolerance", 127, "82b5ea2f07f9e3f1"),
     "single-target": ("2r-path2", "default", dict(population=80, max_generations=300, niches=1,
-                                                  target_fitness=0.99), 0,
-                      "target-fitness", 56, "be61dbd057995f50"),
+                                                  target_fitness=0.99), 8,
+                      "target-fitness", 57, "ea87276200cb0e48"),
     "islands-tolerance": ("2r-path2", "default", dict(population=100, max_generations=300, niche_patience=8), 0,
-                          "tolerance", 161, "996b60b7ebbdec76"),
+                          "tolerance", 134, "47d885db3cb0afa2"),
     "islands-stall": ("2r-path1", "default", dict(population=100, max_generations=300, niche_patience=6,
                                                   stall_window=40), 1,
-                      "stall", 126, "7796826213a03fec"),
+                      "stall", 155, "eb781d3e1291223c"),
     "islands-numpy-differential": ("puma-path2", "default", dict(population=40, max_generations=25, niches=3,
                                                                  niche_patience=3, differential_rate=0.3,
                                                                  kernel="numpy"), 1,
                                    "max-generations", 25, "78ea3467cc6432f2"),
     "islands-three-solutions": ("puma-path2", "default", dict(population=100, max_generations=300,
                                                               niche_patience=10), 0,
-                                "max-generations", 300, "c2b5d7264717c5ff"),
+                                "max-generations", 300, "892df0c49a75d396"),
     "no-early-stop": ("2r-path1", "default", dict(population=30, max_generations=20, early_stop=False,
                                                   knotwise_elite=False), 5,
-                      "max-generations", 20, "c4571a15131568b9"),
+                      "max-generations", 20, "2e8406532b803462"),
 }
 
 
@@ -242,3 +245,17 @@ def test_a_new_solution_restarts_the_count_and_raises_the_best_so_far():
                before, 2, 0.001, True)
     assert s.archive.last_new == 1 and s.fresh_retired == 0 and len(s.archive.solutions) == 2
     assert [s.best_fitness[i] for i in (0, 1)] == [0.4, 0.6] and s.best_so_far[-1] == 0.95
+
+
+def test_population_buffers_hand_out_only_arrays_no_one_holds():
+    from cgaplan.cga.state import PopulationBuffers
+    buffers, pop = PopulationBuffers(), np.zeros((4, 2, 3))
+    a, b = buffers.like(pop), buffers.like(pop)
+    first, second = id(a), id(b)
+    view = a[0]
+    del a
+    held = id(buffers.like(pop)) == first  # a's memory is still held by its view
+    del view
+    again = id(buffers.like(pop)) == first  # and now by no one: handed out again
+    assert (first != second, held, again) == (True, False, True)
+    assert buffers.like(np.zeros((2, 2, 3))).shape == (2, 2, 3)

@@ -3,8 +3,10 @@
 :func:`breed_reference` chains the numpy operators of :mod:`.operators`;
 :func:`breed_fused` computes the same children with a numba kernel that makes
 each child in place, without the ``(n, M, N_k)`` temporaries of every step.
-Both consume the same draws (:func:`draw_breeding`), so a run is the same
-whichever is used, and the tests hold the two equal.
+Both consume the same draws (:func:`draw_breeding`), and the tests hold the two
+within 1e-12: the kernel is the chain to the bit but for eq. 24's weights and
+eq. 26's bumps, which it takes by recurrences from knot to knot, a few ulp off
+the tanh and the exp (:func:`_tanh_weights`, :func:`_gaussian_bump`).
 """
 
 from __future__ import annotations
@@ -111,21 +113,38 @@ def breed_reference(pop, dev, err, pa, pb, take, draws: BreedDraws, params: Bree
     return op.REPAIRS[_REPAIR_NAMES[params.repair]](kids, limits) if params.repair else kids
 
 
-def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits):
-    """The same children as :func:`breed_reference`, from one numba kernel."""
-    out = np.empty((len(take), pop.shape[1], pop.shape[2]))
-    take = take.astype(np.int64)
-    # each pair's child slots, pair by pair (CSR): the kernel works pair by pair
+def pair_slots(take: np.ndarray, n_pairs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each pair's child slots of ``take``, pair by pair (CSR: ``slots[ptr[j]:ptr[j + 1]]``):
+    the kernel works pair by pair.
+
+    >>> [a.tolist() for a in pair_slots(np.array([0, -1, 1, -3]), 3)]
+    [[0, 1, 2, 3], [0, 2, 3, 4]]
+    """
     pair = np.where(take >= 0, take, -1 - take)
     slots = np.argsort(pair, kind="stable").astype(np.int64)
-    slot_ptr = np.searchsorted(pair[slots], np.arange(len(pa) + 1)).astype(np.int64)
+    return slots, np.searchsorted(pair[slots], np.arange(n_pairs + 1)).astype(np.int64)
+
+
+def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedParams, limits,
+                out=None, rows=None, slots=None):
+    """The children of :func:`breed_reference` (within a few ulp), from one numba kernel.
+
+    With ``out``, child ``t`` is written into its row ``rows[t]`` and ``out`` returned
+    (a generation's children go straight into the next population); ``slots`` is
+    :func:`pair_slots` of ``take``, where the caller keeps it."""
+    take = np.asarray(take, dtype=np.int64)
+    if out is None:
+        out = np.empty((len(take), pop.shape[1], pop.shape[2]))
+        rows = np.arange(len(take), dtype=np.int64)
+    slots, slot_ptr = pair_slots(take, len(pa)) if slots is None else slots
     run_chunks(_breed, len(pa), np.ascontiguousarray(pop), np.ascontiguousarray(dev),
-               np.ascontiguousarray(err), pa.astype(np.int64), pb.astype(np.int64), take, slots, slot_ptr,
-               draws, params, np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
+               np.ascontiguousarray(err), np.asarray(pa, dtype=np.int64), np.asarray(pb, dtype=np.int64), take,
+               slots, slot_ptr, np.asarray(rows, dtype=np.int64), draws, params,
+               np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
     return out
 
 
-def extend_branch(kids, err, picks, u, good_ratio: float = 0.1):
+def extend_branch(kids, err, picks, u, good_ratio: float = 0.1, err_rows=None):
     """Continuation: in each picked child, re-grow a badly tracked run of knots from the branch.
 
     A knot ``b`` is drawn with probability proportional to ``err`` (the first
@@ -134,33 +153,37 @@ def extend_branch(kids, err, picks, u, good_ratio: float = 0.1):
     replaced by a linear extrapolation of the curve at the anchor.  A solution
     branch is continuous, so this puts a tail or a segment that fell into another
     basin back near the branch in one step, which no small bump can.  Works in
-    place on ``kids``; ``picks`` are child indices, ``u`` one uniform draw each.
+    place on ``kids``; ``picks`` are child indices, ``u`` one uniform draw each;
+    pick ``s``'s error is row ``err_rows[s]`` of ``err`` (default: ``picks[s]``).
     """
-    _extend(kids, np.ascontiguousarray(err), picks.astype(np.int64), u, good_ratio)
+    picks = np.asarray(picks, dtype=np.int64)
+    err_rows = picks if err_rows is None else np.asarray(err_rows, dtype=np.int64)
+    _extend(kids, np.ascontiguousarray(err), picks, err_rows, u, good_ratio)
     return kids
 
 
 @njit(cache=True)
-def _extend(kids, err, picks, u, good_ratio):
+def _extend(kids, err, picks, err_rows, u, good_ratio):
     n_k = kids.shape[2]
     m = kids.shape[1]
     for s in range(picks.shape[0]):
         c = picks[s]
+        e = err_rows[s]
         acc = 0.0
         for i in range(n_k):
-            acc += err[c, i] + 1e-300
+            acc += err[e, i] + 1e-300
         target = u[s] * acc
         b = 0
-        run = err[c, 0] + 1e-300
+        run = err[e, 0] + 1e-300
         while run < target and b < n_k - 1:
             b += 1
-            run += err[c, b] + 1e-300
-        thr = good_ratio * err[c, b]
+            run += err[e, b] + 1e-300
+        thr = good_ratio * err[e, b]
         gl = b - 1
-        while gl >= 1 and err[c, gl] > thr:
+        while gl >= 1 and err[e, gl] > thr:
             gl -= 1
         gr = b + 1
-        while gr <= n_k - 2 and err[c, gr] > thr:
+        while gr <= n_k - 2 and err[e, gr] > thr:
             gr += 1
         left_ok = gl >= 1
         right_ok = gr <= n_k - 2
@@ -170,14 +193,14 @@ def _extend(kids, err, picks, u, good_ratio):
         if use_left:
             g = gl
             i = g + 1
-            while i < n_k and (i <= b or err[c, i] > thr):
+            while i < n_k and (i <= b or err[e, i] > thr):
                 for h in range(m):
                     kids[c, h, i] = kids[c, h, g] + (i - g) * (kids[c, h, g] - kids[c, h, g - 1])
                 i += 1
         else:
             g = gr
             i = g - 1
-            while i >= 0 and (i >= b or err[c, i] > thr):
+            while i >= 0 and (i >= b or err[e, i] > thr):
                 for h in range(m):
                     kids[c, h, i] = kids[c, h, g] + (g - i) * (kids[c, h, g] - kids[c, h, g + 1])
                 i -= 1
@@ -204,15 +227,77 @@ def _extent(curve):
     return lo, hi
 
 
+# knots between exact exponentials in the recurrences of :func:`_tanh_weights` and
+# :func:`_gaussian_bump`: their error grows from knot to knot, so it stays small
+REANCHOR_KNOTS = 8
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _tanh_weights(mu, sigma, w, h):
+    """Eq. 24 into row ``h`` of ``w``: 0.5 (1 + tanh(z)) = 1 / (1 + exp(-2 z)), z = (i - mu) / sigma.
+
+    exp(-2 z) goes from knot to knot by one product with exp(-2 / sigma), an exact
+    exponential every :data:`REANCHOR_KNOTS` knots: one exp where there were a tanh
+    per knot, within a few ulp of :func:`.operators.tanh_weights`.
+    """
+    step = math.exp(-2.0 / sigma)
+    e = 0.0
+    left = 0  # knots before the next exact exp
+    for i in range(w.shape[1]):
+        z = (i - mu) / sigma
+        # tanh is exactly +-1 in double precision beyond |z| = 19.1
+        if z > 20.0:
+            w[h, i] = 1.0
+            left = 0
+        elif z < -20.0:
+            w[h, i] = 0.0
+            left = 0
+        else:
+            if left == 0:
+                e = math.exp(-2.0 * z)
+                left = REANCHOR_KNOTS
+            else:
+                e *= step
+            left -= 1
+            w[h, i] = 1.0 / (1.0 + e)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _gaussian_bump(mu, sigma, i0, i1, bump):
+    """Eq. 26 on knots ``i0 .. i1 - 1`` into ``bump``: M(i) = exp(-(i - mu)^2 / 2 sigma^2).
+
+    From knot to knot M is multiplied by r(i) = M(i + 1) / M(i) = exp(-(2 (i - mu) + 1) / 2 sigma^2),
+    and r by exp(-1 / sigma^2); both are exact exponentials every :data:`REANCHOR_KNOTS` knots:
+    two exp per that many knots where there was one per knot, within 2e-14 of
+    :func:`.operators.gaussian_bumps` (widths 0.2 to 200 knots, N_k = 1000).
+    """
+    two_var = 2.0 * sigma * sigma
+    step = math.exp(-2.0 / two_var)
+    g = 0.0
+    r = 0.0
+    left = 0
+    for i in range(i0, i1):
+        if left == 0:
+            g = math.exp(-((i - mu) ** 2) / two_var)
+            r = math.exp(-(2.0 * (i - mu) + 1.0) / two_var)
+            left = REANCHOR_KNOTS
+        else:
+            g *= r
+            r *= step
+        left -= 1
+        bump[i] = g
+
+
 @njit(cache=True, nogil=True)
-def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, draws, params, lo, hi, out):
+def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, params, lo, hi, out):
     """The children of pairs ``j0 .. j1 - 1`` (one kernel thread's share,
     :func:`cgaplan.objective.threads.run_chunks`): pair ``j``'s children are the slots
-    ``slots[slot_ptr[j]:slot_ptr[j + 1]]`` of ``out``.
+    ``slots[slot_ptr[j]:slot_ptr[j + 1]]``, child ``c`` row ``rows[c]`` of ``out``.
 
     A pair's crossover weights W (eq. 24, or the knot-wise ones) serve both its children,
-    and a coupled mutation's bump all the joints it moves: each is computed once, with the
-    same operations as :func:`breed_reference`, so the children are the same to the bit.
+    and a coupled mutation's bump all the joints it moves: each is computed once.  All but
+    eq. 24's weights and eq. 26's bump (:func:`_tanh_weights`, :func:`_gaussian_bump`, a few
+    ulp off) are computed with the same operations as :func:`breed_reference`, to the bit.
     """
     kw, c_mu, c_sigma, crossed = draws.knotwise, draws.c_mu, draws.c_sigma, draws.crossed
     radius = params.knotwise_radius
@@ -245,22 +330,15 @@ def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, draws, params, 
                     wts[h, i] = w
         else:
             for h in range(m):
-                for i in range(n_k):
-                    w = 1.0
-                    if crossed[j, h]:
-                        z = (i - c_mu[j, h]) / c_sigma[j, h]
-                        # tanh is exactly +-1 in double precision beyond |z| = 19.1
-                        if z > 20.0:
-                            w = 1.0
-                        elif z < -20.0:
-                            w = 0.0
-                        else:
-                            w = 0.5 * (1.0 + math.tanh(z))
-                    wts[h, i] = w
+                if crossed[j, h]:
+                    _tanh_weights(c_mu[j, h], c_sigma[j, h], wts, h)
+                else:
+                    for i in range(n_k):
+                        wts[h, i] = 1.0
         for s in range(slot_ptr[j], slot_ptr[j + 1]):
             c = slots[s]
             second = take[c] < 0
-            x = out[c]
+            x = out[rows[c]]
             # eq. 22 (first child) or 23 (second)
             for h in range(m):
                 for i in range(n_k):
@@ -281,15 +359,16 @@ def _mutate_repair(x, c, first, err, draws, params, lo, hi, rng_h, cdf, bump):
     n_k = x.shape[1]
     # --- mutation: eq. 25-26 ---
     k_n = 1 if coupled else m
-    for h in range(m):
-        lo_h, hi_h = _extent(x[h])
-        rng_h[h] = hi_h - lo_h
-    if coupled:
-        top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
-        for h in range(1, m):
-            top = rng_h[h] if rng_h[h] > top else top
+    if amp_mode != 2:  # the step scales with the joints' range (the deviation rule's does not)
         for h in range(m):
-            rng_h[h] = top
+            lo_h, hi_h = _extent(x[h])
+            rng_h[h] = hi_h - lo_h
+        if coupled:
+            top = rng_h[0]  # a loop, not rng_h.max(): numba's max costs a second of compile
+            for h in range(1, m):
+                top = rng_h[h] if rng_h[h] > top else top
+            for h in range(m):
+                rng_h[h] = top
     if weighted:
         acc = 0.0
         for i in range(n_k):
@@ -338,8 +417,7 @@ def _mutate_repair(x, c, first, err, draws, params, lo, hi, rng_h, cdf, bump):
             else:
                 d = -mag if u_dir[c, h] < 0.5 else mag
             if not shaped:
-                for i in range(i0, i1):
-                    bump[i] = math.exp(-((i - mu) ** 2) / (2.0 * sigma * sigma))
+                _gaussian_bump(mu, sigma, i0, i1, bump)
                 shaped = True
             for i in range(i0, i1):
                 x[h, i] += d * bump[i]

@@ -19,16 +19,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
 
 from cgaplan.cga import operators as op
-from cgaplan.cga.archive import Archive, near
+from cgaplan.cga.archive import Archive
 from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
-from cgaplan.cga.state import Island, SearchState, settle, values, within_tolerance
+from cgaplan.cga.state import Island, PopulationBuffers, SearchState, settle, values, within_tolerance
 from cgaplan.objective.reference import Evaluation
 
 ANCHOR_CANDIDATES = 16  # random end-point pairs an anchor is picked from
@@ -127,18 +127,27 @@ def review(state: SearchState, patience: int) -> Review:
     """
     gen, pop, archive = state.generation, state.population, state.archive
     islands = list(state.islands)
-    order = np.argsort([-v["fitness"] for v in state.leader_values], kind="stable")
+    order = np.argsort([-v["fitness"] for v in state.leader_values], kind="stable").tolist()
+    # every leader's distance to every leader and solution at once: the numbers :func:`.archive.near`
+    # takes one by one (retiring a stale leader changes no solution)
+    n, knots = len(islands), archive.knots
+    leaders = pop[list(state.leaders)][:, :, knots]
+    solutions = [s.joint_path[:, knots] for s in archive.solutions]
+    close = (op.curve_distance(leaders, np.concatenate([leaders, np.stack(solutions)]) if solutions else leaders)
+             < archive.radius_rad).tolist()
     retired: dict[int, str] = {}
-    kept: list[np.ndarray] = []
+    kept: list[int] = []
     for i in order:
         k, v = state.leaders[i], state.leader_values[i]
         islands[i] = progressed(islands[i], v["fitness"], gen)
-        others = kept + archive.solution_paths(excluding=islands[i].solution)
-        why = retirement(islands[i], near(pop[k], others, archive.radius_rad, archive.knots), gen, patience)
+        own = islands[i].solution
+        merged = any(close[i][o] for o in kept) or \
+            any(close[i][n + j] for j in range(len(solutions)) if j != own)
+        why = retirement(islands[i], merged, gen, patience)
         if why is None:
-            kept.append(pop[k])
+            kept.append(i)
             continue
-        retired[int(i)] = why
+        retired[i] = why
         if why == "stale":
             archive = archive.retire(pop[k], v, gen)
     return Review(tuple(islands), retired, archive)
@@ -158,6 +167,7 @@ class Islands:
     tolerance_m: float
     needs_clearance: bool
     continuation: Continuation | None = None  # seeds a share of each fresh island on the task
+    buffers: PopulationBuffers = field(default_factory=PopulationBuffers, repr=False)  # to breed into
 
     def start(self) -> SearchState:
         """Each island anchored away from those before it, evaluated."""
@@ -175,7 +185,7 @@ class Islands:
         last_new = state.archive.last_new if state.archive.last_new is not None else -1
         fresh = state.fresh_retired + sum(rev.islands[i].born > last_new for i in rev.retired)
         kept = [i for i in range(len(rev.islands)) if i not in rev.retired]
-        new = np.empty_like(pop)
+        new = self.buffers.like(pop)  # every row is written: kept islands bred, retired anchored
         self.breeder.next_blocks(self.rng, pop, state.evaluation,
                                  [(rev.islands[i].start, rev.islands[i].stop) for i in kept], new)
         known = [pop[state.leaders[i]] for i in kept] + rev.archive.paths()
