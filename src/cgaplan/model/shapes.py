@@ -34,7 +34,7 @@ from cgaplan.model.task import rpy_to_matrix
 
 # Each compiled once and called; LLVM inlines them into the kernel's loop where it pays.  Not
 # numba's inline="always": that pasted the box distance's dozen candidate evaluations into the
-# caller's typed code, 1.3-1.6 s more compile for a world with boxes (the weld cell), for the
+# caller's typed code, 1.4-1.8 s more compile for a world with boxes (the weld cell), for the
 # same evaluation time (33.5 against 33.8 ms for 500 individuals).
 # error_model="numpy": no zero-division checks, as in the kernel (none can trigger here).
 _scalar = njit(cache=True, error_model="numpy", nogil=True)
