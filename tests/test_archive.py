@@ -100,3 +100,27 @@ def test_a_finder_that_changed_branch_does_not_overwrite_its_solution(empty):
     arch2, _ = arch.offer(curve(2.0, 2.0), vals(0.7), 4, finder=None)
     onto, idx = arch2.offer(curve(2.1, 2.0), vals(0.95), 9, finder=0)  # onto another's solution: not its own
     assert idx is None and onto is arch2
+
+
+def test_add_distinct_is_offer_after_offer():
+    """The batched test of :meth:`Archive.add_distinct` keeps what offering the paths one by one keeps."""
+    rng = np.random.default_rng(5)
+    rejected = 0
+    for trial in range(30):
+        base = Archive(0.3, np.arange(6))
+        for k in range(trial % 4):  # some solutions already there
+            base, _ = base.offer(rng.normal(size=(2, 6)) * 0.4, {"fitness": 0.5}, 1, None)
+        paths = [rng.normal(size=(2, 6)) * 0.4 for _ in range(1 + trial % 7)]
+        # and near copies of some of them and of the solutions: rejected, by an earlier one or the archive
+        paths += [q + rng.normal(size=q.shape) * 0.1 for q in paths[:2] + [s.joint_path for s in base.solutions]]
+        vals = [{"fitness": float(f)} for f in rng.random(len(paths))]
+        one_by_one = base
+        for p, v in zip(paths, vals):
+            one_by_one, _ = one_by_one.offer(p, v, 7, None)
+        batched = base.add_distinct(paths, vals, 7)
+        assert [s.values for s in batched.solutions] == [s.values for s in one_by_one.solutions]
+        assert all(np.array_equal(a.joint_path, b.joint_path) for a, b in zip(batched.solutions, one_by_one.solutions))
+        assert batched.last_new == one_by_one.last_new
+        rejected += len(base.solutions) + len(paths) - len(batched.solutions)
+    assert rejected > 20  # the test saw both outcomes
+    assert Archive(0.3, np.arange(6)).add_distinct([], [], 3).solutions == ()

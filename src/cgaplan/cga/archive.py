@@ -93,10 +93,23 @@ class Archive:
         >>> len(a.solutions), a.last_new, float(a.solutions[1].joint_path[0, 0])
         (2, 4, 1.0)
         """
-        archive = self
-        for path, v in zip(joint_paths, values):
-            archive, _ = archive.offer(path, v, generation, None)
-        return archive
+        if not len(joint_paths):
+            return self
+        # what :meth:`offer` tests path by path, from two distance tables: to the solutions so far,
+        # and among the new paths (one added before a path counts as a solution for it)
+        new = np.stack(joint_paths)[:, :, self.knots]
+        before = (op.curve_distance(new, np.stack(self.solution_paths())[:, :, self.knots]) < self.radius_rad
+                  if self.solutions else np.zeros((len(new), 0), dtype=bool)).any(axis=1).tolist()
+        among = (op.curve_distance(new, new) < self.radius_rad).tolist()
+        added: list[int] = []
+        for p in range(len(new)):
+            if before[p] or any(among[p][q] for q in added):
+                continue
+            added.append(p)
+        if not added:
+            return self
+        fresh = tuple(Candidate(joint_paths[p].copy(), dict(values[p]), generation, "solution") for p in added)
+        return replace(self, solutions=self.solutions + fresh, last_new=generation)
 
     def retire(self, joint_path: np.ndarray, values: dict, generation: int) -> "Archive":
         """The archive with the leader of an island given up without a solution."""

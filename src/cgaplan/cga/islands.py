@@ -28,7 +28,7 @@ from cgaplan.cga import operators as op
 from cgaplan.cga.archive import Archive
 from cgaplan.cga.continuation import Continuation
 from cgaplan.cga.offspring import Breeder
-from cgaplan.cga.state import Island, PopulationBuffers, SearchState, settle, values, within_tolerance
+from cgaplan.cga.state import Island, PopulationBuffers, SearchState, settle, values_of, within_tolerance_each
 from cgaplan.objective.reference import Evaluation
 
 ANCHOR_CANDIDATES = 16  # random end-point pairs an anchor is picked from
@@ -217,8 +217,10 @@ class Islands:
         if not rows.size:
             return state
         ev, gen = state.evaluation, state.generation
-        found = [(int(k), values(ev, int(k))) for k in rows]
-        found = [(k, v) for k, v in found if within_tolerance(v, self.tolerance_m, self.needs_clearance)]
+        ks = rows.tolist()
+        seeds = values_of(ev, ks)
+        found = [(k, v) for k, v, ok in zip(ks, seeds, within_tolerance_each(seeds, self.tolerance_m,
+                                                                             self.needs_clearance)) if ok]
         if not found:
             return state
         found.sort(key=lambda kv: -kv[1]["fitness"])  # stable: equals keep their row order
