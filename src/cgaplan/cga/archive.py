@@ -98,9 +98,10 @@ class Archive:
         # what :meth:`offer` tests path by path, from two distance tables: to the solutions so far,
         # and among the new paths (one added before a path counts as a solution for it)
         new = np.stack(joint_paths)[:, :, self.knots]
-        before = (op.curve_distance(new, np.stack(self.solution_paths())[:, :, self.knots]) < self.radius_rad
-                  if self.solutions else np.zeros((len(new), 0), dtype=bool)).any(axis=1).tolist()
-        among = (op.curve_distance(new, new) < self.radius_rad).tolist()
+        hits: np.ndarray = (op.curve_distance(new, np.stack(self.solution_paths())[:, :, self.knots]) < self.radius_rad
+                            if self.solutions else np.zeros((len(new), 0), dtype=bool))
+        before = [bool(row.any()) for row in hits]
+        among: list[list[bool]] = (op.curve_distance(new, new) < self.radius_rad).tolist()
         added: list[int] = []
         for p in range(len(new)):
             if before[p] or any(among[p][q] for q in added):
