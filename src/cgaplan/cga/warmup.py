@@ -276,7 +276,7 @@ def follows_task(problem: Problem, config: PlannerConfig) -> bool:
 def breeding_in_worker(problem: Problem, config: PlannerConfig) -> bool:
     """Whether the worker compiles the breeding: where the run does not follow the task, or where
     the world holds shapes other than spheres (their distances compile with the evaluation, in
-    this process: 2.4 s more for boxes on the weld cell)."""
+    this process: about a second more for the weld cell's boxes)."""
     return not follows_task(problem, config) or bool(problem.search_shapes)
 
 
