@@ -268,8 +268,9 @@ def _gaussian_bump(mu, sigma, i0, i1, bump):
 
     From knot to knot M is multiplied by r(i) = M(i + 1) / M(i) = exp(-(2 (i - mu) + 1) / 2 sigma^2),
     and r by exp(-1 / sigma^2); both are exact exponentials every :data:`REANCHOR_KNOTS` knots:
-    two exp per that many knots where there was one per knot, within 2e-14 of
-    :func:`.operators.gaussian_bumps` (widths 0.2 to 200 knots, N_k = 1000).
+    two exp per that many knots where there was one per knot, within 6e-14 of
+    :func:`.operators.gaussian_bumps` (600 random centres and widths of 0.2 to 200 knots,
+    N_k 100 and 1000: at most 5.9e-14).
     """
     two_var = 2.0 * sigma * sigma
     step = math.exp(-2.0 / two_var)
