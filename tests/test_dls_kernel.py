@@ -134,8 +134,7 @@ def test_chained_ik_is_the_same_with_either_loop(pose):
 
 
 def test_the_same_bits_on_any_thread_count():
-    from cgaplan.cga.continuation import THREAD_ROWS
-    from cgaplan.objective.threads import set_threads
+    from cgaplan.objective.threads import THREADED_FROM, set_threads
 
     robot = puma560_full()
     rng = np.random.default_rng(3)
@@ -143,7 +142,7 @@ def test_the_same_bits_on_any_thread_count():
     points = np.column_stack([0.45 + 0.1 * t, -0.2 + 0.4 * t, 0.3 + 0.0 * t])
     prob = Problem("line", robot, points, (0, 1, 2), np.zeros((0, 3)), [],
                    orientation=OrientationTask("axis", axes=np.tile([0.0, 0.0, -1.0], (30, 1))))
-    starts = rng.uniform(prob.limits[:, 0], prob.limits[:, 1], (3 * THREAD_ROWS, 6))
+    starts = rng.uniform(prob.limits[:, 0], prob.limits[:, 1], (3 * THREADED_FROM, 6))
     before = set_threads(None)
     try:
         out = []
@@ -154,3 +153,40 @@ def test_the_same_bits_on_any_thread_count():
     finally:
         set_threads(before)
     assert out[0] == out[1] == out[2]
+
+
+@pytest.mark.parametrize("kind", ["position", "axis", "pose"])
+@pytest.mark.parametrize("m", [3, 6, 7])
+def test_the_compiled_projection_is_the_reference(kind, m):
+    """The redundancy stage's projection onto the task (:func:`cgaplan.planner.redundancy.project_to_task`)
+    compiled (:func:`cgaplan.model.dls_kernel.project_rows`) against its numpy reference, on random
+    arms (a joint frozen where one is spare), each row at its own knot, in the limits: equal to
+    rounding, and the compiled E(i) is the reference's own :func:`task_error` of its result."""
+    from cgaplan.planner.redundancy import project_to_task, task_error
+
+    rng = np.random.default_rng(7000 + 10 * m + len(kind))
+    robot = random_dh(rng, m, "standard")
+    task = (0, 1) if m == 3 and kind == "position" else (0, 1, 2)
+    prob = reachable_problem(robot, kind, task, rng, n_k=5)
+    q0 = rng.uniform(prob.limits[:, 0], prob.limits[:, 1], (150, m))
+    knots = rng.integers(0, prob.n_knots, len(q0))
+    free = np.ones(m, dtype=bool)
+    rows = len(task) + {"position": 0, "axis": 2, "pose": 3}[kind]
+    if m > rows:  # a spare joint: frozen, the others still reach the task
+        free[rng.integers(m)] = False
+    precision = 1e-10
+    for iterations in (0, 1, 4, 30):
+        q_ref, e_ref = project_to_task(prob, q0, knots, free, iterations, precision, kernel="numpy")
+        q_cmp, e_cmp = project_to_task(prob, q0, knots, free, iterations, precision, kernel="numba")
+        assert (q_cmp[:, ~free] == np.clip(q0, prob.limits[:, 0], prob.limits[:, 1])[:, ~free]).all()
+        assert ((q_cmp >= prob.limits[:, 0]) & (q_cmp <= prob.limits[:, 1])).all()
+        gap = np.abs(q_ref - q_cmp).max(axis=-1)
+        if iterations <= 1:
+            assert gap.max() < 1e-8 and np.abs(e_ref - e_cmp).max() < 1e-9
+        # as for chained IK: later steps may amplify a few ulps on a row that never reaches the task
+        both = (e_ref <= precision) & (e_cmp <= precision)
+        assert ((e_ref <= precision) != (e_cmp <= precision)).sum() <= 1
+        assert (gap[both] >= 1e-8).sum() <= max(1, 0.05 * both.sum())
+        assert np.allclose(e_cmp, task_error(prob, q_cmp, knots), rtol=1e-9, atol=1e-13)
+        if iterations == 30:
+            assert both.sum() >= 5  # the test means something: rows reach the task

@@ -34,11 +34,10 @@ from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
 from cgaplan.model.dls_kernel import FollowArrays, follow_rows
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import into_limits
-from cgaplan.objective.threads import run_chunks
+from cgaplan.objective.threads import run_rows
 
 FIRST_ITERATIONS = 60  # knot 0 starts anywhere in the limits
 NEXT_ITERATIONS = 8  # a later knot starts within a step of its solution
-THREAD_ROWS = 64  # the compiled loop splits its rows over the kernel threads from this many on
 BATCH_ROWS = 256  # joint vectors refined at once between the knots followed in turn (bounds the memory)
 STRIDE = 4  # knots followed in turn are this far apart; those between are refined all at once
 SEED_PRECISION_FRACTION = 1e-6  # what seeding asks: 1 um for a tolerance of 1 mm
@@ -106,15 +105,6 @@ def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_
     return q, err <= precision_m
 
 
-def _rows(kernel, n: int, *args) -> None:
-    """A compiled kernel over ``n`` independent rows: over the kernel threads, but a few rows in this
-    thread (they cost less than handing a chunk to another, tens of microseconds)."""
-    if n >= THREAD_ROWS:
-        run_chunks(kernel, n, *args)
-    else:
-        kernel(0, n, *args)
-
-
 @dataclass(frozen=True, eq=False)
 class Followed:
     """Joint paths followed along the task from their knot 0, one per start."""
@@ -172,7 +162,7 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
         arrays = FollowArrays(problem) if compiled is None else compiled
         path = np.empty((n, m, n_k))
         count = np.empty(n, dtype=np.int64)
-        _rows(follow_rows, n, np.ascontiguousarray(q_start, dtype=float), stride_knots(n_k, stride),
+        run_rows(follow_rows, n, np.ascontiguousarray(q_start, dtype=float), stride_knots(n_k, stride),
               float(max_joint_step_rad), int(first_iterations), int(next_iterations), float(precision_m),
               np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), DAMPING, arrays.task, path, count)
         return Followed(path, count)

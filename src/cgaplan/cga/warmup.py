@@ -50,6 +50,7 @@ from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch
 from cgaplan.cga.config import PlannerConfig
 from cgaplan.cga.continuation import follow
 from cgaplan.cga.offspring import make_breeder
+from cgaplan.model.dls_kernel import FollowArrays, project_rows
 from cgaplan.model.problem import Problem, is_redundant
 from cgaplan.objective.continuity import jump_counts_fused, least_travel_costs_fused, steps_within_fused
 from cgaplan.objective.kernel import FastEvaluator, shape_clearance_compiled
@@ -318,7 +319,7 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
 
 def worker_share(problem: Problem, config: PlannerConfig) -> None:
     """Chained IK's first calls and the jump count's (where the run follows the task), the
-    breeding's (where :func:`breeding_in_worker`) and the extension's: functions disjoint from
+    redundancy stage's projection's (on a redundant task), the breeding's (where :func:`breeding_in_worker`) and the extension's: functions disjoint from
     :func:`main_share`'s, so that the two processes never write the same function's cache index."""
     if follows_task(problem, config):
         pop = _population(problem)
@@ -326,6 +327,13 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
         follow(problem, pop[:1, :, 0], problem.max_joint_step, first_iterations=1, next_iterations=1)
         if config.kernel == "numba":
             jump_counts_fused(np.ascontiguousarray(pop[:1]), problem.max_joint_step)
+        if config.redundancy.use_spare_joints and is_redundant(problem):
+            # the redundancy stage's projection (planner/redundancy.py's project_to_task calls it with
+            # these types): chained IK's helpers, so compiled beside it
+            q, lim = np.ascontiguousarray(pop[:1, :, 0]), problem.limits
+            project_rows(0, 1, q, np.zeros(1, dtype=np.int64), np.zeros(problem.n_joints, dtype=np.bool_), 1, 1e-10,
+                         (1e-2, 1e-9, 1e3), np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]),
+                         FollowArrays(problem).task, np.empty_like(q), np.empty(1))
     if breeding_in_worker(problem, config):
         _breeding(problem, config)
     if config.operators.extend_rate > 0:

@@ -36,7 +36,7 @@ from numba import njit
 from cgaplan.model.problem import Problem
 from cgaplan.model.task import normal_basis
 
-__all__ = ["FollowArrays", "follow_rows"]
+__all__ = ["FollowArrays", "follow_rows", "project_rows"]
 
 _JIT: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
 _SMALL_ANGLE_RAD = 1e-4  # as cgaplan.model.task.rotation_vector: t / sin(t) by its series below it
@@ -440,6 +440,105 @@ def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, nex
         for i in range(max(n_on, 1), n_k):
             for k in range(m):
                 path[row, k, i] = path[row, k, keep]
+
+
+@njit(**_JIT)
+def _row_dot(g, d, i, j):
+    """Entry (i, j) of R R_d^T: row i of the tool rotation ``g`` with row j of ``d``."""
+    return g[i, 0] * d[j, 0] + g[i, 1] * d[j, 1] + g[i, 2] * d[j, 2]
+
+
+@njit(**_JIT)
+def _task_error(g, knot, n_pos, r, rotations, axes, scale):
+    """E(i) of the tool frame ``g`` at ``knot``, its position residual in ``r[:n_pos]``: eq. 13's L1
+    deviation plus ``scale`` times the orientation's angle error where the task tracks one, as
+    :func:`cgaplan.planner.redundancy.task_error` (:func:`cgaplan.model.task.rotation_angle`,
+    :func:`cgaplan.model.task.angle_between_axes`: atan2 of the sine and cosine parts)."""
+    e = 0.0
+    for i in range(n_pos):
+        e += abs(r[i])
+    if rotations is not None:  # M = R R_d^T: the same angle as R_d^T R
+        d = rotations[knot]
+        tr = 0.0
+        for i in range(3):
+            tr += g[i, 0] * d[i, 0] + g[i, 1] * d[i, 1] + g[i, 2] * d[i, 2]
+        sx = 0.5 * (_row_dot(g, d, 2, 1) - _row_dot(g, d, 1, 2))
+        sy = 0.5 * (_row_dot(g, d, 0, 2) - _row_dot(g, d, 2, 0))
+        sz = 0.5 * (_row_dot(g, d, 1, 0) - _row_dot(g, d, 0, 1))
+        e += scale * math.atan2(math.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
+    elif axes is not None:
+        a0, a1, a2 = axes[knot, 0], axes[knot, 1], axes[knot, 2]
+        z0, z1, z2 = g[0, 2], g[1, 2], g[2, 2]
+        c0 = z1 * a2 - z2 * a1
+        c1 = z2 * a0 - z0 * a2
+        c2 = z0 * a1 - z1 * a0
+        e += scale * math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), z0 * a0 + z1 * a1 + z2 * a2)
+    return e
+
+
+@njit(**_JIT)
+def project_rows(lo_row, hi_row, q, knots, frozen, iterations, precision, damping, lim_lo, lim_hi, task,
+                 out_q, out_err):
+    """Rows ``lo_row .. hi_row - 1`` of ``q`` (K, M) taken onto the task, each at its knot ``knots``,
+    into ``out_q`` and their E(i) into ``out_err``: :func:`cgaplan.planner.redundancy.project_to_task`'s
+    loop (its numpy reference) for one row at a time.
+
+    Damped least-squares steps on the task's rows with the ``frozen`` joints left out, clipped to
+    the limits, each kept only where it lowers E(i), lambda down after a kept step and up after a
+    refused one, until E(i) is at most ``precision`` or the ``iterations`` are spent.  ``damping``
+    is (start, floor, ceiling), ``task`` :attr:`FollowArrays.task`."""
+    consts, offsets, tool_end, task_idx, desired, rotations, axes, basis, scale = task
+    damping_start, damping_lo, damping_hi = damping
+    pose = rotations is not None
+    m = q.shape[1]
+    n_pos = task_idx.shape[0]
+    n_d = n_pos + (3 if pose else (2 if axes is not None else 0))
+    g = np.empty((3, 4))
+    z = np.empty((m, 3))
+    o = np.empty((m, 3))
+    r = np.empty(n_d)
+    r_t = np.empty(n_d)
+    phi = np.empty(3)
+    jac = np.empty((n_d, m))
+    a = np.empty((n_d, n_d))
+    y = np.empty(n_d)
+    dq = np.empty(m)
+    x = np.empty(m)
+    trial = np.empty(m)
+    for row in range(lo_row, hi_row):
+        knot = knots[row]
+        for k in range(m):
+            x[k] = min(max(q[row, k], lim_lo[k]), lim_hi[k])
+        _tool_frame(x, consts, offsets, tool_end, g, z, o)
+        _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r, phi)
+        err = _task_error(g, knot, n_pos, r, rotations, axes, scale)
+        _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
+        lam = damping_start
+        for _ in range(iterations):
+            if not err > precision:
+                break
+            _damped_step(jac, r, lam, frozen, a, y, dq)
+            if dq[0] != dq[0]:  # a singular system: the reference's NaN trial, never kept
+                lam = min(max(lam * 10.0, damping_lo), damping_hi)
+                continue
+            for k in range(m):
+                trial[k] = min(max(x[k] + dq[k], lim_lo[k]), lim_hi[k])
+            _tool_frame(trial, consts, offsets, tool_end, g, z, o)
+            _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r_t, phi)
+            err_t = _task_error(g, knot, n_pos, r_t, rotations, axes, scale)
+            if err_t < err:
+                for k in range(m):
+                    x[k] = trial[k]
+                for d in range(n_d):
+                    r[d] = r_t[d]
+                err = err_t
+                _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
+                lam = min(max(lam * 0.3, damping_lo), damping_hi)
+            else:
+                lam = min(max(lam * 10.0, damping_lo), damping_hi)
+        for k in range(m):
+            out_q[row, k] = x[k]
+        out_err[row] = err
 
 
 class FollowArrays:

@@ -89,3 +89,15 @@ def run_chunks(kernel: Callable[..., Any], n_items: int, *args: Any) -> None:
     finally:
         for f in futures:
             f.result()
+
+
+THREADED_FROM = 64  # :func:`run_rows` splits its rows over the kernel threads from this many on
+
+
+def run_rows(kernel: Callable[..., Any], n_rows: int, *args: Any) -> None:
+    """:func:`run_chunks` for a kernel of independent rows, but fewer than :data:`THREADED_FROM`
+    rows in this thread alone: they cost less than handing a chunk to another (tens of microseconds)."""
+    if n_rows >= THREADED_FROM:
+        run_chunks(kernel, n_rows, *args)
+    else:
+        kernel(0, n_rows, *args)

@@ -42,6 +42,7 @@ from cgaplan.cga.config import IslandsConfig, RedundancyConfig
 from cgaplan.cga.continuation import follow
 from cgaplan.cga.operators import curve_distance, distinct
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian, tool_residual_and_jacobian
+from cgaplan.model.dls_kernel import FollowArrays, project_rows
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
@@ -49,6 +50,7 @@ from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_
 # one definition each, at the objective's layer (records.py reports the travel): re-exported for plan.py and tests
 from cgaplan.objective.continuity import joint_travel, roughness  # noqa: F401
 from cgaplan.objective.kernel import FastEvaluator
+from cgaplan.objective.threads import run_rows
 from cgaplan.planner.timing import arc_length_m, keeps_limits, limit_use_rule
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
@@ -56,6 +58,7 @@ _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one d
 SELECTABLE = ("safest", "smoothest", "within-limits")
 # seeds as close as the CGA's niches are one branch's same path: walking both would only double the cost
 WALK_DISTINCT_RAD = IslandsConfig().niche_radius
+PROJECTION_DAMPING = (1e-2, 1e-9, 1e3)  # Levenberg–Marquardt lambda of a projection: start, floor, ceiling
 
 
 def task_error(problem: Problem, q_rad: np.ndarray, knots: np.ndarray) -> np.ndarray:
@@ -125,21 +128,37 @@ def align_bases(basis: np.ndarray) -> np.ndarray:
 
 
 def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free: np.ndarray,
-                    iterations: int = 25, precision_m: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+                    iterations: int = 25, precision_m: float = 1e-10, kernel: str = "numba",
+                    compiled: FollowArrays | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Damped least squares (as the polish does) taking configurations ``(K, M)`` onto the task at ``knots`` (K,),
     until each E(i) is at most ``precision_m`` or the ``iterations`` are spent.
 
     Frozen joints do not move; steps are clipped to the limits.  Returns the
     configurations and their E(i) (:func:`task_error`).
+
+    ``kernel``: ``"numpy"``, this numpy reference; ``"numba"``, its compiled twin
+    (:func:`cgaplan.model.dls_kernel.project_rows`, equal to rounding), one row at a time over
+    the kernel threads, on the problem's arrays ``compiled`` (built here if not given): the
+    stage projects thousands of configurations a few at a time, where numpy's overhead on
+    each small product was most of its time.
     """
     knots = np.asarray(knots)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
+    if kernel == "numba":
+        arrays = FollowArrays(problem) if compiled is None else compiled
+        q_in = np.ascontiguousarray(q_rad, dtype=float)
+        out_q, out_err = np.empty_like(q_in), np.empty(len(q_in))
+        run_rows(project_rows, len(q_in), q_in, np.ascontiguousarray(knots, dtype=np.int64),
+             np.ascontiguousarray(~np.asarray(free, dtype=bool)), int(iterations), float(precision_m),
+             PROJECTION_DAMPING, np.ascontiguousarray(lo), np.ascontiguousarray(hi), arrays.task, out_q, out_err)
+        return out_q, out_err
     q = np.clip(np.array(q_rad, dtype=float), lo, hi)
     # one FK call an iteration: a trial's frames give its E(i) and, if it is kept, the next step's
     # residual and Jacobian (a refused trial leaves the row's as they were)
     tool, r, jac = tool_residual_and_jacobian(problem, q, knots)
     err = task_error_of(problem, tool, knots)
-    lam = np.full(len(q), 1e-2)
+    start, floor, ceiling = PROJECTION_DAMPING
+    lam = np.full(len(q), start)
     for _ in range(iterations):
         active = np.flatnonzero(err > precision_m)
         if not active.size:
@@ -150,7 +169,7 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
         better = new_err < err[active]
         kept = active[better]
         q[kept], r[kept], jac[kept], err[kept] = trial[better], r_t[better], jac_t[better], new_err[better]
-        lam[active] = np.clip(np.where(better, lam[active] * 0.3, lam[active] * 10.0), 1e-9, 1e3)
+        lam[active] = np.clip(np.where(better, lam[active] * 0.3, lam[active] * 10.0), floor, ceiling)
     return q, err
 
 
