@@ -190,3 +190,28 @@ def test_the_compiled_projection_is_the_reference(kind, m):
         assert np.allclose(e_cmp, task_error(prob, q_cmp, knots), rtol=1e-9, atol=1e-13)
         if iterations == 30:
             assert both.sum() >= 5  # the test means something: rows reach the task
+
+
+@pytest.mark.parametrize("kind", ["position", "axis", "pose"])
+def test_the_compiled_polish_is_the_reference(kind):
+    """:func:`cgaplan.planner.polish.polish_path` on the compiled loop against its numpy reference (the
+    Jacobian by central differences there, analytic here), from a millimetre off a reachable path of a
+    seven-joint arm: the same knots, to a nanoradian, after as many steps, each on the task."""
+    from cgaplan.planner.polish import polish_path, task_residual
+
+    rng = np.random.default_rng(90 + len(kind))
+    robot = random_dh(rng, 7, "standard")
+    s = np.linspace(0.0, 1.0, 12)[:, None]
+    curve = rng.uniform(-1, 1, (1, 7)) + s * rng.uniform(-0.5, 0.5, (1, 7))
+    frames = tool_frame(robot, curve)
+    orientation = {"position": OrientationTask(), "axis": OrientationTask("axis", axes=frames[:, :3, 2]),
+                   "pose": OrientationTask("pose", rotations=frames[:, :3, :3])}[kind]
+    prob = Problem("p", robot, frames[:, :3, 3], (0, 1, 2), np.zeros((0, 3)), [], orientation=orientation)
+    off = np.clip(curve + rng.uniform(-1e-3, 1e-3, curve.shape), prob.limits[:, 0], prob.limits[:, 1])
+    ref = polish_path(prob, off, kernel="numpy")
+    cmp = polish_path(prob, off, kernel="numba")
+    assert cmp.iterations == ref.iterations and 1 <= ref.iterations < 60
+    np.testing.assert_allclose(cmp.joint_path_rad, ref.joint_path_rad, rtol=0, atol=1e-9)
+    assert cmp.max_change_rad == pytest.approx(ref.max_change_rad, abs=1e-9)
+    _, err = task_residual(prob, cmp.joint_path_rad, np.arange(prob.n_knots))
+    assert err.max() <= 1e-9

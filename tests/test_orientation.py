@@ -217,8 +217,9 @@ def reachable_pose_path(robot, n_knots=30):
     return q, tool_frame(robot, q)
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
 @pytest.mark.parametrize("kind", ["pose", "axis"])
-def test_polish_reaches_the_pose_path_from_the_analytic_ik(rtb, kind):
+def test_polish_reaches_the_pose_path_from_the_analytic_ik(rtb, kind, kernel):
     robot = puma560_full()
     q_path, poses = reachable_pose_path(robot)
     # the branch the CGA would have found: the IK's branch through the path's first knot
@@ -231,7 +232,7 @@ def test_polish_reaches_the_pose_path_from_the_analytic_ik(rtb, kind):
     prob = Problem("pose-path", robot, poses[:, :3, 3], (0, 1, 2), np.zeros((0, 3)), [], orientation=task)
     before = evaluate(prob, start.T[None])
     assert before.max_orientation_error[0] > 1e-4 and before.max_deviation[0] > 1e-4
-    out = polish_path(prob, start)
+    out = polish_path(prob, start, kernel=kernel)
     reached = tool_frame(robot, out.joint_path_rad)
     assert np.abs(reached[:, :3, 3] - poses[:, :3, 3]).sum(axis=1).max() <= 1e-9
     angle = (rotation_angle(rotations, reached[:, :3, :3]) if kind == "pose"

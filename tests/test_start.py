@@ -91,12 +91,13 @@ def test_islands_with_a_start_spread_over_the_final_pose_only(puma):
     assert np.all(out[:, :, -1].std(axis=0) > 0.05)  # ANCHOR_SPREAD of each joint's range
 
 
-def test_polish_leaves_knot_0_at_the_start(puma):
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_polish_leaves_knot_0_at_the_start(puma, kernel):
     problem, branches = puma
     branch = next(iter(branches.values()))
     off = branch + 1e-3  # about a millimetre off the path at every knot, knot 0 included
-    free = polish_path(problem, off).joint_path_rad
-    held = polish_path(dataclasses.replace(problem, start=tuple(off[0])), off).joint_path_rad
+    free = polish_path(problem, off, kernel=kernel).joint_path_rad
+    held = polish_path(dataclasses.replace(problem, start=tuple(off[0])), off, kernel=kernel).joint_path_rad
     np.testing.assert_allclose(free, branch, rtol=0, atol=1e-6)  # every knot back on the path
     assert np.array_equal(held[0], off[0])
     np.testing.assert_allclose(held[1:], branch[1:], rtol=0, atol=1e-6)

@@ -128,7 +128,9 @@ def knot_gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Commanded angles, not wrapped ones: theta and theta + 2 pi are the same pose
     but not the same motion (see :mod:`cgaplan.objective.continuity`).
     """
-    return np.abs(np.subtract(a, b)).max(axis=-2)
+    gap = np.subtract(a, b)
+    np.abs(gap, out=gap)  # in place: a second temporary of the curves' size costs more than the maths
+    return gap.max(axis=-2)
 
 
 def knotwise_weights(dev_a: np.ndarray, dev_b: np.ndarray, near: np.ndarray) -> np.ndarray:

@@ -274,6 +274,13 @@ def follows_task(problem: Problem, config: PlannerConfig) -> bool:
     return seeded or (config.redundancy.use_spare_joints and is_redundant(problem))
 
 
+def compiles_projection(problem: Problem, config: PlannerConfig) -> bool:
+    """Whether the run compiles the projection onto the task (:func:`cgaplan.model.dls_kernel.project_rows`):
+    where the redundancy stage runs, which projects thousands of configurations with it (whatever
+    the kernel); a run of the numba kernel then polishes with it too."""
+    return config.redundancy.use_spare_joints and is_redundant(problem)
+
+
 def breeding_in_worker(problem: Problem, config: PlannerConfig) -> bool:
     """Whether the worker compiles the breeding: where the run does not follow the task, or where
     the world holds shapes other than spheres (their distances compile with the evaluation, in
@@ -327,13 +334,13 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
         follow(problem, pop[:1, :, 0], problem.max_joint_step, first_iterations=1, next_iterations=1)
         if config.kernel == "numba":
             jump_counts_fused(np.ascontiguousarray(pop[:1]), problem.max_joint_step)
-        if config.redundancy.use_spare_joints and is_redundant(problem):
-            # the redundancy stage's projection (planner/redundancy.py's project_to_task calls it with
-            # these types): chained IK's helpers, so compiled beside it
+        if compiles_projection(problem, config):
+            # the redundancy stage's projection and the polish (planner/polish.py's projected calls it
+            # with these types): chained IK's helpers, so compiled beside it
             q, lim = np.ascontiguousarray(pop[:1, :, 0]), problem.limits
             project_rows(0, 1, q, np.zeros(1, dtype=np.int64), np.zeros(problem.n_joints, dtype=np.bool_), 1, 1e-10,
                          (1e-2, 1e-9, 1e3), np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]),
-                         FollowArrays(problem).task, np.empty_like(q), np.empty(1))
+                         FollowArrays(problem).task, np.empty_like(q), np.empty(1), np.empty(1, dtype=np.int64))
     if breeding_in_worker(problem, config):
         _breeding(problem, config)
     if config.operators.extend_rate > 0:

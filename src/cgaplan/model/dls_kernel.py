@@ -478,10 +478,11 @@ def _task_error(g, knot, n_pos, r, rotations, axes, scale):
 
 @njit(**_JIT)
 def project_rows(lo_row, hi_row, q, knots, frozen, iterations, precision, damping, lim_lo, lim_hi, task,
-                 out_q, out_err):
+                 out_q, out_err, out_tries):
     """Rows ``lo_row .. hi_row - 1`` of ``q`` (K, M) taken onto the task, each at its knot ``knots``,
-    into ``out_q`` and their E(i) into ``out_err``: :func:`cgaplan.planner.redundancy.project_to_task`'s
-    loop (its numpy reference) for one row at a time.
+    into ``out_q``, their E(i) into ``out_err`` and the steps each tried into ``out_tries``:
+    :func:`cgaplan.planner.redundancy.project_to_task`'s loop (its numpy reference), and the
+    polish's (:func:`cgaplan.planner.polish.polish_path`), for one row at a time.
 
     Damped least-squares steps on the task's rows with the ``frozen`` joints left out, clipped to
     the limits, each kept only where it lowers E(i), lambda down after a kept step and up after a
@@ -514,9 +515,11 @@ def project_rows(lo_row, hi_row, q, knots, frozen, iterations, precision, dampin
         err = _task_error(g, knot, n_pos, r, rotations, axes, scale)
         _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
         lam = damping_start
+        tries = 0
         for _ in range(iterations):
             if not err > precision:
                 break
+            tries += 1
             _damped_step(jac, r, lam, frozen, a, y, dq)
             if dq[0] != dq[0]:  # a singular system: the reference's NaN trial, never kept
                 lam = min(max(lam * 10.0, damping_lo), damping_hi)
@@ -539,6 +542,7 @@ def project_rows(lo_row, hi_row, q, knots, frozen, iterations, precision, dampin
         for k in range(m):
             out_q[row, k] = x[k]
         out_err[row] = err
+        out_tries[row] = tries
 
 
 class FollowArrays:

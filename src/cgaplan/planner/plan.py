@@ -21,7 +21,7 @@ from cgaplan.cga.config import RedundancyConfig
 from cgaplan.cga.engine import History as EngineHistory
 from cgaplan.cga.operators import distinct
 from cgaplan.cga.state import within_tolerance
-from cgaplan.cga.warmup import CompileNotice, warm_up
+from cgaplan.cga.warmup import CompileNotice, compiles_projection, warm_up
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
 from cgaplan.planner.redundancy import SELECTABLE, clearance_slack, is_redundant, joint_travel, redundancy_front, roughness
@@ -41,7 +41,8 @@ def assess(problem: Problem, joint_path_rad: np.ndarray, found_generation: int =
 def try_polish(problem: Problem, sol: Solution, config: PlannerConfig) -> Solution:
     """Polish one solution; keep the result only if it stays on its branch and as safe."""
     t0 = time.perf_counter()
-    out = polish_path(problem, sol.joint_path_rad)
+    out = polish_path(problem, sol.joint_path_rad,
+                      kernel="numba" if config.kernel == "numba" and compiles_projection(problem, config) else "numpy")
     # a path every knot of which meets the polish's target already (a continuation seed's) is
     # returned as it came: its criteria are the ones it has
     unchanged = out.iterations == 0 and np.array_equal(out.joint_path_rad, sol.joint_path_rad)

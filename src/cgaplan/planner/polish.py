@@ -19,8 +19,12 @@ import numpy as np
 
 from cgaplan.model.kinematics import end_effector, jacobian_position, tool_frame
 from cgaplan.model.dls import damped_least_squares, orientation_residual
+from cgaplan.model.dls_kernel import FollowArrays, project_rows
 from cgaplan.model.problem import Problem
 from cgaplan.objective.reference import knot_deviation, orientation_error
+from cgaplan.objective.threads import run_rows
+
+POLISH_DAMPING = (1e-3, 1e-9, 1e3)  # Levenberg–Marquardt lambda: start, floor, ceiling
 
 
 @dataclass(frozen=True)
@@ -61,12 +65,38 @@ def orientation_jacobian(problem: Problem, q: np.ndarray, knots: np.ndarray, ste
     return problem.orientation_scale_m_per_rad * np.stack(cols, axis=-1)
 
 
+def projected(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, frozen: np.ndarray, iterations: int,
+              precision_m: float, damping: tuple[float, float, float],
+              compiled: FollowArrays | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Configurations ``(K, M)`` taken onto the task, each at its knot ``knots`` (K,), by the compiled
+    Levenberg–Marquardt loop (:func:`cgaplan.model.dls_kernel.project_rows`) over the kernel threads,
+    the ``frozen`` joints (M,) left where they are: ``(q, E(i), steps tried)``, each row's.
+
+    ``compiled``: the problem's arrays in the kernel's layout (built here if not given)."""
+    arrays = FollowArrays(problem) if compiled is None else compiled
+    q_in = np.ascontiguousarray(q_rad, dtype=float)
+    lo, hi = problem.limits[:, 0], problem.limits[:, 1]
+    out_q, out_err, out_tries = np.empty_like(q_in), np.empty(len(q_in)), np.empty(len(q_in), dtype=np.int64)
+    run_rows(project_rows, len(q_in), q_in, np.ascontiguousarray(knots, dtype=np.int64),
+             np.ascontiguousarray(frozen, dtype=np.bool_), int(iterations), float(precision_m),
+             tuple(float(d) for d in damping), np.ascontiguousarray(lo), np.ascontiguousarray(hi), arrays.task,
+             out_q, out_err, out_tries)
+    return out_q, out_err, out_tries
+
+
 def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e-9,
-                max_iterations: int = 60) -> PolishOutcome:
+                max_iterations: int = 60, kernel: str = "numpy") -> PolishOutcome:
     """Refine a joint path ``(N_k, M)`` knot by knot until every E(i) <= ``target`` (metres).
 
     E(i) includes the orientation term where the task tracks it, so with the default
     target the angle errors fall below ``target / orientation_scale_m_per_rad`` too.
+
+    ``kernel``: ``"numpy"``, this reference (the Jacobian by central differences of FK);
+    ``"numba"``, the compiled loop of :func:`projected` on the analytic Jacobian, the same
+    steps knot by knot (its result agrees to the precision, not to the bit), on a path within
+    its limits.  The caller picks it where the run compiles that loop anyway
+    (:func:`cgaplan.cga.warmup.compiles_projection`); a numpy polish takes a millisecond on a
+    path tracked without a free spin, tens where the orientation's Jacobian is differenced.
     """
     robot = problem.robot
     task = list(problem.task)
@@ -74,8 +104,19 @@ def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e
     q0 = np.array(joint_path_rad, dtype=float, order="C")
     q = q0.copy()
     knots = np.arange(len(q))
+    if kernel == "numba":
+        # the robot stands at the start: knot 0 is not ours to move
+        rows = knots[1:] if problem.start is not None else knots
+        it = 0
+        if rows.size:
+            q[rows], _, tries = projected(problem, q0[rows], rows, np.zeros(problem.n_joints, dtype=bool),
+                                          max_iterations, target, POLISH_DAMPING)
+            it = int(tries.max())
+        return PolishOutcome(joint_path_rad=q, iterations=it,
+                             max_change_rad=float(np.abs(q - q0).max()) if q.size else 0.0)
     _, err = task_residual(problem, q, knots)
-    lam = np.full(len(q), 1e-3)
+    start, floor, ceiling = POLISH_DAMPING
+    lam = np.full(len(q), start)
     it = 0
     for it in range(1, max_iterations + 1):
         active = err > target
@@ -96,6 +137,6 @@ def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e
         err[idx[better]] = new_err[better]
         # Levenberg–Marquardt: trust more after a success, less after a failure
         lam[idx] = np.where(better, lam[idx] * 0.3, lam[idx] * 10.0)
-        lam = np.clip(lam, 1e-9, 1e3)
+        lam = np.clip(lam, floor, ceiling)
     change = float(np.abs(q - q0).max()) if q.size else 0.0
     return PolishOutcome(joint_path_rad=q, iterations=it, max_change_rad=change)

@@ -42,7 +42,7 @@ from cgaplan.cga.config import IslandsConfig, RedundancyConfig
 from cgaplan.cga.continuation import follow
 from cgaplan.cga.operators import curve_distance, distinct
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian, tool_residual_and_jacobian
-from cgaplan.model.dls_kernel import FollowArrays, project_rows
+from cgaplan.model.dls_kernel import FollowArrays
 from cgaplan.model.kinematics import tool_frame
 from cgaplan.model.problem import Problem, is_redundant, task_dof  # noqa: F401  (re-exported: plan.py and tests ask here)
 from cgaplan.objective import reference
@@ -50,7 +50,7 @@ from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_
 # one definition each, at the objective's layer (records.py reports the travel): re-exported for plan.py and tests
 from cgaplan.objective.continuity import joint_travel, roughness  # noqa: F401
 from cgaplan.objective.kernel import FastEvaluator
-from cgaplan.objective.threads import run_rows
+from cgaplan.planner.polish import projected
 from cgaplan.planner.timing import arc_length_m, keeps_limits, limit_use_rule
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
@@ -145,13 +145,9 @@ def project_to_task(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, free
     knots = np.asarray(knots)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     if kernel == "numba":
-        arrays = FollowArrays(problem) if compiled is None else compiled
-        q_in = np.ascontiguousarray(q_rad, dtype=float)
-        out_q, out_err = np.empty_like(q_in), np.empty(len(q_in))
-        run_rows(project_rows, len(q_in), q_in, np.ascontiguousarray(knots, dtype=np.int64),
-             np.ascontiguousarray(~np.asarray(free, dtype=bool)), int(iterations), float(precision_m),
-             PROJECTION_DAMPING, np.ascontiguousarray(lo), np.ascontiguousarray(hi), arrays.task, out_q, out_err)
-        return out_q, out_err
+        q, err, _ = projected(problem, q_rad, knots, ~np.asarray(free, dtype=bool), iterations, precision_m,
+                              PROJECTION_DAMPING, compiled)
+        return q, err
     q = np.clip(np.array(q_rad, dtype=float), lo, hi)
     # one FK call an iteration: a trial's frames give its E(i) and, if it is kept, the next step's
     # residual and Jacobian (a refused trial leaves the row's as they were)
