@@ -206,7 +206,7 @@ def _extend(kids, err, picks, err_rows, u, good_ratio):
                 i -= 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True)
 def _blend(w, a, b, second):
     """Eq. 22 (child L) or eq. 23 (child L + 1) at one knot."""
     if second:
@@ -214,7 +214,7 @@ def _blend(w, a, b, second):
     return w * a + (1.0 - w) * b
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True)
 def _extent(curve):
     """(min, max) of one joint curve."""
     lo = curve[0]
@@ -232,7 +232,7 @@ def _extent(curve):
 REANCHOR_KNOTS = 8
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _tanh_weights(mu, sigma, w, h):
     """Eq. 24 into row ``h`` of ``w``: 0.5 (1 + tanh(z)) = 1 / (1 + exp(-2 z)), z = (i - mu) / sigma.
 
@@ -262,7 +262,7 @@ def _tanh_weights(mu, sigma, w, h):
             w[h, i] = 1.0 / (1.0 + e)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _gaussian_bump(mu, sigma, i0, i1, bump):
     """Eq. 26 on knots ``i0 .. i1 - 1`` into ``bump``: M(i) = exp(-(i - mu)^2 / 2 sigma^2).
 
@@ -347,7 +347,7 @@ def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, pa
             _mutate_repair(x, c, ib if second else ia, err, draws, params, lo, hi, rng_h, cdf, bump)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _mutate_repair(x, c, first, err, draws, params, lo, hi, rng_h, cdf, bump):
     """Eq. 25-26 on child ``c`` (``x``, in place; ``first`` its first parent), then the repair."""
     u_centre, jitter, u_sigma, u_mag = draws.u_centre, draws.jitter, draws.u_sigma, draws.u_mag
