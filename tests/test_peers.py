@@ -14,6 +14,7 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -358,6 +359,37 @@ def test_bench_peer_task_table():
     assert "no whole-process columns" in lines[-6] and lines[-4].startswith("| case | task |")
     # without the second table the section is as it was
     assert bench.markdown_peers({"rows": []})[-1].startswith("|---|")
+    # a redundant row with the clearance peer adds its table
+    clear = {**row, "drake_clearance_s": 1.12, "drake_clearance_probes": [[0.01, 0.0186], [0.0371, None]],
+             "drake_clearance_success": True, "drake_clearance_dmin_all_m": 0.05806, "clearance_peer_ratio": 0.82 / 1.12}
+    lines = bench.markdown_peers({"rows": [], "task_rows": [pose, clear]})
+    assert lines[-1] == "| planar 3R, x-y | 0.820 | 57.7 / 58.1 / 58.1 | 1.12 | 2 | 58.1 | 0.73x | 58.1 |"
+    assert lines[-3].startswith("| case | cgaplan in-process s |") and "bisection" in lines[-5]
+
+
+def test_clearance_peer_bisects_to_the_largest_bound_that_plans(monkeypatch):
+    # the bisection alone, Drake replaced by a planner that succeeds up to a bound of 57.3 mm, its
+    # safest path 0.2 mm above the bound asked (the plain plan: 18.6 mm)
+    from cgaplan.apps.peers import drake_ik
+
+    calls = []
+
+    def fake_plan(model, problem, t0, box_m, same_branch_rad, angle_bound_rad, bound):
+        calls.append(bound)
+        ok = bound is None or bound <= 0.0573
+        got = 0.0186 if bound is None else bound + 2e-4
+        crit = SimpleNamespace(dmin_all_m=got)
+        return drake_ik.DrakeResult(ok, 0.0, 1, 1, np.zeros((2, 3)) if ok else None, crit if ok else None)
+
+    monkeypatch.setattr(drake_ik, "build_model", lambda problem: None)
+    monkeypatch.setattr(drake_ik, "_plan", fake_plan)
+    problem = bench._case(bench.PLANAR_3R_CASE)
+    out = drake_ik.plan_drake_clearance(problem)
+    assert calls[0] is None and calls[1] == pytest.approx(2 * 0.0186)  # the plain plan, then doubling
+    assert 0.0573 - drake_ik.CLEARANCE_RESOLUTION_M <= out.best.criteria.dmin_all_m - 2e-4 <= 0.0573
+    assert [b for b, _ in out.probes][1:] == calls[1:] and out.probes[0] == (problem.safety_distance, 0.0186)
+    assert all((got is None) == (b > 0.0573) for b, got in out.probes[1:])
+    assert len(out.probes) < 12
 
 
 def test_bench_built_cases_are_the_redundancy_benchmarks_layouts():
@@ -385,4 +417,10 @@ def test_bench_peer_tasks_runs_drake_and_cgaplan_on_a_redundant_case():
     assert row["clearance_gap_m"] == [d - row["drake_dmin_all_m"] for d in row["cgaplan_dmin_all_m"]]
     assert max(row["cgaplan_dmin_all_m"]) <= row["oracle_dmin_all_m"] + 1e-3
     assert row["in_process_ratio"] == row["cgaplan_s"] / row["drake_s"]
-    assert bench.markdown_peer_tasks([row])[-1].startswith("| planar 3R, x-y (`3r-line-2-spheres`) | position, redundant |")
+    # Drake raising its bound gets clearer than its plain plan, never above the optimum (to its grid)
+    assert row["drake_clearance_success"] and row["drake_clearance_dmin_all_m"] >= row["drake_dmin_all_m"]
+    assert row["drake_clearance_dmin_all_m"] <= row["oracle_dmin_all_m"] + 1e-3
+    assert row["clearance_peer_ratio"] == row["cgaplan_s"] / row["drake_clearance_s"]
+    lines = bench.markdown_peer_tasks([row])
+    assert any(line.startswith("| planar 3R, x-y (`3r-line-2-spheres`) | position, redundant |") for line in lines)
+    assert lines[-1].startswith("| planar 3R, x-y | ")

@@ -625,6 +625,20 @@ def _peer_row(name: str, problem, config) -> tuple[dict, list, Any]:
     return row, ours, drake
 
 
+def _clearance_peer(problem, cgaplan_s: float) -> dict:
+    """A redundant case's clearance peer, once (SNOPT is deterministic): Drake's IK with its
+    minimum-distance bound raised by bisection (:func:`cgaplan.apps.peers.drake_ik.plan_drake_clearance`),
+    the ``drake_clearance_`` fields, and cgaplan's in-process median over its time."""
+    from cgaplan.apps.peers.drake_ik import plan_drake_clearance
+
+    peer = plan_drake_clearance(problem)
+    c = peer.best.criteria
+    return {"drake_clearance_s": peer.wall_time_s, "drake_clearance_probes": [list(p) for p in peer.probes],
+            "drake_clearance_success": peer.best.success,
+            "drake_clearance_dmin_all_m": None if c is None else c.dmin_all_m,
+            "clearance_peer_ratio": cgaplan_s / peer.wall_time_s}
+
+
 def bench_peer_tasks(cases=PEER_TASK_CASES) -> list[dict]:
     """(g)'s second table: the orientation and redundancy cases, in-process only (they are built
     here, not scenarios a ``cgaplan solve`` or ``drake_process`` process can load by name).
@@ -634,7 +648,7 @@ def bench_peer_tasks(cases=PEER_TASK_CASES) -> list[dict]:
     are compiled outside its timer anyway).  Per row also the task kind, whether it is
     redundant, the orientation errors, the clearance gap (each seed's selected D_minAll
     minus Drake's) and, for a redundant case, the exhaustive optimum
-    (:func:`exhaustive_optimum`).
+    (:func:`exhaustive_optimum`) and the clearance peer (:func:`_clearance_peer`).
     """
     from cgaplan.cga import make_config
     from cgaplan.planner.plan import solve
@@ -657,6 +671,7 @@ def bench_peer_tasks(cases=PEER_TASK_CASES) -> list[dict]:
             row["clearance_gap_m"] = [d - row["drake_dmin_all_m"] for d in row["cgaplan_dmin_all_m"]]
         if row["redundant"]:
             row.update(exhaustive_optimum(problem))
+            row.update(_clearance_peer(problem, row["cgaplan_s"]))
         rows.append(row)
     return rows
 
@@ -912,6 +927,23 @@ def markdown_peer_tasks(rows: list[dict]) -> list[str]:
             f"{_f(None if peer is None else peer * 1e3, '{:.1f}')} | "
             f"{'-' if gap is None else ' / '.join(f'{g * 1e3:+.1f}' for g in gap)} | "
             f"{_f(None if optimum is None else optimum * 1e3, '{:.1f}')} |")
+    clear = [r for r in rows if "drake_clearance_s" in r]
+    if clear:
+        lines += ["", "Redundant cases against Drake raising its minimum-distance bound by bisection until "
+                  "no start is followed to a valid path (to 1 mm; what a Drake user does for clearance: the "
+                  "bound is a constraint, not an objective), once; its time counts every probe. Ratio: "
+                  "cgaplan's in-process median ÷ that time.", "",
+                  "| case | cgaplan in-process s | D_minAll cgaplan mm | Drake raising its bound s | probes "
+                  "| D_minAll Drake mm | ratio | optimum mm |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in clear:
+            peer, optimum = r["drake_clearance_dmin_all_m"], r.get("oracle_dmin_all_m")
+            lines.append(
+                f"| {r['label']} | {r['cgaplan_s']:.3f} | "
+                f"{' / '.join(f'{d * 1e3:.1f}' for d in r['cgaplan_dmin_all_m'])} | {r['drake_clearance_s']:.2f}"
+                f"{'' if r['drake_clearance_success'] else ' (no valid path)'} | {len(r['drake_clearance_probes'])} | "
+                f"{_f(None if peer is None else peer * 1e3, '{:.1f}')} | {r['clearance_peer_ratio']:.2f}x | "
+                f"{_f(None if optimum is None else optimum * 1e3, '{:.1f}')} |")
     return lines
 
 

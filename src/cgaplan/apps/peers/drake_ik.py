@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, cast
 
 import numpy as np
@@ -201,7 +201,7 @@ class WaypointIK:
     to waypoint."""
 
     def __init__(self, model: DrakeModel, problem: Problem, box_m: float,
-                 angle_bound_rad: float | None = None) -> None:
+                 angle_bound_rad: float | None = None, min_distance_m: float | None = None) -> None:
         from pydrake.math import RotationMatrix
         from pydrake.multibody.inverse_kinematics import InverseKinematics
         from pydrake.solvers import SnoptSolver
@@ -223,7 +223,8 @@ class WaypointIK:
         elif problem.orientation.kind == "axis":
             self.ik.AddAngleBetweenVectorsConstraint(model.target_frame, z, model.tool_frame, z, 0.0, bound)
         if len(problem.obstacle_radii):
-            self.ik.AddMinimumDistanceLowerBoundConstraint(problem.safety_distance)
+            self.ik.AddMinimumDistanceLowerBoundConstraint(
+                problem.safety_distance if min_distance_m is None else min_distance_m)
         self.cost = self.ik.prog().AddQuadraticErrorCost(np.eye(m), np.zeros(m), self.ik.q())
         self.solver = cast(Any, SnoptSolver())
         if not self.solver.available():
@@ -299,15 +300,25 @@ def plan_drake(problem: Problem, box_m: float = POSITION_BOX_M,
     error of a pose or axis task (None: :data:`ANGLE_BOUND_SHARE` of the problem's
     orientation tolerance).  A problem with more than the peer models is a ValueError
     (:func:`unsupported`)."""
+    _check(problem)
+    t0 = time.perf_counter()
+    return _plan(build_model(problem), problem, t0, box_m, same_branch_rad, angle_bound_rad, None)
+
+
+def _check(problem: Problem) -> None:
     missing = unsupported(problem)
     if missing:
         raise ValueError(f"{problem.name}: the Drake peer does not model {', '.join(missing)}")
-    t0 = time.perf_counter()
-    model = build_model(problem)
+
+
+def _plan(model: DrakeModel, problem: Problem, t0: float, box_m: float, same_branch_rad: float,
+          angle_bound_rad: float | None, min_distance_m: float | None) -> DrakeResult:
+    """:func:`plan_drake` on a built model, the minimum-distance bound ``min_distance_m`` (None: the
+    safety distance); every path judged by cgaplan's assessment of ``problem`` itself."""
     firsts: list[np.ndarray] = []
     paths = []
     for start in grid_starts(problem.limits):
-        ik = WaypointIK(model, problem, box_m, angle_bound_rad)
+        ik = WaypointIK(model, problem, box_m, angle_bound_rad, min_distance_m)
         q1 = ik.solve(0, start)
         if q1 is None or not is_new_branch(q1, firsts, same_branch_rad):
             continue  # no first knot from here, or a branch already followed
@@ -321,3 +332,63 @@ def plan_drake(problem: Problem, box_m: float = POSITION_BOX_M,
     return DrakeResult(success=bool(valid), wall_time_s=time.perf_counter() - t0, branches=len(firsts),
                        completed=len(paths), joint_path_rad=None if best is None else best.joint_path_rad,
                        criteria=None if best is None else best.criteria)
+
+
+CLEARANCE_RESOLUTION_M = 1e-3  # the clearance peer's bisection stops when its bracket is this narrow
+MAX_PROBES = 40  # and in any case after this many plans
+
+
+@dataclass(frozen=True)
+class ClearanceResult:
+    """The clearance peer's outcome (:func:`plan_drake_clearance`): the safest valid plan found,
+    its time counting every probe, and each probe's ``(bound, D_minAll of its safest valid path,
+    or None)``, in the order run."""
+
+    best: DrakeResult
+    wall_time_s: float
+    probes: tuple[tuple[float, float | None], ...]
+
+    def to_json(self) -> dict:
+        return {"wall_time_s": self.wall_time_s, "best": self.best.to_json(),
+                "probes": [list(p) for p in self.probes]}
+
+
+def plan_drake_clearance(problem: Problem, resolution_m: float = CLEARANCE_RESOLUTION_M,
+                         box_m: float = POSITION_BOX_M, same_branch_rad: float = SAME_BRANCH_RAD,
+                         angle_bound_rad: float | None = None) -> ClearanceResult:
+    """Drake's best clearance with its IK: the minimum-distance bound of :func:`plan_drake` raised
+    until no start is followed to a valid path, the largest bound that is by bisection.
+
+    Each probe plans from every start with the bound ``d`` in place of the safety distance.  From
+    the plain plan's D_minAll ``lo`` (feasible) the bound doubles while a probe succeeds (each
+    success raises ``lo`` to its safest path's D_minAll, at least ``d``), then the bracket
+    ``[lo, hi)`` is halved until it is ``resolution_m`` wide.  This is what a Drake user with a
+    redundant arm does for clearance (the bound is a constraint, not an objective); the time
+    counts the model's build once and every probe.  With no valid plain plan, that is the result."""
+    _check(problem)
+    t0 = time.perf_counter()
+    model = build_model(problem)
+    best = _plan(model, problem, t0, box_m, same_branch_rad, angle_bound_rad, None)
+
+    def clearance(r: DrakeResult) -> float | None:
+        return r.criteria.dmin_all_m if r.success and r.criteria is not None else None
+
+    found = clearance(best)
+    probes: list[tuple[float, float | None]] = [(problem.safety_distance, found)]
+    if found is None or not len(problem.obstacle_radii):
+        return ClearanceResult(best, time.perf_counter() - t0, tuple(probes))
+    lo, hi = found, None
+    while (hi is None or hi - lo > resolution_m) and len(probes) < MAX_PROBES:
+        bound = 2.0 * max(lo, resolution_m) if hi is None else 0.5 * (lo + hi)
+        r = _plan(model, problem, t0, box_m, same_branch_rad, angle_bound_rad, bound)
+        got = clearance(r)
+        probes.append((bound, got))
+        if got is None:
+            hi = bound
+            continue
+        if got > lo:
+            lo, best = got, r
+        if hi is not None and lo >= hi:
+            hi = None  # a path clearer than the bracket's top: double again from it
+    return ClearanceResult(replace(best, wall_time_s=time.perf_counter() - t0), time.perf_counter() - t0,
+                           tuple(probes))
