@@ -124,3 +124,14 @@ def test_default_out_is_a_new_folder_under_the_working_directory(tmp_path, monke
     assert bench.out_dir_problem(bench.default_out_dir()) is None
     (tmp_path / "f").write_text("x")
     assert "not a folder" in bench.out_dir_problem(tmp_path / "f")
+
+
+def test_timed_processes_run_with_the_bytecode_cache_on(monkeypatch):
+    # a sandbox's PYTHONDONTWRITEBYTECODE is dropped for the processes timed whole; the rest is kept
+    from cgaplan.apps import bench
+
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    monkeypatch.setenv("CGAPLAN_TEST_MARK", "kept")
+    env = bench.process_env(NUMBA_CACHE_DIR="/tmp/x")
+    assert "PYTHONDONTWRITEBYTECODE" not in env
+    assert env["CGAPLAN_TEST_MARK"] == "kept" and env["NUMBA_CACHE_DIR"] == "/tmp/x"

@@ -356,12 +356,12 @@ def bench_success(plan: Plan, threads: int | None = None,
         rows.append({"scenario": name, "runs": runs})
     # whole processes: interpreter start, imports, numba cache load, solve, output
     subprocess.run(_solve_cmd(SCENARIOS[0], 0, threads), stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL, check=False)  # the cache is warm after this
+                   stderr=subprocess.DEVNULL, check=False, env=process_env())  # the caches are warm after this
     for row in rows:
         for r in row["runs"]:
             t0 = time.perf_counter()
             proc = subprocess.run(_solve_cmd(row["scenario"], r["seed"], threads), stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE, check=False)
+                                  stderr=subprocess.PIPE, check=False, env=process_env())
             r["process_s"] = time.perf_counter() - t0
             log(f"    {row['scenario']} seed {r['seed']}: {r['process_s']:.1f} s as a whole process")
             r["process_rc"] = proc.returncode
@@ -527,6 +527,17 @@ def plot_scaling(scaling: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def process_env(**extra: str) -> dict[str, str]:
+    """The environment of the processes this benchmark times whole (cgaplan's and the peer's): this
+    one's with ``extra``, Python's bytecode cache allowed.  A sandbox's ``PYTHONDONTWRITEBYTECODE``
+    has every process compile every module it imports from source (a tenth of a second or more for
+    cgaplan's, from an editable install), which no default installation does after its first run;
+    every timed process comes after an untimed one that wrote the cache."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env.update(extra)
+    return env
+
+
 # --- (f) memory ---------------------------------------------------------------------------
 def bench_memory(name: str = "puma-path1", threads: int | None = None) -> dict:
     """Peak RSS of a whole ``cgaplan solve`` process at the default size.
@@ -537,7 +548,8 @@ def bench_memory(name: str = "puma-path1", threads: int | None = None) -> dict:
     code = ("import resource, subprocess, sys\n"
             f"rc = subprocess.run({_solve_cmd(name, 0, threads)!r}, stdout=subprocess.DEVNULL).returncode\n"
             "print(rc, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=process_env())
     rc, kb = out.stdout.split()
     return {"scenario": name, "peak_rss_mb": int(kb) / 1024, "rc": int(rc)}
 
@@ -555,7 +567,7 @@ def _timed_process(cmd: list[str], json_file: Path) -> dict:
     """Wall time of a whole process that writes its result to ``json_file``, with that result."""
     t0 = time.perf_counter()
     proc = subprocess.run(cmd + ["--json", str(json_file)], stdout=subprocess.DEVNULL,
-                          stderr=subprocess.PIPE, check=False)
+                          stderr=subprocess.PIPE, check=False, env=process_env())
     wall = time.perf_counter() - t0
     out: dict[str, object] = {"process_s": wall, "rc": proc.returncode}
     if json_file.exists():
@@ -717,7 +729,7 @@ def bench_cold_start(threads: int | None = None, cases: tuple[str, ...] = COLD_C
     rows = []
     for name in cases:
         with tempfile.TemporaryDirectory() as tmp:
-            env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
+            env = process_env(NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
             row: dict = {"scenario": name}
             for run_label in ("cold", "warm"):
                 out = Path(tmp) / f"{run_label}.json"
@@ -878,7 +890,8 @@ def markdown_peers(peers: dict) -> list[str]:
     lines = [head, "",
              f"In-process: cgaplan median of seeds 0–{rows[0]['seeds'] - 1 if rows else 0}, Drake "
              f"median of {rows[0]['reps'] if rows else 0} after a warm-up. Whole process: seed 0, "
-             "one run each. Ratio: cgaplan ÷ Drake.", "",
+             "one run each, after an untimed one, with Python's bytecode cache on (`process_env`). "
+             "Ratio: cgaplan ÷ Drake.", "",
              "| scenario | cgaplan in-process s | Drake in-process s | ratio | cgaplan process s "
              "| Drake process s | ratio | Drake branches | same branch | D_minAll cgaplan mm "
              "| D_minAll Drake mm |",
