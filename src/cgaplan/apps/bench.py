@@ -723,15 +723,16 @@ def _children_cpu_s() -> float:
 
 # --- (i) a cold start --------------------------------------------------------------------------
 def bench_cold_start(threads: int | None = None, cases: tuple[str, ...] = COLD_CASES) -> list[dict]:
-    """A whole ``solve`` process on an empty numba cache and an empty bytecode cache (a fresh
-    install's first run), then the same process again on the caches it filled: the process wall
-    time, and from its JSON the compile time (``compile_time_s``) apart from the planning time
-    (``wall_time_s``)."""
+    """A whole ``solve`` process on an empty numba cache (a fresh install's first run, but for
+    compiling cgaplan's own modules to bytecode, which an editable install's first import also
+    does), then the same process again on the cache it filled: the process wall time, and from its
+    JSON the compile time (``compile_time_s``) apart from the planning time (``wall_time_s``)."""
     rows = []
     for name in cases:
         with tempfile.TemporaryDirectory() as tmp:
-            # a fresh install's first run: no numba cache and no bytecode cache (an empty prefix for both)
-            env = process_env(NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), PYTHONPYCACHEPREFIX=str(Path(tmp) / "pyc"))
+            # the kernels' cache empty; Python's bytecode as the processes before left it (an empty
+            # PYTHONPYCACHEPREFIX would recompile every installed package too, which no install does)
+            env = process_env(NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
             row: dict = {"scenario": name}
             for run_label in ("cold", "warm"):
                 out = Path(tmp) / f"{run_label}.json"
@@ -870,7 +871,7 @@ def markdown(res: dict) -> str:
             lines.append(f"| {r['robot']} | {r['swept_ms']:.2f} | {r['criteria_ms']:.2f} | "
                          f"{r['evaluation_ms']:.3f} | {r['dmin_swept_m']:.4f} |")
     if "cold_start" in res:
-        lines += ["", "## (i) Cold start: `cgaplan solve CASE --json FILE` on empty numba and bytecode caches (a fresh install), then warm", "",
+        lines += ["", "## (i) Cold start: `cgaplan solve CASE --json FILE` on an empty numba cache, then warm", "",
                   "| scenario | cold process s | of which compiling s | planning s | said so on stderr "
                   "| warm process s | warm: loading kernels s | warm planning s |",
                   "|---|---:|---:|---:|---|---:|---:|---:|"]
