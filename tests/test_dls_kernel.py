@@ -135,6 +135,7 @@ def test_chained_ik_is_the_same_with_either_loop(pose):
 
 def test_the_same_bits_on_any_thread_count():
     from cgaplan.objective.threads import THREADED_FROM, set_threads
+    from cgaplan.planner.polish import projected
 
     robot = puma560_full()
     rng = np.random.default_rng(3)
@@ -143,13 +144,17 @@ def test_the_same_bits_on_any_thread_count():
     prob = Problem("line", robot, points, (0, 1, 2), np.zeros((0, 3)), [],
                    orientation=OrientationTask("axis", axes=np.tile([0.0, 0.0, -1.0], (30, 1))))
     starts = rng.uniform(prob.limits[:, 0], prob.limits[:, 1], (3 * THREADED_FROM, 6))
+    knots = rng.integers(0, prob.n_knots, len(starts))
     before = set_threads(None)
     try:
         out = []
         for n in (1, 2, 3):
             set_threads(n)
             f = follow(prob, starts, prob.max_joint_step)
-            out.append((f.joint_path_rad.tobytes(), f.knots_followed.tobytes()))
+            # the projection onto the task too (the redundancy stage's and the polish's loop)
+            q, err, tries = projected(prob, starts, knots, np.zeros(6, dtype=bool), 10, 1e-10, (1e-2, 1e-9, 1e3))
+            out.append((f.joint_path_rad.tobytes(), f.knots_followed.tobytes(), q.tobytes(), err.tobytes(),
+                        tries.tobytes()))
     finally:
         set_threads(before)
     assert out[0] == out[1] == out[2]
