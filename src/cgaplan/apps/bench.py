@@ -585,7 +585,8 @@ def bench_peers(threads: int | None = None) -> dict:
     :func:`~cgaplan.apps.peers.drake_ik.plan_drake` (building the plant, every IK solve and
     the assessment), median of 3 after a warm-up.  Whole process: ``python -m cgaplan
     solve CASE --json FILE`` (seed 0) and ``python -m cgaplan.apps.peers.drake_process CASE
-    --json FILE``, each after one untimed process of its own (numba cache, file cache).
+    --json FILE``, each after one untimed process of its own (numba cache, file cache), the two
+    interleaved case by case, which goes first alternating.
     Same branch: cgaplan's selected path within the niche radius (mean |dq|, the measure
     the planner itself separates solutions by) of Drake's.
     """
@@ -598,9 +599,13 @@ def bench_peers(threads: int | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         ours_cmd = lambda n: _solve_cmd(n, 0, threads)  # noqa: E731
-        for label, cmd in (("cgaplan", ours_cmd), ("drake", _drake_cmd)):
+        peers_cmds = (("cgaplan", ours_cmd), ("drake", _drake_cmd))
+        for label, cmd in peers_cmds:
             _timed_process(cmd(SCENARIOS[0]), out / f"warm-{label}.json")
-            for row in rows:
+        # interleaved, and which goes first alternating from case to case: this machine's speed
+        # drifts within a minute, which would otherwise fall on whichever ran second
+        for k, row in enumerate(rows):
+            for label, cmd in (peers_cmds if k % 2 == 0 else peers_cmds[::-1]):
                 row[f"{label}_process"] = _timed_process(cmd(row["scenario"]),
                                                          out / f"{label}-{row['scenario']}.json")
     for row in rows:
@@ -893,7 +898,8 @@ def markdown_peers(peers: dict) -> list[str]:
     lines = [head, "",
              f"In-process: cgaplan median of seeds 0–{rows[0]['seeds'] - 1 if rows else 0}, Drake "
              f"median of {rows[0]['reps'] if rows else 0} after a warm-up. Whole process: seed 0, "
-             "one run each, after an untimed one, with Python's bytecode cache on (`process_env`). "
+             "one run each, after an untimed one, with Python's bytecode cache on (`process_env`), the "
+             "two interleaved, which goes first alternating. "
              "Ratio: cgaplan ÷ Drake.", "",
              "| scenario | cgaplan in-process s | Drake in-process s | ratio | cgaplan process s "
              "| Drake process s | ratio | Drake branches | same branch | D_minAll cgaplan mm "
