@@ -326,8 +326,9 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
 
 def worker_share(problem: Problem, config: PlannerConfig) -> None:
     """Chained IK's first calls and the jump count's (where the run follows the task), the
-    redundancy stage's projection's (on a redundant task), the breeding's (where :func:`breeding_in_worker`) and the extension's: functions disjoint from
-    :func:`main_share`'s, so that the two processes never write the same function's cache index."""
+    projection's (on a redundant task), the breeding's (where :func:`breeding_in_worker`) and the
+    extension's: functions disjoint from :func:`main_share`'s, so that the two processes never
+    write the same function's cache index."""
     if follows_task(problem, config):
         pop = _population(problem)
         # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
@@ -336,7 +337,8 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
             jump_counts_fused(np.ascontiguousarray(pop[:1]), problem.max_joint_step)
         if compiles_projection(problem, config):
             # the redundancy stage's projection and the polish (planner/polish.py's projected calls it
-            # with these types): chained IK's helpers, so compiled beside it
+            # with these types; the damping's values are the stage's): chained IK's helpers, so
+            # compiled beside it
             q, lim = np.ascontiguousarray(pop[:1, :, 0]), problem.limits
             project_rows(0, 1, q, np.zeros(1, dtype=np.int64), np.zeros(problem.n_joints, dtype=np.bool_), 1, 1e-10,
                          (1e-2, 1e-9, 1e3), np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]),
