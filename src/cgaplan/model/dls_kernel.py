@@ -487,7 +487,12 @@ def project_rows(lo_row, hi_row, q, knots, frozen, iterations, precision, dampin
     Damped least-squares steps on the task's rows with the ``frozen`` joints left out, clipped to
     the limits, each kept only where it lowers E(i), lambda down after a kept step and up after a
     refused one, until E(i) is at most ``precision`` or the ``iterations`` are spent.  ``damping``
-    is (start, floor, ceiling), ``task`` :attr:`FollowArrays.task`."""
+    is (start, floor, ceiling), ``task`` :attr:`FollowArrays.task`.
+
+    A loop of its own beside :func:`follow_rows`'s, as their references differ: chained IK leaves
+    out the joints on a limit that would step past it and stops on the residual's L1 norm
+    (:func:`cgaplan.cga.continuation.converge`), the projection clips each step and stops on E(i),
+    the orientation's angle included; the FK, residual, Jacobian and step are the same functions."""
     consts, offsets, tool_end, task_idx, desired, rotations, axes, basis, scale = task
     damping_start, damping_lo, damping_hi = damping
     pose = rotations is not None
