@@ -166,3 +166,26 @@ def test_a_worker_only_with_the_jit_and_a_core_to_spare(monkeypatch):
 def test_the_idle_cores_are_measured():
     idle = warmup._idle_cores(0.05)
     assert -0.5 <= idle <= warmup._cores() + 0.5
+
+
+def test_the_breeding_compiles_where_the_split_evens_out(seed_problems):
+    # where the run follows the task the worker compiles chained IK, so the breeding stays here; it
+    # goes to the worker where nothing follows the task, and where boxes lengthen this process's
+    # evaluation, unless a redundant task's projection already lengthens the worker's share
+    import dataclasses
+
+    from cgaplan.apps.bench import planar_3r_problem
+    from cgaplan.model.shapes import Box
+
+    box = (Box([2.0, 2.0, 0.0], [0.1, 0.1, 0.1], np.eye(3)),)
+    cfg = make_config("default")
+    spheres = seed_problems["2r-path1"]
+    boxes = dataclasses.replace(spheres, shapes=box)
+    redundant_boxes = dataclasses.replace(planar_3r_problem(), shapes=box)
+    assert not warmup.breeding_in_worker(spheres, cfg)
+    assert warmup.breeding_in_worker(spheres, make_config("default", continuation_share=0.0))
+    assert warmup.breeding_in_worker(boxes, cfg) and not warmup.compiles_projection(boxes, cfg)
+    assert warmup.compiles_projection(redundant_boxes, cfg) and not warmup.breeding_in_worker(redundant_boxes, cfg)
+    # without the spare-joint stage there is no projection to compile
+    no_stage = make_config("default", use_spare_joints=False)
+    assert not warmup.compiles_projection(redundant_boxes, no_stage) and warmup.breeding_in_worker(redundant_boxes, no_stage)

@@ -284,8 +284,12 @@ def compiles_projection(problem: Problem, config: PlannerConfig) -> bool:
 def breeding_in_worker(problem: Problem, config: PlannerConfig) -> bool:
     """Whether the worker compiles the breeding: where the run does not follow the task, or where
     the world holds shapes other than spheres (their distances compile with the evaluation, in
-    this process: about a second more for the weld cell's boxes)."""
-    return not follows_task(problem, config) or bool(problem.search_shapes)
+    this process: about a second more for the weld cell's boxes) and the worker has no projection
+    to compile (:func:`compiles_projection`: a redundant task's, 1.8 s on the weld cell's arm,
+    which would leave the worker the longer share: there, serially on a cold cache, this process's
+    share took 8.1 s and the worker's 12.2 s with the breeding's 3.5 s)."""
+    return not follows_task(problem, config) or (bool(problem.search_shapes)
+                                                 and not compiles_projection(problem, config))
 
 
 def main_share(problem: Problem, config: PlannerConfig) -> None:
@@ -296,12 +300,16 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
     its helpers, the evaluation in 5.2 s, the breeding in 4.1 s, the extension in 0.8 s and the jump
     count in 0.5 s; the worker first spends a second or more starting.  So this process always
     compiles the evaluation, the shape distances (the swept check's; their folds are the
-    evaluation's) and the redundancy stage's kernels, and the worker chained IK with the jump
-    count where the run follows the task, and the extension.  The breeding goes where it evens
-    them out (:func:`breeding_in_worker`): here where the run follows the task in a world of
-    spheres (on a cold puma-path1 7.4 s against 10.0 s with chained IK here, in alternating
-    pairs), to the worker elsewhere (the weld cell's boxes and planes, 11.1 s here against 5.7 s
-    in the worker with it here).
+    evaluation's) and the redundancy stage's kernels but the projection, and the worker chained
+    IK with the jump count where the run follows the task, the projection on a redundant task
+    (it shares chained IK's helpers), and the extension.  The breeding goes where it evens them
+    out (:func:`breeding_in_worker`): here where the run follows the task in a world of spheres
+    (on a cold puma-path1 7.4 s against 10.0 s with chained IK here, in alternating pairs), to the
+    worker where the world holds other shapes (a non-redundant task's: the weld cell's boxes and
+    planes took 11.1 s here against 5.7 s in the worker with the breeding here, before the
+    projection was compiled), here again where the worker also compiles the projection (the weld cell's spare
+    joint: its cold compile 13.7 and 17.4 s with the breeding in the worker, 10.6 and 15.1 s with
+    it here, in alternating pairs on a slow machine).
     """
     pop = _population(problem)
     follows = follows_task(problem, config)
