@@ -10,9 +10,14 @@ parameter name is unique across the sections, so a flat name has one home.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from cgaplan.model.problem import is_redundant
+
+if TYPE_CHECKING:
+    from cgaplan.model.problem import Problem
 
 
 class _Section(BaseModel):
@@ -155,6 +160,11 @@ class RedundancyConfig(_Section):
     front_smoothing_iterations: int = Field(2, ge=0, description=(
         "null-space smoothing steps on each of those front paths"))
 
+    def applies_to(self, problem: Problem) -> bool:
+        """Whether a run of this config spends ``problem``'s spare joints: the stage is on and the
+        task is redundant (:func:`cgaplan.model.problem.is_redundant`)."""
+        return self.use_spare_joints and is_redundant(problem)
+
 
 SECTIONS: dict[str, type[_Section]] = {
     "objective": ObjectiveConfig, "operators": OperatorsConfig, "islands": IslandsConfig,
@@ -162,7 +172,6 @@ SECTIONS: dict[str, type[_Section]] = {
 }
 # every parameter name has one section: what lets flat (older) files keep working
 HOME = {name: section for section, model in SECTIONS.items() for name in model.model_fields}
-
 
 class PlannerConfig(BaseModel):
     """A whole run's parameters.  Build one with :func:`make_config`."""

@@ -25,7 +25,7 @@ from cgaplan.cga.recorder import History, Recorder, history_knots
 from cgaplan.cga.single import SinglePopulation
 from cgaplan.cga.state import SearchState, within_tolerance
 from cgaplan.cga.termination import AnyOf, stopping_rules
-from cgaplan.model.problem import Problem, is_redundant
+from cgaplan.model.problem import Problem
 from cgaplan.objective.objective import Objective
 from cgaplan.objective.reference import Evaluation
 
@@ -93,7 +93,7 @@ class CGA:
             config.termination, tolerance, config.islands.watch_factor * tolerance,
             explore_rounds=config.islands.explore_rounds * len(islands) if multi else 0, stall_needs_solution=multi,
             # the redundancy stage after the run needs seeds near the path, not the run's best of a continuum
-            redundant=config.redundancy.use_spare_joints and is_redundant(problem))
+            redundant=config.redundancy.applies_to(problem))
 
     def run(self) -> RunResult:
         t0 = time.perf_counter()

@@ -51,7 +51,7 @@ from cgaplan.cga.config import PlannerConfig
 from cgaplan.cga.continuation import follow
 from cgaplan.cga.offspring import make_breeder
 from cgaplan.model.dls_kernel import FollowArrays, project_rows
-from cgaplan.model.problem import Problem, is_redundant
+from cgaplan.model.problem import Problem
 from cgaplan.objective.continuity import jump_counts_fused, least_travel_costs_fused, steps_within_fused
 from cgaplan.objective.kernel import FastEvaluator, shape_clearance_compiled
 from cgaplan.objective.objective import Objective
@@ -271,14 +271,14 @@ def follows_task(problem: Problem, config: PlannerConfig) -> bool:
     """Whether the run calls chained IK: continuation seeds (numba kernel), or the redundancy
     stage's seeds (whatever the kernel)."""
     seeded = config.kernel == "numba" and config.islands.continuation_share > 0
-    return seeded or (config.redundancy.use_spare_joints and is_redundant(problem))
+    return seeded or config.redundancy.applies_to(problem)
 
 
 def compiles_projection(problem: Problem, config: PlannerConfig) -> bool:
     """Whether the run compiles the projection onto the task (:func:`cgaplan.model.dls_kernel.project_rows`):
     where the redundancy stage runs, which projects thousands of configurations with it (whatever
     the kernel); a run of the numba kernel then polishes with it too."""
-    return config.redundancy.use_spare_joints and is_redundant(problem)
+    return config.redundancy.applies_to(problem)
 
 
 def breeding_in_worker(problem: Problem, config: PlannerConfig) -> bool:
@@ -322,7 +322,7 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
             _breeding(problem, config)
     if problem.search_shapes:
         shape_clearance_compiled(problem, np.zeros((1, problem.robot.n_points, 3)))
-    if config.redundancy.use_spare_joints and is_redundant(problem):
+    if config.redundancy.applies_to(problem):
         # the redundancy stage: the evaluation's knot clearances (whatever the run's kernel), its
         # step test and its least-travel programme, with the argument types it passes
         if config.kernel != "numba":

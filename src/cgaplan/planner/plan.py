@@ -24,7 +24,7 @@ from cgaplan.cga.state import within_tolerance
 from cgaplan.cga.warmup import CompileNotice, compiles_projection, warm_up
 from cgaplan.objective.objective import Objective
 from cgaplan.planner.polish import polish_path
-from cgaplan.planner.redundancy import SELECTABLE, clearance_slack, is_redundant, joint_travel, redundancy_front, roughness
+from cgaplan.planner.redundancy import SELECTABLE, clearance_slack, joint_travel, redundancy_front, roughness
 from cgaplan.planner.timing import keeps_limits, limit_use_rule
 from cgaplan.model.problem import Problem
 from cgaplan.records import History, PlanResult, PolishVerdict, RunSummary, Solution, pareto_front
@@ -155,7 +155,7 @@ def solve(problem: Problem, config: PlannerConfig, seed: int = 0, *,
     if polish:
         sols = [try_polish(problem, s, config)
                 if s.criteria.max_deviation_m <= near_path and s.criteria.within_limits else s for s in sols]
-    spare = config.redundancy.use_spare_joints and is_redundant(problem)
+    spare = config.redundancy.applies_to(problem)
     if spare:
         sols = sols + spare_joint_solutions(problem, sols, config, rng)
     # islands abandoned far from the path are search history, not solution branches
