@@ -189,3 +189,14 @@ def test_the_breeding_compiles_where_the_split_evens_out(seed_problems):
     # without the spare-joint stage there is no projection to compile
     no_stage = make_config("default", use_spare_joints=False)
     assert not warmup.compiles_projection(redundant_boxes, no_stage) and warmup.breeding_in_worker(redundant_boxes, no_stage)
+
+
+def test_warm_up_compiles_what_a_redundant_run_calls():
+    # the spare-joint stage's kernels and the compiled polish too: planning compiles nothing
+    from cgaplan.apps.bench import planar_3r_problem
+
+    prob, cfg = planar_3r_problem(), make_config("default", max_generations=20)
+    warm_up(prob, cfg)
+    with CompileWatch() as watch:
+        res = solve(prob, cfg, seed=0)
+    assert not watch.compiled and res.success

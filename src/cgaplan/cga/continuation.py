@@ -31,7 +31,7 @@ import numpy as np
 from cgaplan.cga.offspring import START_WIDTH_KNOTS
 from cgaplan.cga.operators import restore_start
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
-from cgaplan.model.dls_kernel import FollowArrays, follow_rows
+from cgaplan.model.dls_kernel import FollowArrays, follow_rows, project_rows
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import into_limits
 from cgaplan.objective.threads import run_rows
@@ -103,6 +103,28 @@ def converge(problem: Problem, q: np.ndarray, knots, iterations: int, precision_
         q[kept], r[kept], jac[kept], err[kept] = trial[better], r_t[better], jac_t[better], err_t[better]
         lam[active] = np.clip(np.where(better, lam[active] * 0.3, lam[active] * 10.0), *DAMPING_RANGE)
     return q, err <= precision_m
+
+
+def projected(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, frozen: np.ndarray, iterations: int,
+              precision_m: float, damping: tuple[float, float, float],
+              compiled: FollowArrays | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Configurations ``(K, M)`` taken onto the task, each at its knot ``knots`` (K,), by the compiled
+    Levenberg–Marquardt loop (:func:`cgaplan.model.dls_kernel.project_rows`) over the kernel threads,
+    the ``frozen`` joints (M,) left where they are: ``(q, E(i), steps tried)``, each row's.  The
+    redundancy stage's projection and the polish call it (their numpy references are
+    :func:`cgaplan.planner.redundancy.project_to_task` and :func:`cgaplan.planner.polish.polish_path`
+    with ``kernel="numpy"``), and so does the warm-up, with the same argument types.
+
+    ``compiled``: the problem's arrays in the kernel's layout (built here if not given)."""
+    arrays = FollowArrays(problem) if compiled is None else compiled
+    q_in = np.ascontiguousarray(q_rad, dtype=float)
+    lo, hi = problem.limits[:, 0], problem.limits[:, 1]
+    out_q, out_err, out_tries = np.empty_like(q_in), np.empty(len(q_in)), np.empty(len(q_in), dtype=np.int64)
+    run_rows(project_rows, len(q_in), q_in, np.ascontiguousarray(knots, dtype=np.int64),
+             np.ascontiguousarray(frozen, dtype=np.bool_), int(iterations), float(precision_m),
+             tuple(float(d) for d in damping), np.ascontiguousarray(lo), np.ascontiguousarray(hi), arrays.task,
+             out_q, out_err, out_tries)
+    return out_q, out_err, out_tries
 
 
 @dataclass(frozen=True, eq=False)

@@ -48,9 +48,8 @@ from numba.core import event
 
 from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch
 from cgaplan.cga.config import PlannerConfig
-from cgaplan.cga.continuation import follow
+from cgaplan.cga.continuation import follow, projected
 from cgaplan.cga.offspring import make_breeder
-from cgaplan.model.dls_kernel import FollowArrays, project_rows
 from cgaplan.model.problem import Problem
 from cgaplan.objective.continuity import jump_counts_fused, least_travel_costs_fused, steps_within_fused
 from cgaplan.objective.kernel import FastEvaluator, shape_clearance_compiled
@@ -344,13 +343,9 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
         if config.kernel == "numba":
             jump_counts_fused(np.ascontiguousarray(pop[:1]), problem.max_joint_step)
         if compiles_projection(problem, config):
-            # the redundancy stage's projection and the polish (planner/polish.py's projected calls it
-            # with these types; the damping's values are the stage's): chained IK's helpers, so
-            # compiled beside it
-            q, lim = np.ascontiguousarray(pop[:1, :, 0]), problem.limits
-            project_rows(0, 1, q, np.zeros(1, dtype=np.int64), np.zeros(problem.n_joints, dtype=np.bool_), 1, 1e-10,
-                         (1e-2, 1e-9, 1e3), np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]),
-                         FollowArrays(problem).task, np.empty_like(q), np.empty(1), np.empty(1, dtype=np.int64))
+            # the redundancy stage's projection and the polish: chained IK's helpers, so compiled beside it
+            projected(problem, pop[:1, :, 0], np.zeros(1, dtype=np.int64), np.zeros(problem.n_joints, dtype=bool),
+                      1, 1e-10, (1e-2, 1e-9, 1e3))
     if breeding_in_worker(problem, config):
         _breeding(problem, config)
     if config.operators.extend_rate > 0:

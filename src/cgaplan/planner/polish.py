@@ -17,12 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cgaplan.cga.continuation import projected
 from cgaplan.model.kinematics import end_effector, jacobian_position, tool_frame
 from cgaplan.model.dls import damped_least_squares, orientation_residual
-from cgaplan.model.dls_kernel import FollowArrays, project_rows
 from cgaplan.model.problem import Problem
 from cgaplan.objective.reference import knot_deviation, orientation_error
-from cgaplan.objective.threads import run_rows
 
 POLISH_DAMPING = (1e-3, 1e-9, 1e3)  # Levenberg–Marquardt lambda: start, floor, ceiling
 
@@ -65,25 +64,6 @@ def orientation_jacobian(problem: Problem, q: np.ndarray, knots: np.ndarray, ste
     return problem.orientation_scale_m_per_rad * np.stack(cols, axis=-1)
 
 
-def projected(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, frozen: np.ndarray, iterations: int,
-              precision_m: float, damping: tuple[float, float, float],
-              compiled: FollowArrays | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Configurations ``(K, M)`` taken onto the task, each at its knot ``knots`` (K,), by the compiled
-    Levenberg–Marquardt loop (:func:`cgaplan.model.dls_kernel.project_rows`) over the kernel threads,
-    the ``frozen`` joints (M,) left where they are: ``(q, E(i), steps tried)``, each row's.
-
-    ``compiled``: the problem's arrays in the kernel's layout (built here if not given)."""
-    arrays = FollowArrays(problem) if compiled is None else compiled
-    q_in = np.ascontiguousarray(q_rad, dtype=float)
-    lo, hi = problem.limits[:, 0], problem.limits[:, 1]
-    out_q, out_err, out_tries = np.empty_like(q_in), np.empty(len(q_in)), np.empty(len(q_in), dtype=np.int64)
-    run_rows(project_rows, len(q_in), q_in, np.ascontiguousarray(knots, dtype=np.int64),
-             np.ascontiguousarray(frozen, dtype=np.bool_), int(iterations), float(precision_m),
-             tuple(float(d) for d in damping), np.ascontiguousarray(lo), np.ascontiguousarray(hi), arrays.task,
-             out_q, out_err, out_tries)
-    return out_q, out_err, out_tries
-
-
 def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e-9,
                 max_iterations: int = 60, kernel: str = "numpy") -> PolishOutcome:
     """Refine a joint path ``(N_k, M)`` knot by knot until every E(i) <= ``target`` (metres).
@@ -92,7 +72,7 @@ def polish_path(problem: Problem, joint_path_rad: np.ndarray, target: float = 1e
     target the angle errors fall below ``target / orientation_scale_m_per_rad`` too.
 
     ``kernel``: ``"numpy"``, this reference (the Jacobian by central differences of FK);
-    ``"numba"``, the compiled loop of :func:`projected` on the analytic Jacobian, the same
+    ``"numba"``, the compiled loop of :func:`cgaplan.cga.continuation.projected` on the analytic Jacobian, the same
     steps knot by knot (its result agrees to the precision, not to the bit), on a path within
     its limits.  The caller picks it where the run compiles that loop anyway
     (:func:`cgaplan.cga.warmup.compiles_projection`); a numpy polish takes a millisecond on a

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cgaplan.cga.config import IslandsConfig, RedundancyConfig
-from cgaplan.cga.continuation import follow
+from cgaplan.cga.continuation import follow, projected
 from cgaplan.cga.operators import curve_distance, distinct
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian, tool_residual_and_jacobian
 from cgaplan.model.dls_kernel import FollowArrays
@@ -50,7 +50,6 @@ from cgaplan.objective.continuity import least_travel_costs_fused, steps_within_
 # one definition each, at the objective's layer (records.py reports the travel): re-exported for plan.py and tests
 from cgaplan.objective.continuity import joint_travel, roughness  # noqa: F401
 from cgaplan.objective.kernel import FastEvaluator
-from cgaplan.planner.polish import projected
 from cgaplan.planner.timing import arc_length_m, keeps_limits, limit_use_rule
 
 _DEFAULTS = RedundancyConfig()  # the stage's parameters are the config's: one default each
