@@ -139,3 +139,52 @@ def test_fused_mutation_bumps_stay_near_eq_26_on_long_curves(n_k, amplitude):
     fast = breed_fused(pop, dev, dev, pa, pb, take, draws, params, limits)
     assert np.abs(ref - np.concatenate([pop[pa], pop[pb][::-1]])[take]).max() > 0.1  # the bumps moved them
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("m", [1, 2, 6])
+def test_knotwise_elites_fused_equals_the_operator(m):
+    """The compiled knot-wise elites are :func:`operators.knotwise_elite` of each pool, to the bit:
+    pools of uneven sizes, in a shuffled ranking, members near and far from the best, knots
+    closer than eps to an obstacle, ties in E(i) (the first of equals wins)."""
+    from cgaplan.cga import operators as op
+    from cgaplan.cga.breed import knotwise_elites_fused
+    rng = np.random.default_rng(m)
+    n_p, n_k, eps = 60, 41, 0.02
+    pop = rng.normal(scale=0.5, size=(n_p, m, n_k))
+    pop[1::2] = pop[::2] + rng.normal(scale=0.01, size=(n_p // 2, m, n_k))  # near pairs: swaps happen
+    dev = rng.random((n_p, n_k)) * 0.01
+    dev[rng.random((n_p, n_k)) < 0.1] = 0.005  # ties
+    clearance = rng.uniform(-0.01, 0.1, size=(n_p, n_k))
+    ranked = rng.permutation(n_p)
+    firsts, sizes = np.array([0, 7, 20, 21]), np.array([7, 13, 1, 30])
+    rows = np.array([3, 0, 5, 2])
+    for radius in (0.005, 0.05, 10.0):
+        out = np.full((6, m, n_k), np.nan)
+        knotwise_elites_fused(pop, dev, clearance, ranked, firsts, sizes, eps, radius, out, rows)
+        for b in range(len(firsts)):
+            q = ranked[firsts[b]:firsts[b] + sizes[b]]
+            ref = op.knotwise_elite(pop[q], dev[q], clearance[q], eps, radius)
+            np.testing.assert_array_equal(out[rows[b]], ref)
+        assert np.isnan(out[[1, 4]]).all()  # no other row written
+
+
+@pytest.mark.parametrize("repair", ["clip", "rescale"])
+def test_extend_branch_repairs_as_the_operator(repair):
+    """With limits, each picked child is extended then repaired in one pass: what the extension
+    followed by :data:`operators.REPAIRS` gives, to the bit; other rows untouched."""
+    from cgaplan.cga import operators as op
+    from cgaplan.cga.breed import extend_branch
+    rng = np.random.default_rng(3)
+    n_p, m, n_k = 12, 3, 30
+    limits = np.column_stack([np.full(m, -1.0), np.full(m, 1.2)])
+    kids = np.cumsum(rng.normal(scale=0.15, size=(n_p, m, n_k)), axis=2)  # some leave the limits
+    err = rng.random((n_p, n_k)) * (rng.random((n_p, n_k)) < 0.3)
+    picks, u = np.array([1, 4, 5, 9]), rng.random(4)
+    parents = np.array([0, 4, 11, 2])
+    ref = extend_branch(kids.copy(), err, picks, u, err_rows=parents)
+    ref[picks] = op.REPAIRS[repair](ref[picks], limits)
+    got = extend_branch(kids.copy(), err, picks, u, err_rows=parents, limits=limits, repair=repair)
+    np.testing.assert_array_equal(got, ref)
+    assert not np.array_equal(ref[picks], extend_branch(kids.copy(), err, picks, u, err_rows=parents)[picks])
+    others = np.setdiff1d(np.arange(n_p), picks)
+    np.testing.assert_array_equal(got[others], kids[others])

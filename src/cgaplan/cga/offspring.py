@@ -16,7 +16,7 @@ import numpy as np
 
 from cgaplan.cga import operators as op
 from cgaplan.cga.breed import (BreedParams, breed_fused, breed_params, breed_reference, draw_breeding,
-                               extend_branch, pair_slots)
+                               extend_branch, knotwise_elites_fused, pair_slots)
 from cgaplan.cga.config import OperatorsConfig, PlannerConfig
 from cgaplan.model.problem import Problem
 from cgaplan.objective.reference import Evaluation
@@ -94,6 +94,8 @@ class BlockLayout:
     slots: tuple[np.ndarray, np.ndarray]  # :func:`.breed.pair_slots` of take
     child_rows: np.ndarray  # each child's row of the next population
     last_child: np.ndarray  # each breeding block's last child (a knot-wise elite where those are on)
+    pool_first: np.ndarray  # each breeding block's pool: where it starts in the ranking
+    pool_size: np.ndarray  # and its k
     elite_rows: np.ndarray  # the elites' rows of the next population, block after block
     elite_ranks: np.ndarray  # their places in the ranking
 
@@ -150,7 +152,8 @@ def block_layout(blocks: Sequence[tuple[int, int]], ops: OperatorsConfig) -> Blo
     return BlockLayout(starts, sizes, n_e, pool, n_pairs, n_c, rank_of, tuple(runs), cat(first), cat(second),
                        cat(don_a), cat(don_b), cat(pair_rank), cat(child_rank), take,
                        pair_slots(take, int(n_pairs.sum())), child_rows,
-                       (np.cumsum(n_c[breeding]) - 1).astype(i64), elite_rows, elite_ranks)
+                       (np.cumsum(n_c[breeding]) - 1).astype(i64), rank_of[breeding], pool[breeding],
+                       elite_rows, elite_ranks)
 
 
 @dataclass(frozen=True, eq=False)
@@ -259,18 +262,26 @@ class Breeder:
             picks = np.flatnonzero(rng.random(len(rows)) < ops.extend_rate)
             if len(picks):
                 at = rows[picks]
-                extend_branch(out, err, at, rng.random(len(picks)), err_rows=first_parents(pa, pb, lay.take[picks]))
-                out[at] = self.repair(out[at])
+                u, parents = rng.random(len(picks)), first_parents(pa, pb, lay.take[picks])
+                if self.fused:  # repaired in the same pass
+                    extend_branch(out, err, at, u, err_rows=parents, limits=self.limits, repair=ops.repair)
+                else:
+                    extend_branch(out, err, at, u, err_rows=parents)
+                    out[at] = self.repair(out[at])
         if ops.knotwise_elite:
             # each block's last child is its knot-by-knot best instead
-            out[rows[lay.last_child]] = self.knotwise_elites(pop, ev, lay, ranked)
+            if self.fused:
+                knotwise_elites_fused(pop, ev.point_deviation, ev.knot_clearance, ranked, lay.pool_first,
+                                      lay.pool_size, self.safety_m, ops.knotwise_radius, out, rows[lay.last_child])
+            else:
+                out[rows[lay.last_child]] = self.knotwise_elites(pop, ev, lay, ranked)
         if self.start is not None:
             out[rows] = self.hold_start(out[rows])
 
     def knotwise_elites(self, pop: np.ndarray, ev: Evaluation, lay: BlockLayout, ranked: np.ndarray) -> np.ndarray:
-        """Each breeding block's :func:`.operators.knotwise_elite` of its pool."""
-        breeding = lay.n_children > 0
-        pools = [ranked[f:f + k] for f, k in zip(lay.rank_of[breeding].tolist(), lay.pool_sizes[breeding].tolist())]
+        """Each breeding block's :func:`.operators.knotwise_elite` of its pool (numpy: the reference
+        for :func:`.breed.knotwise_elites_fused`)."""
+        pools = [ranked[f:f + k] for f, k in zip(lay.pool_first.tolist(), lay.pool_size.tolist())]
         return np.stack([op.knotwise_elite(pop[q], ev.point_deviation[q], ev.knot_clearance[q], self.safety_m,
                                            self.ops.knotwise_radius) for q in pools])
 

@@ -46,7 +46,7 @@ import numba
 import numpy as np
 from numba.core import event
 
-from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch
+from cgaplan.cga.breed import breed_fused, draw_breeding, extend_branch, knotwise_elites_fused
 from cgaplan.cga.config import PlannerConfig
 from cgaplan.cga.continuation import follow, projected
 from cgaplan.cga.offspring import make_breeder
@@ -361,6 +361,9 @@ def _breeding(problem: Problem, config: PlannerConfig) -> None:
         one = np.zeros(1, dtype=np.int64)
         draws = draw_breeding(np.random.default_rng(0), 1, 1, m, n_k, config.operators, breeder.sigma_max)
         breed_fused(_population(problem), dev, dev, one, one + 1, one, draws, breeder.params, problem.limits)
+        if config.operators.knotwise_elite:
+            knotwise_elites_fused(_population(problem), dev, dev, one, one, one + 1, breeder.safety_m,
+                                  config.operators.knotwise_radius, _population(problem), one)
 
 
 def _first_calls(problem: Problem, config: PlannerConfig) -> None:
