@@ -166,25 +166,3 @@ def test_knotwise_elites_fused_equals_the_operator(m):
             ref = op.knotwise_elite(pop[q], dev[q], clearance[q], eps, radius)
             np.testing.assert_array_equal(out[rows[b]], ref)
         assert np.isnan(out[[1, 4]]).all()  # no other row written
-
-
-@pytest.mark.parametrize("repair", ["clip", "rescale"])
-def test_extend_branch_repairs_as_the_operator(repair):
-    """With limits, each picked child is extended then repaired in one pass: what the extension
-    followed by :data:`operators.REPAIRS` gives, to the bit; other rows untouched."""
-    from cgaplan.cga import operators as op
-    from cgaplan.cga.breed import extend_branch
-    rng = np.random.default_rng(3)
-    n_p, m, n_k = 12, 3, 30
-    limits = np.column_stack([np.full(m, -1.0), np.full(m, 1.2)])
-    kids = np.cumsum(rng.normal(scale=0.15, size=(n_p, m, n_k)), axis=2)  # some leave the limits
-    err = rng.random((n_p, n_k)) * (rng.random((n_p, n_k)) < 0.3)
-    picks, u = np.array([1, 4, 5, 9]), rng.random(4)
-    parents = np.array([0, 4, 11, 2])
-    ref = extend_branch(kids.copy(), err, picks, u, err_rows=parents)
-    ref[picks] = op.REPAIRS[repair](ref[picks], limits)
-    got = extend_branch(kids.copy(), err, picks, u, err_rows=parents, limits=limits, repair=repair)
-    np.testing.assert_array_equal(got, ref)
-    assert not np.array_equal(ref[picks], extend_branch(kids.copy(), err, picks, u, err_rows=parents)[picks])
-    others = np.setdiff1d(np.arange(n_p), picks)
-    np.testing.assert_array_equal(got[others], kids[others])

@@ -154,18 +154,18 @@ def knotwise_elites_fused(pop, dev, clearance, ranked, firsts, sizes, eps: float
     _knotwise_elites(np.ascontiguousarray(pop), np.ascontiguousarray(dev), np.ascontiguousarray(clearance),
                      np.asarray(ranked, dtype=np.int64), np.asarray(firsts, dtype=np.int64),
                      np.asarray(sizes, dtype=np.int64), float(eps), float(radius), out,
-                     np.asarray(rows, dtype=np.int64))
+                     np.asarray(rows, dtype=np.int64), np.empty((2, pop.shape[2])),
+                     np.empty(pop.shape[2], dtype=np.int64))  # scratch from here: an np.empty in the kernel compiles
     return out
 
 
 @njit(cache=True, nogil=True)
-def _knotwise_elites(pop, dev, clearance, ranked, firsts, sizes, eps, radius, out, rows):
+def _knotwise_elites(pop, dev, clearance, ranked, firsts, sizes, eps, radius, out, rows, scratch, src):
     # member by member, knots innermost: the curves' memory order (knot by knot it was slower than numpy)
     m = pop.shape[1]
     n_k = pop.shape[2]
-    gap = np.empty(n_k)
-    low = np.empty(n_k)
-    src = np.empty(n_k, dtype=np.int64)
+    gap = scratch[0]
+    low = scratch[1]
     for b in range(firsts.shape[0]):
         best = ranked[firsts[b]]  # the pool's best: the branch every knot stays near
         for i in range(n_k):
@@ -190,7 +190,7 @@ def _knotwise_elites(pop, dev, clearance, ranked, firsts, sizes, eps, radius, ou
                 out[rows[b], h, i] = pop[src[i], h, i]
 
 
-def extend_branch(kids, err, picks, u, good_ratio: float = 0.1, err_rows=None, limits=None, repair: str = "none"):
+def extend_branch(kids, err, picks, u, good_ratio: float = 0.1, err_rows=None):
     """Continuation: in each picked child, re-grow a badly tracked run of knots from the branch.
 
     A knot ``b`` is drawn with probability proportional to ``err`` (the first
@@ -200,66 +200,56 @@ def extend_branch(kids, err, picks, u, good_ratio: float = 0.1, err_rows=None, l
     branch is continuous, so this puts a tail or a segment that fell into another
     basin back near the branch in one step, which no small bump can.  Works in
     place on ``kids``; ``picks`` are child indices, ``u`` one uniform draw each;
-    pick ``s``'s error is row ``err_rows[s]`` of ``err`` (default: ``picks[s]``).  With ``limits``,
-    every picked child is then repaired (``repair``, a name of :data:`REPAIR_CODES`) in the same
-    pass, as :func:`.operators.REPAIRS` would repair them.
+    pick ``s``'s error is row ``err_rows[s]`` of ``err`` (default: ``picks[s]``).
     """
     picks = np.asarray(picks, dtype=np.int64)
     err_rows = picks if err_rows is None else np.asarray(err_rows, dtype=np.int64)
-    code = REPAIR_CODES[repair] if limits is not None else 0
-    bounds = np.zeros((kids.shape[1], 2)) if limits is None else np.asarray(limits, dtype=float)
-    _extend(kids, np.ascontiguousarray(err), picks, err_rows, u, good_ratio,
-            np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]), code)
+    _extend(kids, np.ascontiguousarray(err), picks, err_rows, u, good_ratio)
     return kids
 
 
 @njit(cache=True)
-def _extend(kids, err, picks, err_rows, u, good_ratio, lo, hi, repair):
-    for s in range(picks.shape[0]):
-        _extend_one(kids, err, picks[s], err_rows[s], u[s], good_ratio)
-        _repair(kids[picks[s]], lo, hi, repair)
-
-
-@njit(cache=True)
-def _extend_one(kids, err, c, e, u, good_ratio):
-    """:func:`extend_branch` of child ``c``, on row ``e`` of ``err``, ``u`` its draw."""
+def _extend(kids, err, picks, err_rows, u, good_ratio):
     n_k = kids.shape[2]
     m = kids.shape[1]
-    acc = 0.0
-    for i in range(n_k):
-        acc += err[e, i] + 1e-300
-    target = u * acc
-    b = 0
-    run = err[e, 0] + 1e-300
-    while run < target and b < n_k - 1:
-        b += 1
-        run += err[e, b] + 1e-300
-    thr = good_ratio * err[e, b]
-    gl = b - 1
-    while gl >= 1 and err[e, gl] > thr:
-        gl -= 1
-    gr = b + 1
-    while gr <= n_k - 2 and err[e, gr] > thr:
-        gr += 1
-    left_ok = gl >= 1
-    right_ok = gr <= n_k - 2
-    if not left_ok and not right_ok:
-        return
-    use_left = left_ok and (not right_ok or b - gl <= gr - b)
-    if use_left:
-        g = gl
-        i = g + 1
-        while i < n_k and (i <= b or err[e, i] > thr):
-            for h in range(m):
-                kids[c, h, i] = kids[c, h, g] + (i - g) * (kids[c, h, g] - kids[c, h, g - 1])
-            i += 1
-    else:
-        g = gr
-        i = g - 1
-        while i >= 0 and (i >= b or err[e, i] > thr):
-            for h in range(m):
-                kids[c, h, i] = kids[c, h, g] + (g - i) * (kids[c, h, g] - kids[c, h, g + 1])
-            i -= 1
+    for s in range(picks.shape[0]):
+        c = picks[s]
+        e = err_rows[s]
+        acc = 0.0
+        for i in range(n_k):
+            acc += err[e, i] + 1e-300
+        target = u[s] * acc
+        b = 0
+        run = err[e, 0] + 1e-300
+        while run < target and b < n_k - 1:
+            b += 1
+            run += err[e, b] + 1e-300
+        thr = good_ratio * err[e, b]
+        gl = b - 1
+        while gl >= 1 and err[e, gl] > thr:
+            gl -= 1
+        gr = b + 1
+        while gr <= n_k - 2 and err[e, gr] > thr:
+            gr += 1
+        left_ok = gl >= 1
+        right_ok = gr <= n_k - 2
+        if not left_ok and not right_ok:
+            continue
+        use_left = left_ok and (not right_ok or b - gl <= gr - b)
+        if use_left:
+            g = gl
+            i = g + 1
+            while i < n_k and (i <= b or err[e, i] > thr):
+                for h in range(m):
+                    kids[c, h, i] = kids[c, h, g] + (i - g) * (kids[c, h, g] - kids[c, h, g - 1])
+                i += 1
+        else:
+            g = gr
+            i = g - 1
+            while i >= 0 and (i >= b or err[e, i] > thr):
+                for h in range(m):
+                    kids[c, h, i] = kids[c, h, g] + (g - i) * (kids[c, h, g] - kids[c, h, g + 1])
+                i -= 1
 
 
 @njit(cache=True, nogil=True)
@@ -478,16 +468,7 @@ def _mutate_repair(x, c, first, err, draws, params, lo, hi, rng_h, cdf, bump):
                 shaped = True
             for i in range(i0, i1):
                 x[h, i] += d * bump[i]
-    _repair(x, lo, hi, repair)
-
-
-@njit(cache=True, nogil=True)
-def _repair(x, lo, hi, repair):
-    """One curve ``x`` (M, N_k) kept inside the limits, in place: :data:`REPAIR_CODES`' repair, with
-    the operations of :func:`.operators.clip_to_limits` or :func:`.operators.rescale_to_limits`
-    (the same bits for finite curves)."""
-    m = x.shape[0]
-    n_k = x.shape[1]
+    # --- keep the joints inside their limits ---
     if repair == 1:
         for h in range(m):
             for i in range(n_k):

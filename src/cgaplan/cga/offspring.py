@@ -262,12 +262,8 @@ class Breeder:
             picks = np.flatnonzero(rng.random(len(rows)) < ops.extend_rate)
             if len(picks):
                 at = rows[picks]
-                u, parents = rng.random(len(picks)), first_parents(pa, pb, lay.take[picks])
-                if self.fused:  # repaired in the same pass
-                    extend_branch(out, err, at, u, err_rows=parents, limits=self.limits, repair=ops.repair)
-                else:
-                    extend_branch(out, err, at, u, err_rows=parents)
-                    out[at] = self.repair(out[at])
+                extend_branch(out, err, at, rng.random(len(picks)), err_rows=first_parents(pa, pb, lay.take[picks]))
+                out[at] = self.repair(out[at])
         if ops.knotwise_elite:
             # each block's last child is its knot-by-knot best instead
             if self.fused:
