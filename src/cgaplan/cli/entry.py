@@ -45,6 +45,32 @@ import sys
 YOUNG_THRESHOLD = 10_000  # allocations between young collections while a command runs
 
 
+# what numba's kernels module imports, only to learn whether np.dot could call a BLAS
+SCIPY_BLAS = ("scipy.linalg.cython_blas", "scipy.linalg.cython_lapack")
+
+
+def numba_without_scipy_blas() -> None:
+    """Load numba's array kernels (:mod:`numba.np.arraymath`) without scipy.linalg.
+
+    On loading, that module asks whether scipy's BLAS is there (it decides whether
+    ``np.correlate`` may use it), and the asking imports scipy.linalg and its
+    OpenBLAS: some 120 ms of this process's start, for nothing, as cgaplan's kernels
+    call no BLAS.  Here the question is answered "no" (the modules stand as absent
+    while numba asks), then scipy is left importable as ever: anything that imports
+    it later (toppra, for a trajectory's timing) gets all of it, and numba's ``np.dot``
+    and ``np.linalg`` still import it when a kernel uses them.
+    """
+    hidden = [name for name in SCIPY_BLAS if name not in sys.modules]
+    for name in hidden:
+        sys.modules[name] = None  # type: ignore[assignment]  # import machinery: "not installed"
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        for name in hidden:
+            if name in sys.modules and sys.modules[name] is None:
+                del sys.modules[name]
+
+
 def entry() -> None:
     """Run ``cgaplan`` with the arguments of this process and exit with its status."""
     # 2**4 cycles, OpenBLAS's least; read when numpy (and later scipy) loads it
@@ -55,6 +81,8 @@ def entry() -> None:
 
         if len(sys.argv) > 1:
             load_command(sys.argv[1])  # as running it would, while the collector is off
+        if "numba" in sys.modules:
+            numba_without_scipy_blas()
         gc.freeze()
         gc.set_threshold(YOUNG_THRESHOLD, *gc.get_threshold()[1:])
         gc.enable()
