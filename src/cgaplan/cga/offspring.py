@@ -244,7 +244,8 @@ class Breeder:
         late = ops.differential_rate > 0  # the differential bump comes before the repair
         # mutation aims at, and scales its steps by, how far each knot is from being
         # right: off the path (E(i)) or closer than epsilon to an obstacle, both in metres
-        err = np.maximum(self.safety_m - ev.knot_clearance, 0.0)
+        err = np.subtract(self.safety_m, ev.knot_clearance)
+        np.maximum(err, 0.0, out=err)  # in place: each temporary of the population's knots costs more than its sum
         err += ev.point_deviation
         params = self.params_late if late else self.params
         if self.fused:
@@ -263,7 +264,10 @@ class Breeder:
             if len(picks):
                 at = rows[picks]
                 extend_branch(out, err, at, rng.random(len(picks)), err_rows=first_parents(pa, pb, lay.take[picks]))
-                out[at] = self.repair(out[at])
+                kids = out[at]
+                fixed = self.repair(kids)
+                if fixed is not kids:  # the rescale returns its input where every curve stays inside
+                    out[at] = fixed
         if ops.knotwise_elite:
             # each block's last child is its knot-by-knot best instead
             if self.fused:
