@@ -436,3 +436,31 @@ def test_help_shows_flags_as_flags(command, capsys):
     assert main([*command, "--help"]) == 0
     out = capsys.readouterr().out
     assert "--help" in out and "<bool>" not in out
+
+
+def test_the_console_script_loads_numba_without_scipy_linalg_and_scipy_stays_whole():
+    """The console script's start (:func:`cgaplan.cli.entry.numba_without_scipy_blas`): numba's
+    array kernels load without importing scipy.linalg, a kernel then runs, and scipy.linalg (with
+    its BLAS, which numba's ``np.dot`` needs) imports as ever afterwards."""
+    pytest.importorskip("scipy")
+    code = """
+import sys
+import numba, numpy as np
+from cgaplan.cli.entry import numba_without_scipy_blas
+numba_without_scipy_blas()
+assert "numba.np.arraymath" in sys.modules
+assert "scipy.linalg" not in sys.modules, "scipy.linalg imported"
+assert "scipy.linalg.cython_blas" not in sys.modules  # no 'absent' marker left behind
+from cgaplan.cga.operators import knot_gap
+from cgaplan.cga.breed import extend_branch
+kids = np.zeros((1, 2, 5))
+extend_branch(kids, np.ones((1, 5)), np.array([0]), np.array([0.5]))
+import scipy.linalg.cython_blas
+dot = numba.njit(lambda a, b: np.dot(a, b))
+assert dot(np.ones((3, 3)), np.ones(3)).tolist() == [3.0, 3.0, 3.0]
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "ok"
