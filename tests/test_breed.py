@@ -166,3 +166,31 @@ def test_knotwise_elites_fused_equals_the_operator(m):
             ref = op.knotwise_elite(pop[q], dev[q], clearance[q], eps, radius)
             np.testing.assert_array_equal(out[rows[b]], ref)
         assert np.isnan(out[[1, 4]]).all()  # no other row written
+
+
+def test_extend_branch_flags_the_children_a_repair_must_see():
+    """``outside`` marks exactly the picks with an angle outside the limits (or a NaN) after the
+    extension, so that repairing only those is repairing them all (the repairs leave the others'
+    bits as they are)."""
+    from cgaplan.cga import operators as op
+    from cgaplan.cga.breed import extend_branch
+    rng = np.random.default_rng(3)
+    n_p, m, n_k = 40, 3, 30
+    limits = np.column_stack([np.full(m, -1.0), np.full(m, 1.2)])
+    kids = np.cumsum(rng.normal(scale=0.08, size=(n_p, m, n_k)), axis=2)
+    kids[8, 1, 4] = np.nan  # a picked row
+    err = rng.random((n_p, n_k)) * (rng.random((n_p, n_k)) < 0.3)
+    picks, u = np.arange(0, n_p, 2), rng.random(n_p // 2)
+    outside = np.zeros(len(picks), dtype=bool)
+    got = extend_branch(kids.copy(), err, picks, u, limits=limits, outside=outside)
+    np.testing.assert_array_equal(got, extend_branch(kids.copy(), err, picks, u))  # the extension itself unchanged
+    rows = got[picks]
+    want = np.isnan(rows).any(axis=(1, 2)) | (rows < limits[:, :1]).any(axis=(1, 2)) | \
+        (rows > limits[:, 1:]).any(axis=(1, 2))
+    np.testing.assert_array_equal(outside, want)
+    assert 0 < want.sum() < len(picks)
+    for repair in ("clip", "rescale"):
+        whole = op.REPAIRS[repair](rows, limits)
+        some = rows.copy()
+        some[outside] = op.REPAIRS[repair](rows[outside], limits)
+        np.testing.assert_array_equal(some, whole)

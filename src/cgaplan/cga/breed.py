@@ -190,7 +190,7 @@ def _knotwise_elites(pop, dev, clearance, ranked, firsts, sizes, eps, radius, ou
                 out[rows[b], h, i] = pop[src[i], h, i]
 
 
-def extend_branch(kids, err, picks, u, good_ratio: float = 0.1, err_rows=None):
+def extend_branch(kids, err, picks, u, good_ratio: float = 0.1, err_rows=None, limits=None, outside=None):
     """Continuation: in each picked child, re-grow a badly tracked run of knots from the branch.
 
     A knot ``b`` is drawn with probability proportional to ``err`` (the first
@@ -201,15 +201,22 @@ def extend_branch(kids, err, picks, u, good_ratio: float = 0.1, err_rows=None):
     basin back near the branch in one step, which no small bump can.  Works in
     place on ``kids``; ``picks`` are child indices, ``u`` one uniform draw each;
     pick ``s``'s error is row ``err_rows[s]`` of ``err`` (default: ``picks[s]``).
+
+    With ``limits`` (M, 2) and ``outside`` (a boolean per pick), ``outside[s]`` is set to
+    whether pick ``s`` then has an angle outside its joint's limits (or a NaN): the children
+    a repair has to see.  The extension only moves knots it re-grows, so most need none.
     """
     picks = np.asarray(picks, dtype=np.int64)
     err_rows = picks if err_rows is None else np.asarray(err_rows, dtype=np.int64)
-    _extend(kids, np.ascontiguousarray(err), picks, err_rows, u, good_ratio)
+    bounds = np.full((kids.shape[1], 2), [-np.inf, np.inf]) if limits is None else np.asarray(limits, dtype=float)
+    flags = np.zeros(len(picks), dtype=np.bool_) if outside is None else outside
+    _extend(kids, np.ascontiguousarray(err), picks, err_rows, u, good_ratio,
+            np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]), flags)
     return kids
 
 
 @njit(cache=True)
-def _extend(kids, err, picks, err_rows, u, good_ratio):
+def _extend(kids, err, picks, err_rows, u, good_ratio, lo, hi, outside):
     n_k = kids.shape[2]
     m = kids.shape[1]
     for s in range(picks.shape[0]):
@@ -233,23 +240,24 @@ def _extend(kids, err, picks, err_rows, u, good_ratio):
             gr += 1
         left_ok = gl >= 1
         right_ok = gr <= n_k - 2
-        if not left_ok and not right_ok:
-            continue
-        use_left = left_ok and (not right_ok or b - gl <= gr - b)
-        if use_left:
+        if left_ok and (not right_ok or b - gl <= gr - b):
             g = gl
             i = g + 1
             while i < n_k and (i <= b or err[e, i] > thr):
                 for h in range(m):
                     kids[c, h, i] = kids[c, h, g] + (i - g) * (kids[c, h, g] - kids[c, h, g - 1])
                 i += 1
-        else:
+        elif right_ok:
             g = gr
             i = g - 1
             while i >= 0 and (i >= b or err[e, i] > thr):
                 for h in range(m):
                     kids[c, h, i] = kids[c, h, g] + (g - i) * (kids[c, h, g] - kids[c, h, g + 1])
                 i -= 1
+        for h in range(m):
+            for i in range(n_k):
+                if not (lo[h] <= kids[c, h, i] <= hi[h]):  # a NaN too, as the repairs treat it
+                    outside[s] = True
 
 
 @njit(cache=True, nogil=True)

@@ -263,11 +263,12 @@ class Breeder:
             picks = np.flatnonzero(rng.random(len(rows)) < ops.extend_rate)
             if len(picks):
                 at = rows[picks]
-                extend_branch(out, err, at, rng.random(len(picks)), err_rows=first_parents(pa, pb, lay.take[picks]))
-                kids = out[at]
-                fixed = self.repair(kids)
-                if fixed is not kids:  # the rescale returns its input where every curve stays inside
-                    out[at] = fixed
+                outside = np.zeros(len(picks), dtype=bool)
+                extend_branch(out, err, at, rng.random(len(picks)), err_rows=first_parents(pa, pb, lay.take[picks]),
+                              limits=self.limits, outside=outside)
+                if outside.any():  # the repairs change only curves outside the limits: the others need no copy
+                    bad = at[outside]
+                    out[bad] = self.repair(out[bad])
         if ops.knotwise_elite:
             # each block's last child is its knot-by-knot best instead
             if self.fused:

@@ -350,7 +350,7 @@ def worker_share(problem: Problem, config: PlannerConfig) -> None:
         _breeding(problem, config)
     if config.operators.extend_rate > 0:
         extend_branch(_population(problem), np.zeros((2, problem.n_knots)), np.zeros(1, dtype=np.int64),
-                      np.zeros(1))
+                      np.zeros(1), limits=problem.limits, outside=np.zeros(1, dtype=bool))
 
 
 def _breeding(problem: Problem, config: PlannerConfig) -> None:
