@@ -19,9 +19,10 @@ from numba import njit
 
 from cgaplan.cga import operators as op
 from cgaplan.cga.config import OperatorsConfig
-from cgaplan.objective.threads import run_chunks
+from cgaplan.objective.threads import CLAIMED, DONE, fetch_add, run_shared
 
 AMPLITUDES = {"range": 0, "log-uniform": 1, "deviation": 2}
+BREED_CHUNK = 4  # pairs a kernel thread claims at a time (:func:`.threads.run_shared`): tens of µs of work
 REPAIR_CODES = {"none": 0, "clip": 1, "rescale": 2}
 
 
@@ -137,7 +138,7 @@ def breed_fused(pop, dev, err, pa, pb, take, draws: BreedDraws, params: BreedPar
         out = np.empty((len(take), pop.shape[1], pop.shape[2]))
         rows = np.arange(len(take), dtype=np.int64)
     slots, slot_ptr = pair_slots(take, len(pa)) if slots is None else slots
-    run_chunks(_breed, len(pa), np.ascontiguousarray(pop), np.ascontiguousarray(dev),
+    run_shared(_breed, len(pa), BREED_CHUNK, np.ascontiguousarray(pop), np.ascontiguousarray(dev),
                np.ascontiguousarray(err), np.asarray(pa, dtype=np.int64), np.asarray(pb, dtype=np.int64), take,
                slots, slot_ptr, np.asarray(rows, dtype=np.int64), draws, params,
                np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1]), out)
@@ -344,10 +345,11 @@ def _gaussian_bump(mu, sigma, i0, i1, bump):
 
 
 @njit(cache=True, nogil=True)
-def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, params, lo, hi, out):
-    """The children of pairs ``j0 .. j1 - 1`` (one kernel thread's share,
-    :func:`cgaplan.objective.threads.run_chunks`): pair ``j``'s children are the slots
-    ``slots[slot_ptr[j]:slot_ptr[j + 1]]``, child ``c`` row ``rows[c]`` of ``out``.
+def _breed(state, n_pairs, chunk, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, params, lo, hi, out):
+    """The children of every pair, ``chunk`` pairs at a time as this kernel thread claims them
+    (:func:`cgaplan.objective.threads.run_shared`; returns the count it saw done on leaving):
+    pair ``j``'s children are the slots ``slots[slot_ptr[j]:slot_ptr[j + 1]]``, child ``c``
+    row ``rows[c]`` of ``out``.
 
     A pair's crossover weights W (eq. 24, or the knot-wise ones) serve both its children,
     and a coupled mutation's bump all the joints it moves: each is computed once.  All but
@@ -363,42 +365,49 @@ def _breed(j0, j1, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, pa
     rng_h = np.empty(m)
     cdf = np.empty(n_k)
     bump = np.empty(n_k)
-    for j in range(j0, j1):
-        if slot_ptr[j] == slot_ptr[j + 1]:
-            continue
-        ia = pa[j]
-        ib = pb[j]
-        # --- crossover weights: eq. 24, or knot by knot on E(i) ---
-        if kw[j]:
-            for i in range(n_k):
-                gap = 0.0
-                for h in range(m):
-                    dlt = pop[ia, h, i] - pop[ib, h, i]
-                    if abs(dlt) > gap:
-                        gap = abs(dlt)
-                raw[i] = 1.0 if (dev[ia, i] <= dev[ib, i] or not gap <= radius) else 0.0
-            for i in range(n_k):
-                left = raw[i - 1] if i > 0 else raw[0]
-                right = raw[i + 1] if i < n_k - 1 else raw[n_k - 1]
-                w = 0.25 * left + 0.5 * raw[i] + 0.25 * right
-                for h in range(m):
-                    wts[h, i] = w
-        else:
-            for h in range(m):
-                if crossed[j, h]:
-                    _tanh_weights(c_mu[j, h], c_sigma[j, h], wts, h)
-                else:
-                    for i in range(n_k):
-                        wts[h, i] = 1.0
-        for s in range(slot_ptr[j], slot_ptr[j + 1]):
-            c = slots[s]
-            second = take[c] < 0
-            x = out[rows[c]]
-            # eq. 22 (first child) or 23 (second)
-            for h in range(m):
+    while True:
+        j0 = fetch_add(state, CLAIMED, chunk)  # the next pairs no thread has claimed
+        if j0 >= n_pairs:
+            break
+        j1 = min(j0 + chunk, n_pairs)
+        for j in range(j0, j1):
+            if slot_ptr[j] == slot_ptr[j + 1]:
+                continue
+            ia = pa[j]
+            ib = pb[j]
+            # --- crossover weights: eq. 24, or knot by knot on E(i) ---
+            if kw[j]:
                 for i in range(n_k):
-                    x[h, i] = _blend(wts[h, i], pop[ia, h, i], pop[ib, h, i], second)
-            _mutate_repair(x, c, ib if second else ia, err, draws, params, lo, hi, rng_h, cdf, bump)
+                    gap = 0.0
+                    for h in range(m):
+                        dlt = pop[ia, h, i] - pop[ib, h, i]
+                        if abs(dlt) > gap:
+                            gap = abs(dlt)
+                    raw[i] = 1.0 if (dev[ia, i] <= dev[ib, i] or not gap <= radius) else 0.0
+                for i in range(n_k):
+                    left = raw[i - 1] if i > 0 else raw[0]
+                    right = raw[i + 1] if i < n_k - 1 else raw[n_k - 1]
+                    w = 0.25 * left + 0.5 * raw[i] + 0.25 * right
+                    for h in range(m):
+                        wts[h, i] = w
+            else:
+                for h in range(m):
+                    if crossed[j, h]:
+                        _tanh_weights(c_mu[j, h], c_sigma[j, h], wts, h)
+                    else:
+                        for i in range(n_k):
+                            wts[h, i] = 1.0
+            for s in range(slot_ptr[j], slot_ptr[j + 1]):
+                c = slots[s]
+                second = take[c] < 0
+                x = out[rows[c]]
+                # eq. 22 (first child) or 23 (second)
+                for h in range(m):
+                    for i in range(n_k):
+                        x[h, i] = _blend(wts[h, i], pop[ia, h, i], pop[ib, h, i], second)
+                _mutate_repair(x, c, ib if second else ia, err, draws, params, lo, hi, rng_h, cdf, bump)
+        fetch_add(state, DONE, j1 - j0)
+    return fetch_add(state, DONE, 0)
 
 
 @njit(cache=True, nogil=True)

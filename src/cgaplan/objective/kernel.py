@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from cgaplan.objective.reference import Evaluation
-from cgaplan.objective.threads import run_chunks, set_threads
+from cgaplan.objective.threads import CLAIMED, DONE, fetch_add, run_shared, set_threads
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import Robot
 from cgaplan.model.shapes import (Box, Capsule, Cylinder, Plane, capsule_box_distance_nb,
@@ -55,6 +55,7 @@ __all__ = ["FastEvaluator", "TILE", "compile_chain", "compile_orientation", "com
            "set_threads", "shape_clearance_compiled"]
 
 TILE = 128  # knots per scratch row: keeps a tile's working set in L1
+EVAL_CHUNK = 8  # individuals a kernel thread claims at a time (:func:`.threads.run_shared`): tens of µs of work
 
 # Cody–Waite split of pi/2 (fdlibm's pio2_1, pio2_1t): n * _PIO2_HI is exact for |n| < 2**20
 _TWO_OVER_PI = 6.36619772367581382433e-01
@@ -388,12 +389,12 @@ def _self_pair(nt, pts, a1, a2, b1, b2, radii, km):
 
 
 @njit(**_JIT)
-def _evaluate(lo, hi, pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, centres, obs_r, link_r,
-                    boxes, capsules, cylinders, planes, pairs,
-                    eps, p_min, w_d, w_nc, rot_des, axis_des, T, o_scale,
-                    fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt, o_pt, o_max):
-    """Individuals ``lo .. hi - 1`` of the population, one after the other (one kernel thread's
-    share, :func:`cgaplan.objective.threads.run_chunks`).
+def _evaluate(state, n_rows, chunk, pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_idx, centres,
+              obs_r, link_r, boxes, capsules, cylinders, planes, pairs,
+              eps, p_min, w_d, w_nc, rot_des, axis_des, T, o_scale,
+              fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt, o_pt, o_max):
+    """The population's individuals, ``chunk`` at a time as this kernel thread claims them
+    (:func:`cgaplan.objective.threads.run_shared`); returns the count it saw done on leaving.
 
     A world without boxes (capsules, cylinders, planes, self pairs) passes ``None`` for
     them, and an untracked orientation ``None`` for ``rot_des`` and ``axis_des``: numba
@@ -420,107 +421,115 @@ def _evaluate(lo, hi, pop, offsets, K, C, pt_joint, pt_v, link_ends, des, task_i
             for ax in range(3):
                 for i in range(TILE):
                     pts[3 * n + ax, i] = pt_v[n, ax]
-    for p in range(lo, hi):
-        e_sum = 0.0
-        e_max = 0.0
-        dmin_best = np.inf
-        dmin_best_i = 0
-        dc_best = np.inf
-        dc_best_i = 0
-        n_col = 0
-        pos_max = 0.0
-        o_best = 0.0
-        for i0 in range(0, n_k, TILE):
-            nt = min(TILE, n_k - i0)
-            for k in range(n_j):
-                _trig(pop[p, k, i0:i0 + nt], offsets[k], nt, trig, 2 * k)
-            # FK (eq. 12) joint by joint, each chain point as soon as its frame is known
-            _first_joint(nt, trig, g, K)
-            n = 0
-            while n < n_pts and pt_joint[n] <= 1:
-                if pt_joint[n] == 1:
-                    _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
-                n += 1
-            for k in range(1, n_j):
-                _next_joint(nt, trig, 2 * k, g, C[k])
-                while n < n_pts and pt_joint[n] == k + 1:
-                    _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
+    while True:
+        lo = fetch_add(state, CLAIMED, chunk)  # the next rows no thread has claimed
+        if lo >= n_rows:
+            break
+        hi = min(lo + chunk, n_rows)
+        for p in range(lo, hi):
+            e_sum = 0.0
+            e_max = 0.0
+            dmin_best = np.inf
+            dmin_best_i = 0
+            dc_best = np.inf
+            dc_best_i = 0
+            n_col = 0
+            pos_max = 0.0
+            o_best = 0.0
+            for i0 in range(0, n_k, TILE):
+                nt = min(TILE, n_k - i0)
+                for k in range(n_j):
+                    _trig(pop[p, k, i0:i0 + nt], offsets[k], nt, trig, 2 * k)
+                # FK (eq. 12) joint by joint, each chain point as soon as its frame is known
+                _first_joint(nt, trig, g, K)
+                n = 0
+                while n < n_pts and pt_joint[n] <= 1:
+                    if pt_joint[n] == 1:
+                        _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
                     n += 1
-            # E(i) and the per-knot clearance go straight into the output rows
-            e = e_pt[p, i0:i0 + nt]
-            km = c_pt[p, i0:i0 + nt]
-            for i in range(nt):
-                e[i] = 0.0
-                km[i] = np.inf
-                kd[i] = np.inf
-            for t in range(n_task):
-                _deviation(nt, des[t, i0:i0 + nt], pts, 3 * last + task_idx[t], e)
-            if oriented:
-                # E(i) = position deviation + scale * angle; the position part's largest is
-                # max_deviation, as the reference reports it
-                if rot_des is not None:
-                    _pose_error(nt, g, T, rot_des[:, i0:i0 + nt], ang)
-                if axis_des is not None:
-                    _axis_error(nt, g, T, axis_des[:, i0:i0 + nt], ang)
-                o = o_pt[p, i0:i0 + nt]
+                for k in range(1, n_j):
+                    _next_joint(nt, trig, 2 * k, g, C[k])
+                    while n < n_pts and pt_joint[n] == k + 1:
+                        _point(nt, g, pt_v[n, 0], pt_v[n, 1], pt_v[n, 2], pts, n)
+                        n += 1
+                # E(i) and the per-knot clearance go straight into the output rows
+                e = e_pt[p, i0:i0 + nt]
+                km = c_pt[p, i0:i0 + nt]
                 for i in range(nt):
-                    if e[i] > pos_max:
-                        pos_max = e[i]
-                    if ang[i] > o_best:
-                        o_best = ang[i]
-                    o[i] = ang[i]
-                    e[i] += o_scale * ang[i]
-            for l in range(n_links):
-                p1 = link_ends[l, 0]
-                _link(nt, pts, p1, link_ends[l, 1], lk)
-                for o in range(n_obs):
-                    _clearance(nt, pts, p1, lk, centres[o, 0], centres[o, 1], centres[o, 2],
-                               link_r[l] + obs_r[o], km, kd)
-                p2 = link_ends[l, 1]
-                if boxes is not None:
-                    _boxes(nt, pts, p1, p2, link_r[l], boxes, km)
-                if capsules is not None:
-                    _capsules(nt, pts, p1, p2, link_r[l], capsules, km)
-                if cylinders is not None:
-                    _cylinders(nt, pts, p1, p2, link_r[l], cylinders, km)
-                if planes is not None:
-                    _planes(nt, pts, p1, p2, link_r[l], planes, km)
-            if pairs is not None:
-                for s in range(pairs.shape[0]):
-                    la = pairs[s, 0]
-                    lb = pairs[s, 1]
-                    _self_pair(nt, pts, link_ends[la, 0], link_ends[la, 1], link_ends[lb, 0],
-                               link_ends[lb, 1], link_r[la] + link_r[lb], km)
-            # eq. 14 and the D_minAll / N_col statistics of eq. 16-18
-            for i in range(nt):
-                ei = e[i]
-                e_sum += ei
-                if ei > e_max:
-                    e_max = ei
-                m = km[i]
-                if m < dmin_best:
-                    dmin_best = m
-                    dmin_best_i = i0 + i
-                if kd[i] < dc_best:
-                    dc_best = kd[i]
-                    dc_best_i = i0 + i
-                if m <= 0.0:
-                    n_col += 1
-        # eq. 15-19
-        if dmin_best >= eps:
-            pp = 0.0
-        else:
-            pp = p_min + w_d * (eps - dmin_best) / eps + w_nc * n_col / n_k
-        tot[p] = e_sum
-        maxdev[p] = pos_max if oriented else e_max
-        o_max[p] = o_best
-        pen[p] = pp
-        fit[p] = 1.0 / (1.0 + e_sum + pp)
-        dmin_all[p] = dmin_best
-        dmin_pt[p] = dmin_best_i
-        ncol[p] = n_col
-        dc_all[p] = dc_best
-        dc_pt[p] = dc_best_i
+                    e[i] = 0.0
+                    km[i] = np.inf
+                    kd[i] = np.inf
+                for t in range(n_task):
+                    _deviation(nt, des[t, i0:i0 + nt], pts, 3 * last + task_idx[t], e)
+                if oriented:
+                    # E(i) = position deviation + scale * angle; the position part's largest is
+                    # max_deviation, as the reference reports it
+                    if rot_des is not None:
+                        _pose_error(nt, g, T, rot_des[:, i0:i0 + nt], ang)
+                    if axis_des is not None:
+                        _axis_error(nt, g, T, axis_des[:, i0:i0 + nt], ang)
+                    o = o_pt[p, i0:i0 + nt]
+                    for i in range(nt):
+                        if e[i] > pos_max:
+                            pos_max = e[i]
+                        if ang[i] > o_best:
+                            o_best = ang[i]
+                        o[i] = ang[i]
+                        e[i] += o_scale * ang[i]
+                for l in range(n_links):
+                    p1 = link_ends[l, 0]
+                    _link(nt, pts, p1, link_ends[l, 1], lk)
+                    for o in range(n_obs):
+                        _clearance(nt, pts, p1, lk, centres[o, 0], centres[o, 1], centres[o, 2],
+                                   link_r[l] + obs_r[o], km, kd)
+                    p2 = link_ends[l, 1]
+                    if boxes is not None:
+                        _boxes(nt, pts, p1, p2, link_r[l], boxes, km)
+                    if capsules is not None:
+                        _capsules(nt, pts, p1, p2, link_r[l], capsules, km)
+                    if cylinders is not None:
+                        _cylinders(nt, pts, p1, p2, link_r[l], cylinders, km)
+                    if planes is not None:
+                        _planes(nt, pts, p1, p2, link_r[l], planes, km)
+                if pairs is not None:
+                    for s in range(pairs.shape[0]):
+                        la = pairs[s, 0]
+                        lb = pairs[s, 1]
+                        _self_pair(nt, pts, link_ends[la, 0], link_ends[la, 1], link_ends[lb, 0],
+                                   link_ends[lb, 1], link_r[la] + link_r[lb], km)
+                # eq. 14 and the D_minAll / N_col statistics of eq. 16-18
+                for i in range(nt):
+                    ei = e[i]
+                    e_sum += ei
+                    if ei > e_max:
+                        e_max = ei
+                    m = km[i]
+                    if m < dmin_best:
+                        dmin_best = m
+                        dmin_best_i = i0 + i
+                    if kd[i] < dc_best:
+                        dc_best = kd[i]
+                        dc_best_i = i0 + i
+                    if m <= 0.0:
+                        n_col += 1
+            # eq. 15-19
+            if dmin_best >= eps:
+                pp = 0.0
+            else:
+                pp = p_min + w_d * (eps - dmin_best) / eps + w_nc * n_col / n_k
+            tot[p] = e_sum
+            maxdev[p] = pos_max if oriented else e_max
+            o_max[p] = o_best
+            pen[p] = pp
+            fit[p] = 1.0 / (1.0 + e_sum + pp)
+            dmin_all[p] = dmin_best
+            dmin_pt[p] = dmin_best_i
+            ncol[p] = n_col
+            dc_all[p] = dc_best
+            dc_pt[p] = dc_best_i
+        fetch_add(state, DONE, hi - lo)
+    return fetch_add(state, DONE, 0)
+
 
 def compile_chain(robot: Robot):
     """The robot's chain as joint steps: ``(K, C, pt_joint, pt_v, link_ends)``.
@@ -608,7 +617,7 @@ class FastEvaluator:
         o_pt = np.zeros((n_p, n_k))
         o_max = np.zeros(n_p)
         pr, w = self.problem, self.w
-        run_chunks(_evaluate, n_p, pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v,
+        run_shared(_evaluate, n_p, EVAL_CHUNK, pop, self.offsets, self.K, self.C, self.pt_joint, self.pt_v,
                    self.link_ends, self.des, self.task_idx, self.centres, self.obs_r, self.link_r,
                    self.boxes, self.capsules, self.cylinders, self.planes, self.pairs,
                    float(pr.safety_distance), float(w.p_min), float(w.w_dmin), float(w.w_nc),
