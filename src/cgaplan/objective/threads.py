@@ -143,7 +143,13 @@ def run_shared(kernel: Callable[..., Any], n_items: int, chunk: int, *args: Any)
         return
     pool = _get_pool()
     futures: list[Future] = [pool.submit(kernel, state, n_items, chunk, *args) for _ in range(n_threads - 1)]
-    if kernel(state, n_items, chunk, *args) < n_items:
+    try:
+        done = kernel(state, n_items, chunk, *args)
+    except BaseException:  # a Ctrl-C as the kernel returned: the pool's threads end before the arrays go
+        for f in futures:
+            f.cancel() or f.result()
+        raise
+    if done < n_items:
         # a pool thread is still on items it claimed: wait for it (which also passes on its error)
         for f in futures:
             f.result()
