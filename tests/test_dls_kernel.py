@@ -134,7 +134,7 @@ def test_chained_ik_is_the_same_with_either_loop(pose):
 
 
 def test_the_same_bits_on_any_thread_count():
-    from cgaplan.objective.threads import THREADED_FROM, set_threads
+    from cgaplan.model.threads import THREADED_FROM, set_threads
     from cgaplan.cga.continuation import projected
 
     robot = puma560_full()

@@ -1,4 +1,4 @@
-"""The kernel threads (:mod:`cgaplan.objective.threads`): claims from a shared counter do every
+"""The kernel threads (:mod:`cgaplan.model.threads`): claims from a shared counter do every
 item once, whatever the thread count, the chunk, or how late a pool thread starts."""
 
 import doctest
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from cgaplan.objective import threads
-from cgaplan.objective.threads import CLAIMED, DONE, fetch_add, run_shared, set_threads
+from cgaplan.model import threads
+from cgaplan.model.threads import CLAIMED, DONE, fetch_add, run_shared, set_threads
 
 
 @njit(nogil=True, cache=False)

@@ -228,7 +228,7 @@ def machine_info(threads: int) -> dict:
 
 
 def _threading_layer() -> str:
-    """How the kernels run in parallel: a thread pool over nogil numba functions (objective/threads.py)."""
+    """How the kernels run in parallel: a thread pool over nogil numba functions (model/threads.py)."""
     return "thread pool, nogil"
 
 

@@ -19,7 +19,7 @@ from numba import njit
 
 from cgaplan.cga import operators as op
 from cgaplan.cga.config import OperatorsConfig
-from cgaplan.objective.threads import CLAIMED, DONE, fetch_add, run_shared
+from cgaplan.model.threads import CLAIMED, DONE, fetch_add, run_shared
 
 AMPLITUDES = {"range": 0, "log-uniform": 1, "deviation": 2}
 BREED_CHUNK = 4  # pairs a kernel thread claims at a time (:func:`.threads.run_shared`): tens of µs of work
@@ -347,7 +347,7 @@ def _gaussian_bump(mu, sigma, i0, i1, bump):
 @njit(cache=True, nogil=True)
 def _breed(state, n_pairs, chunk, pop, dev, err, pa, pb, take, slots, slot_ptr, rows, draws, params, lo, hi, out):
     """The children of every pair, ``chunk`` pairs at a time as this kernel thread claims them
-    (:func:`cgaplan.objective.threads.run_shared`; returns the count it saw done on leaving):
+    (:func:`cgaplan.model.threads.run_shared`; returns the count it saw done on leaving):
     pair ``j``'s children are the slots ``slots[slot_ptr[j]:slot_ptr[j + 1]]``, child ``c``
     row ``rows[c]`` of ``out``.
 

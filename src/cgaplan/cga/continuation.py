@@ -31,10 +31,10 @@ import numpy as np
 from cgaplan.cga.offspring import START_WIDTH_KNOTS
 from cgaplan.cga.operators import restore_start
 from cgaplan.model.dls import damped_least_squares, residual_and_jacobian
-from cgaplan.model.dls_kernel import FollowArrays, follow_rows, project_rows
+from cgaplan.model.dls_kernel import FOLLOW_CHUNK, PROJECT_CHUNK, FollowArrays, follow_rows, project_rows
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import into_limits
-from cgaplan.objective.threads import run_rows
+from cgaplan.model.threads import run_rows
 
 FIRST_ITERATIONS = 60  # knot 0 starts anywhere in the limits
 NEXT_ITERATIONS = 8  # a later knot starts within a step of its solution
@@ -120,7 +120,7 @@ def projected(problem: Problem, q_rad: np.ndarray, knots: np.ndarray, frozen: np
     q_in = np.ascontiguousarray(q_rad, dtype=float)
     lo, hi = problem.limits[:, 0], problem.limits[:, 1]
     out_q, out_err, out_tries = np.empty_like(q_in), np.empty(len(q_in)), np.empty(len(q_in), dtype=np.int64)
-    run_rows(project_rows, len(q_in), q_in, np.ascontiguousarray(knots, dtype=np.int64),
+    run_rows(project_rows, len(q_in), PROJECT_CHUNK, q_in, np.ascontiguousarray(knots, dtype=np.int64),
              np.ascontiguousarray(frozen, dtype=np.bool_), int(iterations), float(precision_m),
              tuple(float(d) for d in damping), np.ascontiguousarray(lo), np.ascontiguousarray(hi), arrays.task,
              out_q, out_err, out_tries)
@@ -184,9 +184,9 @@ def follow(problem: Problem, q_start: np.ndarray, max_joint_step_rad: float, str
         arrays = FollowArrays(problem) if compiled is None else compiled
         path = np.empty((n, m, n_k))
         count = np.empty(n, dtype=np.int64)
-        run_rows(follow_rows, n, np.ascontiguousarray(q_start, dtype=float), stride_knots(n_k, stride),
-              float(max_joint_step_rad), int(first_iterations), int(next_iterations), float(precision_m),
-              np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), DAMPING, arrays.task, path, count)
+        run_rows(follow_rows, n, FOLLOW_CHUNK, np.ascontiguousarray(q_start, dtype=float), stride_knots(n_k, stride),
+                 float(max_joint_step_rad), int(first_iterations), int(next_iterations), float(precision_m),
+                 np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), DAMPING, arrays.task, path, count)
         return Followed(path, count)
     free, ok = converge(problem, q_start, 0, first_iterations, precision_m, within_limits=False)
     prev = into_limits(free, lim)

@@ -35,10 +35,15 @@ from numba import njit
 
 from cgaplan.model.problem import Problem
 from cgaplan.model.task import normal_basis
+from cgaplan.model.threads import CLAIMED, DONE, fetch_add
 
-__all__ = ["FollowArrays", "follow_rows", "project_rows"]
+__all__ = ["FOLLOW_CHUNK", "PROJECT_CHUNK", "FollowArrays", "follow_rows", "project_rows"]
 
 _JIT: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
+# rows a kernel thread claims at a time (:func:`cgaplan.model.threads.run_rows`): a start followed
+# along the whole task is many knots' work, a projection a few steps at one knot
+FOLLOW_CHUNK = 2
+PROJECT_CHUNK = 16
 _SMALL_ANGLE_RAD = 1e-4  # as cgaplan.model.task.rotation_vector: t / sin(t) by its series below it
 
 
@@ -273,9 +278,10 @@ _FIRST, _COARSE, _BETWEEN = 0, 1, 2  # what a start's next convergence is for
 
 
 @njit(**_JIT)
-def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, next_iterations, precision,
+def follow_rows(state, n_rows, chunk, q_start, coarse, max_step, first_iterations, next_iterations, precision,
                 lim_lo, lim_hi, damping, task, path, count):
-    """Chained IK from rows ``lo_row .. hi_row - 1`` of ``q_start`` (n, M), as
+    """Chained IK from the rows of ``q_start`` (n, M), ``chunk`` at a time as this kernel thread
+    claims them (:func:`cgaplan.model.threads.run_rows`; returns the count it saw done), as
     :func:`cgaplan.cga.continuation.follow` does it for each start (its numpy reference), into
     ``path`` (n, M, N_k) and ``count`` (n,): knot 0 converged free of the limits and turned into
     them, the ``coarse`` knots in turn from the secant prediction, those between from the
@@ -317,129 +323,136 @@ def follow_rows(lo_row, hi_row, q_start, coarse, max_step, first_iterations, nex
     is_coarse = np.zeros(n_k, dtype=np.bool_)
     for j in range(n_c):
         is_coarse[coarse[j]] = True
-    for row in range(lo_row, hi_row):
-        stage = _FIRST
-        knot = coarse[0]  # knot 0, typed as every other knot is (a literal 0 would compile the helpers twice)
-        j = 0
-        ok = False
-        reached = 0
-        interpolated = False  # the knots between filled in from the coarse ones
-        for k in range(m):
-            x[k] = q_start[row, k]
-        while True:
-            # -- converge x onto the task at knot: the reference's loop for one row --
-            if stage == _FIRST:
-                lo, hi, iterations = free_lo, free_hi, first_iterations
-            else:
-                lo, hi, iterations = lim_lo, lim_hi, next_iterations
+    while True:
+        r0 = fetch_add(state, CLAIMED, chunk)  # the next rows no thread has claimed
+        if r0 >= n_rows:
+            break
+        r1 = min(r0 + chunk, n_rows)
+        for row in range(r0, r1):
+            stage = _FIRST
+            knot = coarse[0]  # knot 0, typed as every other knot is (a literal 0 would compile the helpers twice)
+            j = 0
+            ok = False
+            reached = 0
+            interpolated = False  # the knots between filled in from the coarse ones
             for k in range(m):
-                x[k] = min(max(x[k], lo[k]), hi[k])
-            _tool_frame(x, consts, offsets, tool_end, g, z, o)
-            err = _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r, phi)
-            _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
-            lam = damping_start
-            for _ in range(iterations):
-                if not err > precision:
-                    break
-                _damped_step(jac, r, lam, unblocked, a, y, dq)
-                any_blocked = False
-                for k in range(m):  # a NaN step blocks nothing, as in the reference
-                    blocked[k] = (x[k] <= lo[k] and dq[k] < 0.0) or (x[k] >= hi[k] and dq[k] > 0.0)
-                    any_blocked |= blocked[k]
-                if any_blocked:
-                    _damped_step(jac, r, lam, blocked, a, y, dq)
-                if dq[0] != dq[0]:  # NaN (all of it: a singular system): the reference's NaN residual, never kept
-                    lam = min(max(lam * 10.0, damping_lo), damping_hi)
-                    continue
-                for k in range(m):
-                    trial[k] = min(max(x[k] + dq[k], lo[k]), hi[k])
-                _tool_frame(trial, consts, offsets, tool_end, g, z, o)
-                err_t = _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r_t, phi)
-                if err_t < err:
-                    for k in range(m):
-                        x[k] = trial[k]
-                    for d in range(n_d):
-                        r[d] = r_t[d]
-                    err = err_t
-                    _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
-                    lam = min(max(lam * 0.3, damping_lo), damping_hi)
+                x[k] = q_start[row, k]
+            while True:
+                # -- converge x onto the task at knot: the reference's loop for one row --
+                if stage == _FIRST:
+                    lo, hi, iterations = free_lo, free_hi, first_iterations
                 else:
-                    lam = min(max(lam * 10.0, damping_lo), damping_hi)
-            converged = err <= precision
-            # -- what the result is for, and which convergence comes next --
-            if stage == _FIRST:
-                ok = converged
-                _into_limits(x, lim_lo, lim_hi)
+                    lo, hi, iterations = lim_lo, lim_hi, next_iterations
                 for k in range(m):
-                    ok &= x[k] >= lim_lo[k] and x[k] <= lim_hi[k]
-                    prev[k] = x[k]
-                    before[k] = x[k]
-                    for jj in range(n_c):
-                        at[k, jj] = x[k]
-                reached = 1 if ok else 0
-                stage = _COARSE if ok and n_c > 1 else _BETWEEN
-                j = 1
-            elif stage == _COARSE:
-                gap = coarse[j] - coarse[j - 1]
-                good = converged
-                for k in range(m):
-                    good &= abs(x[k] - prev[k]) <= gap * max_step
-                if good:
+                    x[k] = min(max(x[k], lo[k]), hi[k])
+                _tool_frame(x, consts, offsets, tool_end, g, z, o)
+                err = _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r, phi)
+                _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
+                lam = damping_start
+                for _ in range(iterations):
+                    if not err > precision:
+                        break
+                    _damped_step(jac, r, lam, unblocked, a, y, dq)
+                    any_blocked = False
+                    for k in range(m):  # a NaN step blocks nothing, as in the reference
+                        blocked[k] = (x[k] <= lo[k] and dq[k] < 0.0) or (x[k] >= hi[k] and dq[k] > 0.0)
+                        any_blocked |= blocked[k]
+                    if any_blocked:
+                        _damped_step(jac, r, lam, blocked, a, y, dq)
+                    if dq[0] != dq[0]:  # NaN (all of it: a singular system): the reference's NaN residual, never kept
+                        lam = min(max(lam * 10.0, damping_lo), damping_hi)
+                        continue
                     for k in range(m):
-                        before[k] = prev[k]
+                        trial[k] = min(max(x[k] + dq[k], lo[k]), hi[k])
+                    _tool_frame(trial, consts, offsets, tool_end, g, z, o)
+                    err_t = _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r_t, phi)
+                    if err_t < err:
+                        for k in range(m):
+                            x[k] = trial[k]
+                        for d in range(n_d):
+                            r[d] = r_t[d]
+                        err = err_t
+                        _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
+                        lam = min(max(lam * 0.3, damping_lo), damping_hi)
+                    else:
+                        lam = min(max(lam * 10.0, damping_lo), damping_hi)
+                converged = err <= precision
+                # -- what the result is for, and which convergence comes next --
+                if stage == _FIRST:
+                    ok = converged
+                    _into_limits(x, lim_lo, lim_hi)
+                    for k in range(m):
+                        ok &= x[k] >= lim_lo[k] and x[k] <= lim_hi[k]
                         prev[k] = x[k]
-                        for jj in range(j, n_c):
+                        before[k] = x[k]
+                        for jj in range(n_c):
                             at[k, jj] = x[k]
-                    reached += 1
-                    j += 1
-                if not good or j == n_c:
-                    stage = _BETWEEN
-            else:
-                for k in range(m):
-                    path[row, k, knot] = x[k]
-                on[knot] = converged
-            if stage == _COARSE:  # the secant prediction from the two coarse knots before
-                gap = coarse[j] - coarse[j - 1]
-                ratio = gap / (coarse[j - 1] - coarse[j - 2]) if j > 1 else 0.0
-                for k in range(m):
-                    x[k] = prev[k] + ratio * (prev[k] - before[k])
-                knot = coarse[j]
-                continue
-            if not interpolated:  # entering the knots between: every knot interpolated from the coarse ones
-                last = coarse[max(reached - 1, 0)]
-                seg = 0
-                for i in range(n_k):
-                    while seg < n_c - 2 and coarse[seg + 1] <= i:
-                        seg += 1
-                    nxt = min(seg + 1, n_c - 1)
-                    w = (i - coarse[seg]) / max(coarse[nxt] - coarse[seg], 1)
+                    reached = 1 if ok else 0
+                    stage = _COARSE if ok and n_c > 1 else _BETWEEN
+                    j = 1
+                elif stage == _COARSE:
+                    gap = coarse[j] - coarse[j - 1]
+                    good = converged
                     for k in range(m):
-                        path[row, k, i] = at[k, seg] * (1.0 - w) + at[k, nxt] * w
-                    on[i] = ok and i <= last
-                interpolated = True
-                knot = -1
-            knot += 1  # the next knot between to refine
-            while knot < n_k and not (on[knot] and not is_coarse[knot]):
-                knot += 1
-            if knot == n_k:
-                break
-            for k in range(m):
-                x[k] = path[row, k, knot]
-        # the first knot off the task or a step too far, and the last knot followed held from there
-        n_on = 0
-        while n_on < n_k and on[n_on]:
-            if n_on:
-                for k in range(m):
-                    if abs(path[row, k, n_on] - path[row, k, n_on - 1]) > max_step:
-                        on[n_on] = False
-                if not on[n_on]:
+                        good &= abs(x[k] - prev[k]) <= gap * max_step
+                    if good:
+                        for k in range(m):
+                            before[k] = prev[k]
+                            prev[k] = x[k]
+                            for jj in range(j, n_c):
+                                at[k, jj] = x[k]
+                        reached += 1
+                        j += 1
+                    if not good or j == n_c:
+                        stage = _BETWEEN
+                else:
+                    for k in range(m):
+                        path[row, k, knot] = x[k]
+                    on[knot] = converged
+                if stage == _COARSE:  # the secant prediction from the two coarse knots before
+                    gap = coarse[j] - coarse[j - 1]
+                    ratio = gap / (coarse[j - 1] - coarse[j - 2]) if j > 1 else 0.0
+                    for k in range(m):
+                        x[k] = prev[k] + ratio * (prev[k] - before[k])
+                    knot = coarse[j]
+                    continue
+                if not interpolated:  # entering the knots between: every knot interpolated from the coarse ones
+                    last = coarse[max(reached - 1, 0)]
+                    seg = 0
+                    for i in range(n_k):
+                        while seg < n_c - 2 and coarse[seg + 1] <= i:
+                            seg += 1
+                        nxt = min(seg + 1, n_c - 1)
+                        w = (i - coarse[seg]) / max(coarse[nxt] - coarse[seg], 1)
+                        for k in range(m):
+                            path[row, k, i] = at[k, seg] * (1.0 - w) + at[k, nxt] * w
+                        on[i] = ok and i <= last
+                    interpolated = True
+                    knot = -1
+                knot += 1  # the next knot between to refine
+                while knot < n_k and not (on[knot] and not is_coarse[knot]):
+                    knot += 1
+                if knot == n_k:
                     break
-            n_on += 1
-        count[row] = n_on
-        keep = max(n_on - 1, 0)
-        for i in range(max(n_on, 1), n_k):
-            for k in range(m):
-                path[row, k, i] = path[row, k, keep]
+                for k in range(m):
+                    x[k] = path[row, k, knot]
+            # the first knot off the task or a step too far, and the last knot followed held from there
+            n_on = 0
+            while n_on < n_k and on[n_on]:
+                if n_on:
+                    for k in range(m):
+                        if abs(path[row, k, n_on] - path[row, k, n_on - 1]) > max_step:
+                            on[n_on] = False
+                    if not on[n_on]:
+                        break
+                n_on += 1
+            count[row] = n_on
+            keep = max(n_on - 1, 0)
+            for i in range(max(n_on, 1), n_k):
+                for k in range(m):
+                    path[row, k, i] = path[row, k, keep]
+        fetch_add(state, DONE, r1 - r0)
+    return fetch_add(state, DONE, 0)
 
 
 @njit(**_JIT)
@@ -477,9 +490,10 @@ def _task_error(g, knot, n_pos, r, rotations, axes, scale):
 
 
 @njit(**_JIT)
-def project_rows(lo_row, hi_row, q, knots, frozen, iterations, precision, damping, lim_lo, lim_hi, task,
+def project_rows(state, n_rows, chunk, q, knots, frozen, iterations, precision, damping, lim_lo, lim_hi, task,
                  out_q, out_err, out_tries):
-    """Rows ``lo_row .. hi_row - 1`` of ``q`` (K, M) taken onto the task, each at its knot ``knots``,
+    """The rows of ``q`` (K, M), ``chunk`` at a time as this kernel thread claims them (returning
+    the count it saw done), taken onto the task, each at its knot ``knots``,
     into ``out_q``, their E(i) into ``out_err`` and the steps each tried into ``out_tries``:
     :func:`cgaplan.planner.redundancy.project_to_task`'s loop (its numpy reference), and the
     polish's (:func:`cgaplan.planner.polish.polish_path`), for one row at a time.
@@ -511,43 +525,50 @@ def project_rows(lo_row, hi_row, q, knots, frozen, iterations, precision, dampin
     dq = np.empty(m)
     x = np.empty(m)
     trial = np.empty(m)
-    for row in range(lo_row, hi_row):
-        knot = knots[row]
-        for k in range(m):
-            x[k] = min(max(q[row, k], lim_lo[k]), lim_hi[k])
-        _tool_frame(x, consts, offsets, tool_end, g, z, o)
-        _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r, phi)
-        err = _task_error(g, knot, n_pos, r, rotations, axes, scale)
-        _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
-        lam = damping_start
-        tries = 0
-        for _ in range(iterations):
-            if not err > precision:
-                break
-            tries += 1
-            _damped_step(jac, r, lam, frozen, a, y, dq)
-            if dq[0] != dq[0]:  # a singular system: the reference's NaN trial, never kept
-                lam = min(max(lam * 10.0, damping_lo), damping_hi)
-                continue
+    while True:
+        r0 = fetch_add(state, CLAIMED, chunk)  # the next rows no thread has claimed
+        if r0 >= n_rows:
+            break
+        r1 = min(r0 + chunk, n_rows)
+        for row in range(r0, r1):
+            knot = knots[row]
             for k in range(m):
-                trial[k] = min(max(x[k] + dq[k], lim_lo[k]), lim_hi[k])
-            _tool_frame(trial, consts, offsets, tool_end, g, z, o)
-            _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r_t, phi)
-            err_t = _task_error(g, knot, n_pos, r_t, rotations, axes, scale)
-            if err_t < err:
+                x[k] = min(max(q[row, k], lim_lo[k]), lim_hi[k])
+            _tool_frame(x, consts, offsets, tool_end, g, z, o)
+            _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r, phi)
+            err = _task_error(g, knot, n_pos, r, rotations, axes, scale)
+            _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
+            lam = damping_start
+            tries = 0
+            for _ in range(iterations):
+                if not err > precision:
+                    break
+                tries += 1
+                _damped_step(jac, r, lam, frozen, a, y, dq)
+                if dq[0] != dq[0]:  # a singular system: the reference's NaN trial, never kept
+                    lam = min(max(lam * 10.0, damping_lo), damping_hi)
+                    continue
                 for k in range(m):
-                    x[k] = trial[k]
-                for d in range(n_d):
-                    r[d] = r_t[d]
-                err = err_t
-                _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
-                lam = min(max(lam * 0.3, damping_lo), damping_hi)
-            else:
-                lam = min(max(lam * 10.0, damping_lo), damping_hi)
-        for k in range(m):
-            out_q[row, k] = x[k]
-        out_err[row] = err
-        out_tries[row] = tries
+                    trial[k] = min(max(x[k] + dq[k], lim_lo[k]), lim_hi[k])
+                _tool_frame(trial, consts, offsets, tool_end, g, z, o)
+                _residual(g, knot, task_idx, desired, rotations, axes, basis, scale, r_t, phi)
+                err_t = _task_error(g, knot, n_pos, r_t, rotations, axes, scale)
+                if err_t < err:
+                    for k in range(m):
+                        x[k] = trial[k]
+                    for d in range(n_d):
+                        r[d] = r_t[d]
+                    err = err_t
+                    _jacobian(g, z, o, knot, task_idx, pose, axes, basis, scale, phi, jac)
+                    lam = min(max(lam * 0.3, damping_lo), damping_hi)
+                else:
+                    lam = min(max(lam * 10.0, damping_lo), damping_hi)
+            for k in range(m):
+                out_q[row, k] = x[k]
+            out_err[row] = err
+            out_tries[row] = tries
+        fetch_add(state, DONE, r1 - r0)
+    return fetch_add(state, DONE, 0)
 
 
 class FollowArrays:

@@ -32,7 +32,7 @@ against, to 1e-12), laid out for speed:
   scenario compiles only what it uses, the paper's spheres none of the rest.
 
 Each individual is computed by one thread in a fixed order, so results do not
-depend on the thread count (the threads: :mod:`cgaplan.objective.threads`).
+depend on the thread count (the threads: :mod:`cgaplan.model.threads`).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from cgaplan.objective.reference import Evaluation
-from cgaplan.objective.threads import CLAIMED, DONE, fetch_add, run_shared, set_threads
+from cgaplan.model.threads import CLAIMED, DONE, fetch_add, run_shared, set_threads
 from cgaplan.model.problem import Problem
 from cgaplan.model.robot import Robot
 from cgaplan.model.shapes import (Box, Capsule, Cylinder, Plane, capsule_box_distance_nb,
@@ -394,7 +394,7 @@ def _evaluate(state, n_rows, chunk, pop, offsets, K, C, pt_joint, pt_v, link_end
               eps, p_min, w_d, w_nc, rot_des, axis_des, T, o_scale,
               fit, tot, maxdev, pen, dmin_all, dmin_pt, ncol, dc_all, dc_pt, e_pt, c_pt, o_pt, o_max):
     """The population's individuals, ``chunk`` at a time as this kernel thread claims them
-    (:func:`cgaplan.objective.threads.run_shared`); returns the count it saw done on leaving.
+    (:func:`cgaplan.model.threads.run_shared`); returns the count it saw done on leaving.
 
     A world without boxes (capsules, cylinders, planes, self pairs) passes ``None`` for
     them, and an untracked orientation ``None`` for ``rot_des`` and ``axis_des``: numba

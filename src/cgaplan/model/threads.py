@@ -1,19 +1,15 @@
-"""The kernel threads: a compiled kernel's work items split over a pool of Python threads.
+"""The kernel threads: a compiled kernel's work items shared by a pool of Python threads.
 
-The compiled kernels are plain numba functions compiled with ``nogil=True``, run at
-once on the calling thread and the pool's, two ways:
-
-* :func:`run_shared` (the evaluation, :mod:`cgaplan.objective.kernel`, and the breeding,
-  :mod:`cgaplan.cga.breed`): every thread runs the kernel on all the items, and each
-  claims the next ``chunk`` of them from a shared counter as it goes (:func:`fetch_add`,
-  one atomic step), until none are left.  Waking a pool thread takes 80–140 µs here
-  (median; 260–370 µs at the 90th percentile), a tenth of an evaluation, and with
-  fixed halves the calling thread then waited that long for the pool's half; with
-  claims it does the rows the pool thread has not reached.  The calling thread returns
-  once every claimed item is done, without waiting for a pool thread that claimed none.
-* :func:`run_chunks` (chained IK and the projection, :mod:`cgaplan.model.dls_kernel`, through
-  :func:`run_rows`): ``0 .. n - 1`` cut into one contiguous chunk per thread (the static
-  schedule numba's ``prange`` uses), the first chunk in the calling thread.
+The compiled kernels (the evaluation, :mod:`cgaplan.objective.kernel`; the breeding,
+:mod:`cgaplan.cga.breed`; chained IK and the projection, :mod:`cgaplan.model.dls_kernel`) are
+plain numba functions compiled with ``nogil=True``.  :func:`run_shared` runs one on the
+calling thread and the pool's at once, on all the items, and each thread claims the next
+``chunk`` of them from a shared counter as it goes (:func:`fetch_add`, one atomic step),
+until none are left.  Waking a pool thread takes 80–140 µs here (median; 260–370 µs at the
+90th percentile), a tenth of an evaluation, and with fixed halves the calling thread
+waited that long for the pool's half; with claims it does the items the pool thread has
+not reached, and it returns once every claimed item is done, without waiting for a pool
+thread that claimed none.  :func:`run_rows` keeps a call of few rows in this thread.
 
 Why not ``prange``: ``parallel=True`` costs 2–3 s of compile per kernel on a cold
 cache (the parfor passes, then a second LLVM pass over the outlined loop and all it
@@ -62,47 +58,10 @@ def _get_pool() -> ThreadPoolExecutor:
     global _pool
     with _pool_lock:
         if _pool is None:
-            # the calling thread does one chunk itself
+            # the calling thread claims its share itself
             _pool = ThreadPoolExecutor(max_workers=max(1, _max_threads() - 1),
                                        thread_name_prefix="cgaplan-kernel")
         return _pool
-
-
-def chunks(n_items: int, n_threads: int) -> list[tuple[int, int]]:
-    """``0 .. n_items - 1`` in ``n_threads`` contiguous chunks as even as can be, none empty.
-
-    >>> chunks(10, 3)
-    [(0, 4), (4, 7), (7, 10)]
-    >>> chunks(2, 4)
-    [(0, 1), (1, 2)]
-    """
-    n = max(1, min(n_threads, n_items))
-    base, extra = divmod(n_items, n)
-    out, lo = [], 0
-    for k in range(n):
-        hi = lo + base + (1 if k < extra else 0)
-        out.append((lo, hi))
-        lo = hi
-    return out
-
-
-def run_chunks(kernel: Callable[..., Any], n_items: int, *args: Any) -> None:
-    """``kernel(lo, hi, *args)`` over ``0 .. n_items - 1``, one chunk per kernel thread.
-
-    ``kernel`` must release the GIL (``nogil=True``) and write its results into arrays
-    among ``args``, each item's apart from the others'.
-    """
-    parts = chunks(n_items, numba.get_num_threads())
-    if len(parts) <= 1:
-        kernel(0, n_items, *args)
-        return
-    pool = _get_pool()
-    futures: list[Future] = [pool.submit(kernel, lo, hi, *args) for lo, hi in parts[1:]]
-    try:
-        kernel(parts[0][0], parts[0][1], *args)
-    finally:
-        for f in futures:
-            f.result()
 
 
 CLAIMED, DONE = 0, 1  # the two counters of a :func:`run_shared` call's state
@@ -160,10 +119,10 @@ def run_shared(kernel: Callable[..., Any], n_items: int, chunk: int, *args: Any)
 THREADED_FROM = 64  # :func:`run_rows` splits its rows over the kernel threads from this many on
 
 
-def run_rows(kernel: Callable[..., Any], n_rows: int, *args: Any) -> None:
-    """:func:`run_chunks` for a kernel of independent rows, but fewer than :data:`THREADED_FROM`
-    rows in this thread alone: they cost less than handing a chunk to another (tens of microseconds)."""
+def run_rows(kernel: Callable[..., Any], n_rows: int, chunk: int, *args: Any) -> None:
+    """:func:`run_shared`, but fewer than :data:`THREADED_FROM` rows in this thread alone: they
+    cost less than waking another (tens of microseconds or more)."""
     if n_rows >= THREADED_FROM:
-        run_chunks(kernel, n_rows, *args)
+        run_shared(kernel, n_rows, chunk, *args)
     else:
-        kernel(0, n_rows, *args)
+        kernel(np.zeros(2, dtype=np.int64), n_rows, chunk, *args)
