@@ -173,6 +173,7 @@ SECTIONS: dict[str, type[_Section]] = {
 # every parameter name has one section: what lets flat (older) files keep working
 HOME = {name: section for section, model in SECTIONS.items() for name in model.model_fields}
 
+
 class PlannerConfig(BaseModel):
     """A whole run's parameters.  Build one with :func:`make_config`."""
 

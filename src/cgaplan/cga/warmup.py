@@ -10,10 +10,10 @@ the user that it is compiling while it does.
 
 Which calls: the fused evaluation (:class:`cgaplan.objective.kernel.FastEvaluator`,
 specialised by the world's features) and the jump count when ``kernel`` is
-``numba``, the fused breeding when the breeder uses it, chained IK where
-continuation seeds or the redundancy stage follow the task, the branch extension
-when ``extend_rate > 0``, the compiled shape distances of the swept check when the
-world holds shapes other than spheres, and the redundancy stage's kernels on a
+``numba``, the fused breeding (with the knot-wise elites, where on) when the breeder
+uses it, chained IK where continuation seeds or the redundancy stage follow the task, the
+branch extension when ``extend_rate > 0``, the compiled shape distances of the swept check
+when the world holds shapes other than spheres, and the redundancy stage's kernels on a
 redundant task.  :func:`main_share` and :func:`worker_share` split them.
 Their draws come from a generator of their own, so the run's random stream is untouched.
 
@@ -301,14 +301,15 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
     compiles the evaluation, the shape distances (the swept check's; their folds are the
     evaluation's) and the redundancy stage's kernels but the projection, and the worker chained
     IK with the jump count where the run follows the task, the projection on a redundant task
-    (it shares chained IK's helpers), and the extension.  The breeding goes where it evens them
-    out (:func:`breeding_in_worker`): here where the run follows the task in a world of spheres
-    (on a cold puma-path1 7.4 s against 10.0 s with chained IK here, in alternating pairs), to the
-    worker where the world holds other shapes (a non-redundant task's: the weld cell's boxes and
-    planes took 11.1 s here against 5.7 s in the worker with the breeding here, before the
-    projection was compiled), here again where the worker also compiles the projection (the weld cell's spare
-    joint: its cold compile 13.7 and 17.4 s with the breeding in the worker, 10.6 and 15.1 s with
-    it here, in alternating pairs on a slow machine).
+    (it shares chained IK's helpers), and the extension.  The breeding (and the knot-wise elites'
+    kernel with it) goes where it evens them out (:func:`breeding_in_worker`): here where the run
+    follows the task in a world of spheres (on a cold puma-path1 7.4 s against 10.0 s with chained
+    IK here, in alternating pairs), to the worker where the world holds other shapes (a
+    non-redundant task's: the weld cell's boxes and planes took 11.1 s here against 5.7 s in the
+    worker with the breeding here, before the projection was compiled), here again where the
+    worker also compiles the projection (the weld cell's spare joint: its cold compile 13.7 and
+    17.4 s with the breeding in the worker, 10.6 and 15.1 s with it here, in alternating pairs on
+    a slow machine).
     """
     pop = _population(problem)
     follows = follows_task(problem, config)
@@ -333,9 +334,9 @@ def main_share(problem: Problem, config: PlannerConfig) -> None:
 
 def worker_share(problem: Problem, config: PlannerConfig) -> None:
     """Chained IK's first calls and the jump count's (where the run follows the task), the
-    projection's (on a redundant task), the breeding's (where :func:`breeding_in_worker`) and the
-    extension's: functions disjoint from :func:`main_share`'s, so that the two processes never
-    write the same function's cache index."""
+    projection's (on a redundant task), the breeding's and the knot-wise elites' (where
+    :func:`breeding_in_worker`) and the extension's: functions disjoint from :func:`main_share`'s,
+    so that the two processes never write the same function's cache index."""
     if follows_task(problem, config):
         pop = _population(problem)
         # chained IK: the continuation's seeds, and the redundancy stage's (compiled whatever the kernel)
